@@ -1,0 +1,134 @@
+"""Self-describing checkpoints: everything needed to rebuild, evaluate, transfer or export a model.
+
+A checkpoint is a Lightning checkpoint (written by ``ModelCheckpoint``) with an ``"exotask"`` entry holding
+plain types only (see :func:`describe`), so it loads with ``torch.load(..., weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from pydantic import ValidationError
+
+from . import __version__
+from .backbone import BackboneSpec
+from .config import ExotaskConfig, format_validation_error
+from .errors import CheckpointError, ConfigError, PluginError
+from .module import MultiTaskModule
+from .registry import TaskRegistry, discover
+from .task import Task
+from .windows import PipelineSettings
+
+FORMAT = "exotask-checkpoint"
+FORMAT_VERSION = 1
+
+
+def task_record(name: str, task: Task, attach: str, loss_weight: float, registry: TaskRegistry) -> dict[str, Any]:
+    entry = registry.get(name)
+    return {
+        "attach": attach,
+        "loss_weight": float(loss_weight),
+        "options": task.options.model_dump(mode="json"),
+        "distribution": entry.distribution,
+        "version": entry.version,
+        "class": entry.target,
+    }
+
+
+def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict[str, Any],
+             split: dict[str, Any]) -> dict[str, Any]:
+    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only)."""
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "exotask_version": __version__,
+        "backbone": config.backbone.model_dump(mode="json"),
+        "pipeline": config.pipeline.model_dump(mode="json"),
+        "tasks": tasks,
+        "config": config.model_dump(mode="json"),
+        "data": data,
+        "split": split,
+    }
+
+
+def instantiate_task(registry: TaskRegistry, name: str, options: dict[str, Any], source: str) -> Task:
+    cls = registry.task_class(name)
+    try:
+        return cls(options)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source, cls.Options, prefix=f"tasks.{name}.options.")) from None
+
+
+@dataclass
+class LoadedModel:
+    module: MultiTaskModule
+    meta: dict[str, Any]
+    path: Path
+
+    @property
+    def config(self) -> ExotaskConfig:
+        return ExotaskConfig.model_validate(self.meta["config"])
+
+    @property
+    def pipeline(self) -> PipelineSettings:
+        return PipelineSettings.model_validate(self.meta["pipeline"])
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """The raw checkpoint dict, loaded safely; errors name the file and the cause."""
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # any failure to unpickle a foreign file is a bad checkpoint, not a crash
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CheckpointError(f"{p}: not a readable checkpoint ({reason[:200]})") from None
+    meta = ckpt.get("exotask") if isinstance(ckpt, dict) else None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise CheckpointError(f"{p}: not an exotask checkpoint (no 'exotask' description; made by `exotask fit`?)")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(
+            f"{p}: checkpoint format version {version!r} is newer than this exotask ({__version__}) reads"
+            f" (≤ {FORMAT_VERSION}); upgrade exotask"
+        )
+    if "state_dict" not in ckpt:
+        raise CheckpointError(f"{p}: checkpoint has no weights (state_dict)")
+    return ckpt
+
+
+def build_module(meta: dict[str, Any], registry: TaskRegistry | None = None, source: str = "checkpoint") -> MultiTaskModule:
+    """A module with the architecture a description names (weights not loaded)."""
+    registry = registry or discover()
+    tasks, attach, weights = {}, {}, {}
+    for name, rec in meta["tasks"].items():
+        try:
+            tasks[name] = instantiate_task(registry, name, rec["options"], source)
+        except PluginError as exc:
+            raise CheckpointError(
+                f"{source} needs task '{name}' from {rec['distribution']} {rec['version']}, which is not usable here: {exc}"
+            ) from None
+        attach[name] = rec["attach"]
+        weights[name] = rec["loss_weight"]
+    optim = meta["config"]["train"]
+    return MultiTaskModule(
+        BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
+        optim={k: optim[k] for k in ("optimizer", "lr", "weight_decay")}, description=meta,
+    )
+
+
+def load_model(path: str | os.PathLike, registry: TaskRegistry | None = None) -> LoadedModel:
+    """Rebuild the model a checkpoint describes and load its weights (eval mode)."""
+    ckpt = read_checkpoint(path)
+    module = build_module(ckpt["exotask"], registry, str(path))
+    try:
+        module.load_state_dict(ckpt["state_dict"], strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path}: weights do not fit the described model ({str(exc).splitlines()[0]})") from None
+    module.eval()
+    return LoadedModel(module, ckpt["exotask"], Path(path))

@@ -1,0 +1,181 @@
+"""The ``exotask`` command line (typer). Every user error is one line on stderr and a non-zero exit."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+from pydantic import ValidationError
+from rich.console import Console
+from rich.table import Table
+
+from .errors import ExotaskError
+
+app = typer.Typer(
+    help="Multitask recognition models for lower-limb exoskeletons: gait phase, terrain and more, "
+    "on one shared 1-D CNN backbone. Tasks are plugins (see `exotask tasks`).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+data_app = typer.Typer(help="Make and inspect recording sets.", no_args_is_help=True)
+app.add_typer(data_app, name="data")
+
+out_console = Console()
+err_console = Console(stderr=True)
+
+
+def _fail(message: str, code: int = 2) -> None:
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def _say(message: str) -> None:
+    out_console.print(message, highlight=False, soft_wrap=True)
+
+
+def _progress() -> bool:
+    return sys.stderr.isatty()
+
+
+@app.command("tasks")
+def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-readable JSON")) -> None:
+    """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones."""
+    from .registry import discover
+
+    reg = discover()
+    rows = []
+    for name in reg.names():
+        e = reg.entries[name]
+        cls = e.task_class
+        t = cls()
+        rows.append({"name": name, "distribution": e.distribution, "version": e.version, "attach": cls.attach,
+                     "outputs": cls.outputs, "metrics": sorted(t.metrics()), "requires": sorted(cls.requires),
+                     "description": cls.description, "status": "ok"})
+    for name, owners in reg.conflicts.items():
+        rows.append({"name": name, "distribution": " & ".join(o.distribution for o in owners),
+                     "version": " & ".join(o.version for o in owners), "status": "conflict: claimed by several distributions"})
+    for e in reg.broken:
+        rows.append({"name": e.name, "distribution": e.distribution, "version": e.version,
+                     "status": f"broken: {e.error}"})
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    table = Table(title="exotask tasks", show_lines=False)
+    for col in ("name", "distribution", "version", "attach", "outputs", "metrics", "status"):
+        table.add_column(col, overflow="fold")
+    for r in rows:
+        table.add_row(r["name"], r["distribution"], r["version"], r.get("attach", "-"), r.get("outputs", "-"),
+                      ", ".join(r.get("metrics", [])) or "-", r["status"])
+    out_console.print(table)
+    for r in rows:
+        if r["status"] == "ok":
+            _say(f"  {r['name']}: {r['description']} (needs: {', '.join(r['requires']) or 'imu only'})")
+
+
+@data_app.command("synth")
+def synth_cmd(
+    out: Path = typer.Option(..., "--out", help="folder to write the CSV recordings into (must not exist)"),
+    subjects: Optional[int] = typer.Option(None, help="number of simulated subjects"),
+    seconds: Optional[float] = typer.Option(None, help="duration of each recording in seconds"),
+    rate: Optional[float] = typer.Option(None, help="sampling rate in Hz"),
+    seed: Optional[int] = typer.Option(None, help="random seed (same seed, same data)"),
+) -> None:
+    """Write the built-in synthetic data set (thigh IMU + heel/toe FSR, 3 terrains × 4 cadences per subject)."""
+    from .csvformat import write_folder
+    from .synth import SynthSettings, generate
+
+    try:
+        given = {k: v for k, v in dict(subjects=subjects, seconds=seconds, rate=rate, seed=seed).items() if v is not None}
+        try:
+            settings = SynthSettings(**given)
+        except ValidationError as exc:
+            from .config import format_validation_error
+
+            _fail(format_validation_error(exc, "options", SynthSettings))
+        recs = generate(settings)
+        write_folder(recs, out)
+        _say(f"Wrote {len(recs)} recordings ({settings.subjects} subjects, {settings.seconds:g} s each at"
+             f" {settings.rate:g} Hz, seed {settings.seed}) to {out}")
+    except ExotaskError as exc:
+        _fail(str(exc))
+
+
+def _split_tasks(tasks: str) -> list[str]:
+    names = [t.strip() for t in tasks.split(",") if t.strip()]
+    if len(set(names)) != len(names):
+        _fail(f"--tasks names a task twice: {tasks}")
+    return names
+
+
+@app.command("fit")
+def fit_cmd(
+    tasks: str = typer.Option(..., "--tasks", help="comma-separated task names, trained jointly (see `exotask tasks`)"),
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml); defaults otherwise"),
+    data: Optional[str] = typer.Option(None, "--data", help="folder of CSV recordings; default: built-in synthetic data"),
+    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
+    split: Optional[str] = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
+) -> None:
+    """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
+    logs/metrics.csv and PNG plots."""
+    from .config import load_config, parse_config
+    from .runs import fit
+
+    try:
+        names = _split_tasks(tasks)
+        cfg = load_config(config)
+        raw = cfg.model_dump(mode="json")
+        if data is not None:
+            raw["data"]["path"] = data
+        if epochs is not None:
+            raw["train"]["epochs"] = epochs
+        if seed is not None:
+            raw["seed"] = seed
+        if split is not None:
+            raw["split"]["kind"] = split
+        cfg = parse_config(raw, "command-line options")
+        out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
+        result = fit(cfg, names, out, progress=_progress(), say=_say)
+    except ExotaskError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        _fail("interrupted; nothing was written", 130)
+    test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
+    _say(f"Test ({result.metrics['split']['kind']} split): {test}")
+    _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
+    data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
+                                       " the checkpoint's own test split"),
+    out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
+) -> None:
+    """Report every task's test metrics of a checkpoint."""
+    from .runs import evaluate
+
+    try:
+        result = evaluate(ckpt, data, progress=_progress(), say=_say)
+        if out is not None:
+            from .csvformat import atomic_write_text
+
+            atomic_write_text(out, json.dumps(result, indent=2) + "\n")
+    except ExotaskError as exc:
+        _fail(str(exc))
+    for k, v in result["test"].items():
+        _say(f"{k}: {v:.6g}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

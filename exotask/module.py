@@ -1,0 +1,115 @@
+"""One LightningModule for any set of tasks: a shared backbone, one head per task at its attach block.
+
+Losses are masked per sample (a sample counts only for the tasks it has labels for), averaged per task,
+weighted and summed. Metrics are torchmetrics collections per task, logged as ``<stage>/<task>/<metric>``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import lightning as L
+import torch
+from torch import nn
+from torchmetrics import MetricCollection
+
+from .backbone import Backbone, BackboneSpec
+from .task import Task
+
+
+class MultiTaskModule(L.LightningModule):
+    """Backbone + heads keyed by task name.
+
+    Args:
+        backbone: the backbone spec.
+        tasks: task instances by name.
+        attach: attach block per task name.
+        loss_weights: weight per task name (missing = 1).
+        optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float}``.
+        description: the self-description stored in every checkpoint under ``"exotask"``.
+    """
+
+    def __init__(self, backbone: BackboneSpec, tasks: Mapping[str, Task], attach: Mapping[str, str],
+                 loss_weights: Mapping[str, float] | None = None, optim: Mapping[str, Any] | None = None,
+                 description: Mapping[str, Any] | None = None):
+        super().__init__()
+        self.backbone = Backbone(backbone)
+        self.tasks = dict(tasks)
+        self.attach = {n: attach[n] for n in self.tasks}
+        shapes = {n: self.backbone.check_attach(self.attach[n], f"task '{n}'") for n in self.tasks}
+        self.heads = nn.ModuleDict({n: t.build_head(shapes[n]) for n, t in self.tasks.items()})
+        self.loss_weights = {n: float((loss_weights or {}).get(n, 1.0)) for n in self.tasks}
+        self.optim = dict(optim or {"optimizer": "adam", "lr": 1e-4, "weight_decay": 0.0})
+        self.description = dict(description or {})
+        self.val_metrics = self._metrics("val")
+        self.test_metrics = self._metrics("test")
+
+    def _metrics(self, stage: str) -> nn.ModuleDict:
+        return nn.ModuleDict({
+            n: MetricCollection(dict(t.metrics()), prefix=f"{stage}/{n}/") for n, t in self.tasks.items()
+        })
+
+    def add_task(self, name: str, task: Task, attach: str, loss_weight: float = 1.0) -> None:
+        """Attach a new head (used by transfer); its metrics are created alongside."""
+        shape = self.backbone.check_attach(attach, f"task '{name}'")
+        self.tasks[name] = task
+        self.attach[name] = attach
+        self.loss_weights[name] = float(loss_weight)
+        self.heads[name] = task.build_head(shape)
+        for stage, md in (("val", self.val_metrics), ("test", self.test_metrics)):
+            md[name] = MetricCollection(dict(task.metrics()), prefix=f"{stage}/{name}/")
+
+    def forward(self, x: torch.Tensor, tasks: list[str] | None = None) -> dict[str, torch.Tensor]:
+        names = list(self.tasks) if tasks is None else tasks
+        feats = self.backbone(x, {self.attach[n] for n in names})
+        return {n: self.heads[n](feats[self.attach[n]]) for n in names}
+
+    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        outputs = self(batch["x"])
+        total = batch["x"].new_zeros(())
+        size = batch["x"].shape[0]
+        for name, task in self.tasks.items():
+            out, target, valid = outputs[name], batch["target"][name], batch["valid"][name]
+            per_sample = task.loss(out, target)
+            n_valid = valid.sum()
+            loss = (per_sample * valid).sum() / n_valid.clamp(min=1)
+            total = total + self.loss_weights[name] * loss
+            self.log(f"{stage}/{name}/loss", loss, on_step=False, on_epoch=True, batch_size=max(int(n_valid), 1))
+            if stage != "train" and n_valid > 0:
+                coll = (self.val_metrics if stage == "val" else self.test_metrics)[name]
+                coll.update(out[valid], target[valid])
+        self.log(f"{stage}/loss", total, on_step=False, on_epoch=True, prog_bar=True, batch_size=size)
+        return total
+
+    def _log_metrics(self, metrics: nn.ModuleDict) -> None:
+        for coll in metrics.values():
+            if any(getattr(m, "_update_count", 0) for m in coll.values()):
+                self.log_dict(coll.compute(), prog_bar=False)
+            coll.reset()
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics(self.val_metrics)
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_metrics(self.test_metrics)
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters() if p.requires_grad]
+        kind, lr, wd = self.optim["optimizer"], self.optim["lr"], self.optim.get("weight_decay", 0.0)
+        if kind == "adam":
+            return torch.optim.Adam(params, lr=lr, weight_decay=wd)
+        if kind == "adamw":
+            return torch.optim.AdamW(params, lr=lr, weight_decay=wd)
+        return torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["exotask"] = self.description

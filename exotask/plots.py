@@ -1,0 +1,76 @@
+"""PNG plots of a run: loss curves from the CSV log, predicted vs true outputs over a stretch of test data."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def read_epoch_log(path: Path) -> dict[str, dict[int, float]]:
+    """``{metric: {epoch: value}}`` from a Lightning CSVLogger ``metrics.csv``."""
+    out: dict[str, dict[int, float]] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if not row.get("epoch"):
+                continue
+            epoch = int(float(row["epoch"]))
+            for key, value in row.items():
+                if key in ("epoch", "step") or value in ("", None):
+                    continue
+                out.setdefault(key, {})[epoch] = float(value)
+    return out
+
+
+def loss_curves(log: dict[str, dict[int, float]], out: Path, title: str) -> None:
+    keys = sorted(k for k in log if k.endswith("loss") and k.split("/")[0] in ("train", "val"))
+    if len({k.split("/")[1] for k in keys if k.count("/") == 2}) <= 1:  # one task: its loss is the total
+        keys = [k for k in keys if k.count("/") == 1]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k in keys:
+        ep = sorted(log[k])
+        ax.plot([e + 1 for e in ep], [log[k][e] for e in ep], marker="o", ms=3, label=k,
+                ls="-" if k.startswith("train") else "--")
+    ax.set_xlabel("epoch")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.set_ylabel("loss")
+    ax.set_yscale("log")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def trace(times: np.ndarray, true: np.ndarray, pred: np.ndarray, out: Path, title: str, ylabel: str,
+          class_names: list[str] | None = None) -> None:
+    """Predicted vs true over time; gaps where the truth is unknown (NaN)."""
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    if class_names is None:
+        ax.plot(times, true, color="k", lw=1.6, label="true")
+        ax.plot(times, pred, color="tab:red", lw=1.0, label="predicted")
+    else:
+        ax.step(times, true, where="post", color="k", lw=1.6, label="true")
+        ax.step(times, pred, where="post", color="tab:red", lw=1.0, label="predicted")
+        ax.set_yticks(range(len(class_names)), class_names)
+    ax.set_xlabel("time in recording (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def nan_where(values: np.ndarray, invalid: np.ndarray) -> np.ndarray:
+    v = values.astype(float).copy()
+    v[invalid] = math.nan
+    return v

@@ -1,0 +1,273 @@
+"""What the commands do: fit a model, evaluate a checkpoint. The CLI is a thin layer over these functions.
+
+A run folder is written into a hidden temporary folder beside ``out`` and renamed into place when complete,
+so a failed or interrupted run leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import lightning as L
+import numpy as np
+import torch
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint, RichProgressBar
+from lightning.pytorch.loggers import CSVLogger
+
+from . import plots
+from .checkpoint import describe, instantiate_task, load_model, task_record
+from .config import DataSettings, ExotaskConfig, dump_config
+from .csvformat import read_folder
+from .data import WindowDataModule, WindowSet, batch_loader
+from .errors import ConfigError, DataError
+from .module import MultiTaskModule
+from .recording import Recording
+from .registry import TaskRegistry, discover
+from .synth import generate
+from .task import Task
+
+Say = Callable[[str], None]
+
+
+def quiet_lightning() -> None:
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    warnings.filterwarnings("ignore", message=".*does not have many workers.*")
+    warnings.filterwarnings("ignore", message=".*LeafSpec.*")
+    warnings.filterwarnings("ignore", message=".*litlogger.*")
+    warnings.filterwarnings("ignore", message=".*Checkpoint directory .* exists and is not empty.*")
+
+
+def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]]:
+    """The recordings a data setting names, and a plain description of them for the checkpoint."""
+    if data.path is None:
+        recs = generate(data.synth)
+        return recs, {"kind": "synthetic", "synth": data.synth.model_dump(mode="json")}
+    path = Path(data.path).expanduser()
+    recs = read_folder(path)
+    return recs, {"kind": "path", "path": str(path.resolve()), "recordings": len(recs)}
+
+
+def describe_data(desc: dict[str, Any]) -> str:
+    if desc["kind"] == "synthetic":
+        s = desc["synth"]
+        return (f"built-in synthetic data ({s['subjects']} subjects × {len(s['terrains'])} terrains × "
+                f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']})")
+    return f"{desc['recordings']} recordings from {desc['path']}"
+
+
+def resolve_tasks(config: ExotaskConfig, names: Sequence[str], registry: TaskRegistry):
+    """Task instances, attach blocks and loss weights for the requested task names."""
+    if not names:
+        raise ConfigError("no task given; use --tasks NAME[,NAME...] (see `exotask tasks`)")
+    tasks: dict[str, Task] = {}
+    attach: dict[str, str] = {}
+    weights: dict[str, float] = {}
+    for name in names:
+        cls = registry.task_class(name)
+        ts = config.tasks.get(name)
+        tasks[name] = instantiate_task(registry, name, ts.options if ts else {}, "config")
+        attach[name] = (ts.attach if ts and ts.attach else cls.attach)
+        weights[name] = ts.loss_weight if ts else 1.0
+    return tasks, attach, weights
+
+
+class EpochLine(Callback):
+    """One line per epoch (for logs and non-interactive terminals)."""
+
+    def __init__(self, say: Say):
+        self.say = say
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        m = trainer.callback_metrics
+        keys = ["train/loss", "val/loss"] + sorted(k for k in m if k.startswith("val/") and not k.endswith("loss"))
+        parts = [f"{k} {float(m[k]):.4g}" for k in keys if k in m]
+        self.say(f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}  " + "  ".join(parts))
+
+
+def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: bool, say: Say,
+                 monitor: str | None, keep: str) -> tuple[L.Trainer, ModelCheckpoint | None]:
+    callbacks: list[Callback] = [EpochLine(say)]
+    ckpt = None
+    if root is not None:
+        ckpt = ModelCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
+                               mode="min", save_top_k=1, save_last=False, enable_version_counter=False,
+                               auto_insert_metric_name=False)
+        callbacks.append(ckpt)
+    if progress:
+        callbacks.append(RichProgressBar(leave=False))
+    trainer = L.Trainer(
+        max_epochs=epochs, accelerator=accelerator, devices=1, deterministic=True,
+        logger=CSVLogger(root, name="logs", version="") if root is not None else False,
+        callbacks=callbacks, enable_progress_bar=progress, enable_model_summary=False,
+        enable_checkpointing=ckpt is not None, num_sanity_val_steps=0, use_distributed_sampler=False,
+        log_every_n_steps=10,
+    )
+    return trainer, ckpt
+
+
+@dataclass
+class RunResult:
+    out: Path
+    metrics: dict[str, Any]
+    seconds: float
+
+
+def _atomic_run_dir(out: Path) -> Path:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f"output folder {out} already exists; choose another --out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+
+
+def _finish_run_dir(tmp: Path, out: Path) -> None:
+    tmp.chmod(0o755)
+    if out.exists():
+        out.rmdir()
+    os.replace(tmp, out)
+
+
+def _json_metrics(results: dict[str, float], prefix: str) -> dict[str, float]:
+    return {k[len(prefix):]: float(v) for k, v in sorted(results.items()) if k.startswith(prefix)}
+
+
+def split_record(config: ExotaskConfig) -> dict[str, Any]:
+    s = config.split
+    return {"kind": s.kind, "seed": config.seed, "test_fraction": s.test_fraction, "val_fraction": s.val_fraction}
+
+
+def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False,
+        say: Say = print) -> RunResult:
+    """Train the given tasks jointly from scratch; write the run folder ``out``."""
+    quiet_lightning()
+    start = time.perf_counter()
+    registry = discover()
+    tasks, attach, weights = resolve_tasks(config, task_names, registry)
+    recordings, data_desc = load_recordings(config.data)
+    if config.data.path is None:
+        say(f"No --data given: using the {describe_data(data_desc)}. `exotask data synth --out DIR` writes it to disk.")
+    else:
+        say(f"Data: {describe_data(data_desc)}")
+    windows = WindowSet(recordings, tasks, config.pipeline)
+    _report_labels(windows, say)
+    split = windows.split(config.split.kind, config.split.test_fraction, config.split.val_fraction, config.seed)
+    say(f"Split '{split.kind}' (seed {config.seed}): {split.train.size} / {split.val.size} / {split.test.size}"
+        f" window ends for train / val / test, × {windows.n_copies} window lengths")
+
+    L.seed_everything(config.seed, workers=True, verbose=False)
+    task_meta = {n: task_record(n, tasks[n], attach[n], weights[n], registry) for n in tasks}
+    meta = describe(config, task_meta, data_desc, split_record(config))
+    module = MultiTaskModule(config.backbone, tasks, attach, weights,
+                             optim=config.train.model_dump(include={"optimizer", "lr", "weight_decay"}),
+                             description=meta)
+    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers)
+    tmp = _atomic_run_dir(out)
+    try:
+        monitor = "val/loss" if split.val.size else None
+        trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
+                                     config.train.checkpoint if monitor else "last")
+        trainer.fit(module, dm)
+        results = trainer.test(module, dm, ckpt_path=ckpt.best_model_path or None, verbose=False)[0]
+        metrics = {
+            "split": split_record(config),
+            "data": data_desc,
+            "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
+            "test": _json_metrics(results, "test/"),
+        }
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        (tmp / "config.yaml").write_text(dump_config(config))
+        _plots(tmp, module, windows, split, tasks)
+        _finish_run_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return RunResult(out, metrics, time.perf_counter() - start)
+
+
+def _report_labels(windows: WindowSet, say: Say) -> None:
+    for name, rep in windows.reports.items():
+        pct = 100 * rep.valid_samples / max(rep.total_samples, 1)
+        line = f"Task '{name}': {rep.valid_samples} of {rep.total_samples} samples labelled ({pct:.1f} %)"
+        if rep.skipped:
+            line += f"; {len(rep.skipped)} recording(s) lack {', '.join(sorted(set(rep.skipped.values())))}"
+        say(line)
+    if windows.too_short:
+        say(f"Skipped {len(windows.too_short)} recording(s) shorter than one window: {', '.join(windows.too_short)}")
+
+
+def _plots(root: Path, module: MultiTaskModule, windows: WindowSet, split, tasks: dict[str, Task],
+           seconds: float = 10.0) -> None:
+    log = plots.read_epoch_log(root / "logs" / "metrics.csv")
+    plots.loss_curves(log, root / "loss.png", "loss per epoch")
+    # ~10 s of one test recording, every window end there (middle window length)
+    test_recs = np.unique(windows.end_recording[split.test])
+    counts = [(np.sum(windows.end_recording[split.test] == r), r) for r in test_recs]
+    rec_i = max(counts)[1]
+    rec = windows.recordings[rec_i]
+    pos = np.flatnonzero(windows.end_recording == rec_i)
+    local = windows.ends[pos] - windows.offsets[rec_i]
+    pos = pos[local < local[0] + seconds * rec.rate]
+    copy = windows.n_copies // 2
+    idx = pos * windows.n_copies + copy
+    batch = windows.batch(idx)
+    module.eval()
+    with torch.no_grad():
+        outputs = module(batch["x"])
+    t = (windows.ends[pos] - windows.offsets[rec_i]) / rec.rate
+    note = " (random split: neighbouring windows were trained on)" if split.kind == "random" else ""
+    for name, task in tasks.items():
+        names = task.class_names()
+        pred = task.decode(outputs[name])
+        true = task.decode_target(batch["target"][name])
+        invalid = ~batch["valid"][name].numpy()
+        if names is not None:
+            lookup = {c: i for i, c in enumerate(names)}
+            pred = np.array([lookup[p] for p in pred])
+            true = np.array([lookup.get(p, -1) for p in true])
+        plots.trace(t, plots.nan_where(true, invalid), pred, root / f"{name}_trace.png",
+                    f"{name}: {rec.recording_id}, {len(pos)} windows of {windows.pipeline.window_seconds[copy]:g} s{note}",
+                    task.outputs, list(names) if names is not None else None)
+
+
+def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print) -> dict[str, Any]:
+    """Test metrics of a checkpoint: on its own test split (no ``data_path``) or on every window of new data."""
+    quiet_lightning()
+    loaded = load_model(ckpt_path)
+    meta = loaded.meta
+    config = loaded.config
+    if data_path is None:
+        if meta["data"]["kind"] == "synthetic":
+            recordings, data_desc = load_recordings(config.data)
+        else:
+            recordings, data_desc = load_recordings(DataSettings(path=meta["data"]["path"]))
+        subset = "test split"
+    else:
+        recordings, data_desc = load_recordings(DataSettings(path=data_path))
+        subset = "all windows"
+    say(f"Evaluating {ckpt_path} on {describe_data(data_desc)} ({subset})")
+    windows = WindowSet(recordings, loaded.module.tasks, loaded.pipeline)
+    if data_path is None:
+        sp = meta["split"]
+        split = windows.split(sp["kind"], sp["test_fraction"], sp["val_fraction"], sp["seed"])
+        ends = split.test
+    else:
+        ends = np.arange(windows.ends.size)
+    loader = batch_loader(windows, windows.windows_of(ends), config.train.batch_size, False, config.seed)
+    trainer, _ = make_trainer(None, 1, config.train.accelerator, progress, say, None, "last")
+    results = trainer.test(loaded.module, loader, verbose=False)[0]
+    return {
+        "checkpoint": str(ckpt_path),
+        "split": meta["split"] if data_path is None else {"kind": "all"},
+        "data": data_desc,
+        "windows": int(ends.size * windows.n_copies),
+        "test": _json_metrics(results, "test/"),
+    }

@@ -1,0 +1,70 @@
+"""Seeded train/val/test splits over window ends: at random (the paper's 9:1), by recording, by subject.
+
+Splits are over window *ends*, so the augmented copies (one per window length T) of a window always land on
+the same side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DataError
+
+
+@dataclass(frozen=True)
+class Split:
+    """Positions into a :class:`~exotask.data.WindowSet`'s ends for each part."""
+
+    kind: str
+    train: np.ndarray
+    val: np.ndarray
+    test: np.ndarray
+
+    def part(self, name: str) -> np.ndarray:
+        return {"train": self.train, "val": self.val, "test": self.test}[name]
+
+
+def _count(n: int, fraction: float, minimum: int) -> int:
+    return max(minimum, int(round(n * fraction))) if fraction > 0 else 0
+
+
+def random_split(n_ends: int, test_fraction: float, val_fraction: float, seed: int) -> Split:
+    order = np.random.default_rng(seed).permutation(n_ends)
+    n_test = _count(n_ends, test_fraction, 1)
+    n_val = _count(n_ends - n_test, val_fraction, 1)
+    if n_ends - n_test - n_val < 1:
+        raise DataError(f"only {n_ends} windows: too few for a train/val/test split")
+    test, val, train = order[:n_test], order[n_test : n_test + n_val], order[n_test + n_val :]
+    return Split("random", np.sort(train), np.sort(val), np.sort(test))
+
+
+def group_split(groups: np.ndarray, kind: str, test_fraction: float, val_fraction: float, seed: int) -> Split:
+    """Whole groups (recordings or subjects) go to one part; at least one group per non-empty part."""
+    names = np.unique(groups)
+    need = 2 + (val_fraction > 0)
+    if names.size < need:
+        raise DataError(
+            f"a split by {kind} needs at least {need} {kind}s with labelled windows, found {names.size}"
+            f" ({', '.join(map(str, names))}); use --split random or add data"
+        )
+    order = names[np.random.default_rng(seed).permutation(names.size)]
+    n_test = min(_count(names.size, test_fraction, 1), names.size - need + 1)
+    n_val = min(_count(names.size - n_test, val_fraction, 1), names.size - n_test - 1)
+    test_g, val_g = set(order[:n_test]), set(order[n_test : n_test + n_val])
+    pos = np.arange(groups.size)
+    is_test = np.isin(groups, list(test_g))
+    is_val = np.isin(groups, list(val_g))
+    return Split(kind, pos[~is_test & ~is_val], pos[is_val], pos[is_test])
+
+
+def make_split(kind: str, n_ends: int, recording_of_end: np.ndarray, subject_of_end: np.ndarray,
+               test_fraction: float, val_fraction: float, seed: int) -> Split:
+    if kind == "random":
+        return random_split(n_ends, test_fraction, val_fraction, seed)
+    if kind == "recording":
+        return group_split(recording_of_end, "recording", test_fraction, val_fraction, seed)
+    if kind == "subject":
+        return group_split(subject_of_end, "subject", test_fraction, val_fraction, seed)
+    raise DataError(f"unknown split '{kind}'; allowed: random, recording, subject")

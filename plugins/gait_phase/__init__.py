@@ -1,0 +1,78 @@
+"""Gait phase recognition (GPR): continuous phase of the gait cycle, 0–100 %, from the thigh IMU.
+
+Labels follow Kim et al.: 0 % at the foot lifting point (FLP), 40 % at the foot stepping point (FSP), linear
+in time between; the target is the unit vector (cos θ, sin θ) with θ = 2π·phase/100, decoded with atan2.
+The paper's head ends in a ReLU, which cannot produce the negative half of cos/sin: this head's output layer
+is linear instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field
+from torch import nn
+
+from exotask.events import ContactSettings, phase_labels, recording_cycles
+from exotask.metrics import CircularRMSE
+from exotask.recording import CONTACT, Recording
+from exotask.task import Task, TaskLabels, mlp_head
+
+
+def phase_to_vector(phase: np.ndarray | torch.Tensor):
+    """Gait phase in % → (cos θ, sin θ), stacked on the last axis."""
+    lib = torch if isinstance(phase, torch.Tensor) else np
+    theta = 2 * math.pi * phase / 100.0
+    return lib.stack([lib.cos(theta), lib.sin(theta)], -1)
+
+
+def vector_to_phase(vec: np.ndarray | torch.Tensor):
+    """(x, y) on the last axis → gait phase in % in [0, 100): ((atan2(y, x) + 2π) mod 2π) · 100 / 2π."""
+    lib = torch if isinstance(vec, torch.Tensor) else np
+    theta = lib.arctan2(vec[..., 1], vec[..., 0])
+    return lib.remainder(theta + 2 * math.pi, 2 * math.pi) * (100.0 / (2 * math.pi))
+
+
+class PhaseRMSE(CircularRMSE):
+    """Circular RMSE in % of the gait cycle, fed with (cos, sin) outputs and targets."""
+
+    def update(self, pred: torch.Tensor, target: torch.Tensor) -> None:  # type: ignore[override]
+        super().update(vector_to_phase(pred), vector_to_phase(target))
+
+
+class GaitPhaseOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    fsp_percent: float = Field(default=40.0, gt=0, lt=100, description="phase assigned to the foot stepping point")
+    contact: ContactSettings = Field(default_factory=ContactSettings)
+    hidden: list[int] = Field(default=[100], description="hidden layer widths of the MLP head")
+    dropout: float = Field(default=0.0, ge=0, lt=1)
+
+
+class GaitPhaseTask(Task):
+    name = "gait_phase"
+    description = "continuous gait phase (0-100 %) from foot-contact events, regressed as (cos, sin)"
+    requires = frozenset({CONTACT})
+    requires_hint = "give fsr_heel and fsr_toe columns, or a 0/1 contact column (docs/data-format.md)"
+    attach = "block9"
+    outputs = "gait phase in % [0, 100)"
+    Options = GaitPhaseOptions
+
+    def labels(self, recording: Recording) -> TaskLabels:
+        cycles = recording_cycles(recording, self.options.contact)
+        phase, valid = phase_labels(recording.n_samples, cycles, self.options.fsp_percent)
+        return TaskLabels(phase_to_vector(phase).astype(np.float32), valid)
+
+    def build_head(self, in_shape: tuple[int, int]) -> nn.Module:
+        return mlp_head(in_shape, self.options.hidden, 2, self.options.dropout)
+
+    def loss(self, output: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        return ((output - target) ** 2).mean(dim=1)
+
+    def metrics(self):
+        return {"rmse": PhaseRMSE()}
+
+    def decode(self, output: torch.Tensor) -> np.ndarray:
+        return vector_to_phase(output.detach().cpu()).numpy()

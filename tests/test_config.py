@@ -1,0 +1,47 @@
+import pytest
+
+from exotask.config import ExotaskConfig, load_config, parse_config
+from exotask.errors import ConfigError
+
+from .conftest import tiny_config
+
+
+def test_shipped_gait_phase_config_has_the_papers_settings():
+    cfg = load_config("configs/gait_phase.yaml")
+    assert (cfg.train.optimizer, cfg.train.lr, cfg.train.batch_size, cfg.train.epochs) == ("adam", 1e-4, 128, 20)
+    assert cfg.tasks["gait_phase"].attach == "block9"
+    assert cfg.pipeline.window_seconds == [1.5, 1.6, 1.7] and cfg.pipeline.length == 200
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"train": {"lrr": 1}}, "unknown field 'train.lrr'; allowed: accelerator, batch_size"),
+    ({"tasks": {"gait_phase": {"atach": "block2"}}}, "unknown field 'tasks.gait_phase.atach'; allowed: attach, loss_weight, options"),
+    ({"train": {"lr": -1}}, "train.lr: Input should be greater than 0 (got -1)"),
+    ({"split": {"kind": "by_day"}}, "split.kind: Input should be 'random', 'recording' or 'subject'"),
+    ({"data": {"synth": {"terrains": ["ice"]}}}, "unknown terrain 'ice'"),
+    ({"backbone": {"blocks": [{"channels": 3, "kernel": 2, "x": 1}]}}, "unknown field 'backbone.blocks.0.x'; allowed: channels, kernel, pool"),
+])
+def test_invalid_fields_are_named(data, message):
+    with pytest.raises(ConfigError) as exc:
+        parse_config(data, "my.yaml")
+    assert str(exc.value).startswith("my.yaml: ")
+    assert message in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_yaml_errors_and_missing_files(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("train: {lr: [1,\n")
+    with pytest.raises(ConfigError, match="bad.yaml line .*not valid YAML"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "nope.yaml")
+    (tmp_path / "list.yaml").write_text("- 1\n")
+    with pytest.raises(ConfigError, match="expected a mapping"):
+        load_config(tmp_path / "list.yaml")
+
+
+def test_round_trip_of_a_written_config(tmp_path):
+    cfg = load_config(tiny_config(tmp_path))
+    assert parse_config(cfg.model_dump(mode="json")) == cfg
+    assert ExotaskConfig().tasks["gait_phase"].loss_weight == 1.0

@@ -1,0 +1,71 @@
+import subprocess
+import sys
+
+import pytest
+
+from exotask.errors import PluginError
+from exotask.registry import DISABLE_ENV, discover
+from exotask.task import Task
+
+from .conftest import PLUGINS
+
+
+def test_builtin_gait_phase_is_found_through_entry_points():
+    reg = discover()
+    entry = reg.get("gait_phase")
+    assert entry.distribution == "exotask"
+    assert entry.target == "exotask_plugins.gait_phase:GaitPhaseTask"
+    assert issubclass(entry.task_class, Task)
+
+
+def test_third_party_plugin_from_package_metadata(plugin_path):
+    plugin_path("demo")
+    reg = discover()
+    entry = reg.get("stance")
+    assert (entry.distribution, entry.version) == ("exotask-demo-stance", "0.1.0")
+    assert entry.task_class.attach == "block3"
+    assert "gait_phase" in reg.names()
+
+
+def test_broken_plugin_is_listed_and_the_rest_keep_working(plugin_path):
+    plugin_path("demo", "broken")
+    reg = discover()
+    broken = {e.name: e for e in reg.broken}
+    assert "import failed: ModuleNotFoundError" in broken["broken_task"].error
+    assert "subclass of exotask.task.Task" in broken["not_a_task"].error
+    assert {"gait_phase", "stance"} <= set(reg.names())
+    with pytest.raises(PluginError, match="task 'broken_task' from exotask-broken 0.3.0 is broken"):
+        reg.get("broken_task")
+
+
+def test_two_distributions_claiming_one_name_is_an_error_naming_both(plugin_path):
+    plugin_path("demo", "dupe")
+    reg = discover()
+    with pytest.raises(PluginError) as exc:
+        reg.get("stance")
+    msg = str(exc.value)
+    assert "exotask-demo-stance 0.1.0" in msg and "exotask-dupe 0.2.0" in msg
+    assert reg.get("gait_phase").ok
+
+
+def test_unknown_task_suggests_close_names():
+    with pytest.raises(PluginError, match="did you mean gait_phase"):
+        discover().get("gait_phas")
+
+
+def test_disable_env_hides_a_task(plugin_path, monkeypatch):
+    plugin_path("demo", "broken")
+    monkeypatch.setenv(DISABLE_ENV, "broken_task,not_a_task")
+    assert discover().broken == []
+
+
+def test_cli_lists_third_party_and_broken_plugins():
+    env_path = f"{PLUGINS / 'demo'}:{PLUGINS / 'broken'}"
+    out = subprocess.run([sys.executable, "-m", "exotask.cli", "tasks", "--json"], capture_output=True, text=True,
+                         env={**__import__("os").environ, "PYTHONPATH": env_path}, check=True).stdout
+    import json
+
+    rows = {r["name"]: r for r in json.loads(out)}
+    assert rows["gait_phase"]["attach"] == "block9" and rows["gait_phase"]["metrics"] == ["rmse"]
+    assert rows["stance"]["distribution"] == "exotask-demo-stance"
+    assert rows["broken_task"]["status"].startswith("broken: import failed")

@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+
+from exotask.data import WindowSet
+from exotask.errors import DataError
+from exotask.events import ContactSettings, recording_cycles
+from exotask.synth import SynthSettings, generate
+from exotask.windows import PipelineSettings
+from exotask_plugins.gait_phase import GaitPhaseTask
+
+
+@pytest.fixture
+def windows(tiny_recordings):
+    return WindowSet(tiny_recordings, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=4))
+
+
+@pytest.mark.parametrize("kind", ["random", "recording", "subject"])
+def test_splits_are_disjoint_complete_and_seeded(windows, kind):
+    a = windows.split(kind, 0.2, 0.2, seed=5)
+    b = windows.split(kind, 0.2, 0.2, seed=5)
+    parts = [a.train, a.val, a.test]
+    assert sum(p.size for p in parts) == windows.ends.size
+    assert np.unique(np.concatenate(parts)).size == windows.ends.size
+    for p, q in zip(parts, [b.train, b.val, b.test]):
+        np.testing.assert_array_equal(p, q)
+    if kind != "random":
+        key = windows.end_recording if kind == "recording" else windows.subjects_of_ends
+        assert not set(key[a.train]) & set(key[a.test])
+        assert not set(key[a.val]) & set(key[a.test])
+
+
+def test_window_copies_stay_on_one_side(windows):
+    s = windows.split("random", 0.1, 0.1, seed=0)
+    w = windows.windows_of(s.test)
+    assert w.size == 3 * s.test.size
+    np.testing.assert_array_equal(np.unique(w // 3), s.test)
+
+
+def test_subject_split_needs_enough_subjects(tiny_recordings):
+    two = [r for r in tiny_recordings if r.subject in ("S01", "S02")]
+    ws = WindowSet(two, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=4))
+    with pytest.raises(DataError, match="a split by subject needs at least 3 subjects"):
+        ws.split("subject", 0.1, 0.1, seed=0)
+
+
+def test_batch_holds_windows_targets_and_masks(windows):
+    b = windows.batch(np.arange(10))
+    assert tuple(b["x"].shape) == (10, 6, 200)
+    assert tuple(b["target"]["gait_phase"].shape) == (10, 2)
+    assert b["valid"]["gait_phase"].dtype.is_floating_point is False
+
+
+def test_synthetic_set_is_deterministic_and_physical():
+    s = SynthSettings(subjects=2, seconds=10, seed=11)
+    a, b = generate(s), generate(s)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.imu, y.imu)
+    assert not np.array_equal(generate(SynthSettings(subjects=2, seconds=10, seed=12))[0].imu, a[0].imu)
+    assert len(a) == 2 * 3 * 4
+    by_id = {r.recording_id: r for r in a}
+    level, stairs = by_id["S01_level_walking_90"], by_id["S01_stair_ascent_90"]
+    # gravity along the thigh when upright-ish: mean specific force ≈ 1 g
+    assert 8.5 < np.linalg.norm(level.imu[:, :3], axis=1).mean() < 11
+    # stair ascent swings the thigh through a larger angle: sagittal rate integrated over each cycle
+    def rom(rec):
+        c = recording_cycles(rec, ContactSettings())
+        return np.median([np.ptp(np.cumsum(rec.imu[s:e, 5]) / rec.rate) for s, e in zip(c.start, c.end)])
+    assert rom(stairs) > 1.3 * rom(level)
+    assert 20 < np.degrees(rom(level)) < 50
+    for rec in a:
+        cyc = recording_cycles(rec, ContactSettings())
+        stance = (cyc.end - cyc.strike) / (cyc.end - cyc.start)
+        assert 0.55 < np.median(stance) < 0.7, rec.recording_id
+        cadence = 120 * rec.rate / np.median(cyc.end - cyc.start)
+        assert abs(cadence - float(rec.recording_id.rsplit("_", 1)[1])) < 5
