@@ -1,6 +1,7 @@
 """The shared feature network: a stack of Conv1d → BatchNorm → ReLU (→ MaxPool) blocks.
 
-The default spec is Table 1 of Kim et al. Every block is a named attach point (``block1`` … ``blockN``) whose
+The default spec is Table 1 of Kim et al. Every block is a named attach point (``block1`` … ``blockN``; and
+``input``, the window itself, for heads that bypass the backbone such as the paper's Model 3) whose
 output shape is known before any data flows, so heads are built from it; one forward pass runs the blocks once,
 up to the deepest block anyone asked for.
 """
@@ -62,6 +63,9 @@ class BackboneSpec(BaseModel):
         return out
 
 
+INPUT = "input"
+
+
 def block_name(i: int) -> str:
     return f"block{i}"
 
@@ -72,7 +76,7 @@ class Backbone(nn.Module):
     def __init__(self, spec: BackboneSpec):
         super().__init__()
         self.spec = spec
-        self.feature_shapes = spec.shapes()
+        self.feature_shapes = {INPUT: (spec.in_channels, spec.in_length), **spec.shapes()}
         layers = []
         c_in = spec.in_channels
         for b in spec.blocks:
@@ -84,6 +88,10 @@ class Backbone(nn.Module):
         self.blocks = nn.ModuleList(layers)
         self.names = [block_name(i) for i in range(1, len(layers) + 1)]
 
+    def depends_on(self, attach: str) -> list[str]:
+        """The blocks whose weights shape the output of ``attach``."""
+        return [] if attach == INPUT else self.names[: self.names.index(attach) + 1]
+
     def check_attach(self, attach: str, who: str) -> tuple[int, int]:
         """Output shape of attach point ``attach``, or a :class:`PluginError` naming ``who`` and close matches."""
         if attach in self.feature_shapes:
@@ -91,14 +99,14 @@ class Backbone(nn.Module):
         close = difflib.get_close_matches(attach, self.names, n=2)
         hint = f"; did you mean {' or '.join(close)}?" if close else ""
         raise PluginError(
-            f"{who} attaches to '{attach}', but the backbone has {self.names[0]}…{self.names[-1]}{hint}"
+            f"{who} attaches to '{attach}', but the backbone has {INPUT}, {self.names[0]}…{self.names[-1]}{hint}"
         )
 
     def forward(self, x: torch.Tensor, outputs: Iterable[str]) -> dict[str, torch.Tensor]:
         """Run blocks up to the deepest of ``outputs`` once; return those blocks' outputs by name."""
         wanted = set(outputs)
-        deepest = max(self.names.index(n) for n in wanted)
-        feats: dict[str, torch.Tensor] = {}
+        feats: dict[str, torch.Tensor] = {INPUT: x} if INPUT in wanted else {}
+        deepest = max((self.names.index(n) for n in wanted if n != INPUT), default=-1)
         for i in range(deepest + 1):
             x = self.blocks[i](x)
             if self.names[i] in wanted:

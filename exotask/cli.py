@@ -151,6 +151,67 @@ def fit_cmd(
     _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
 
 
+@app.command("transfer")
+def transfer_cmd(
+    from_ckpt: Path = typer.Option(..., "--from", help="checkpoint written by `exotask fit` (any task set)"),
+    task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (e.g. configs/paper_tc.yaml): the"
+                                          " task's options, training and transfer settings"),
+    data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
+                                       " checkpoint's own data"),
+    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
+    train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
+                                               " (default 5; needs foot contact)"),
+    train_seconds: Optional[float] = typer.Option(None, "--train-seconds", min=0.01, help="instead: S seconds per class"
+                                                  " train, in contiguous stretches (no foot sensor needed)"),
+    freeze: Optional[str] = typer.Option(None, "--freeze", help="blocks kept fixed: all (default), none, N, or"
+                                         " block1,block2"),
+    update_bn_stats: bool = typer.Option(False, "--update-bn-stats", help="let BatchNorm statistics of frozen blocks"
+                                         " adapt (changes the old tasks' outputs)"),
+    keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
+                                      " cycle (the paper's protocol); excluded by default"),
+    replace: bool = typer.Option(False, "--replace", help="retrain the task if the checkpoint already has it"),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
+) -> None:
+    """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
+    The new checkpoint serves every task it now has; the old heads are left untouched."""
+    from .config import load_config, parse_config
+    from .transfer import transfer
+
+    try:
+        cfg = load_config(config) if config is not None else None
+        raw = (cfg or parse_config({})).model_dump(mode="json")
+        t = raw["transfer"]
+        if train_seconds is not None:
+            t["train_seconds"], t["train_cycles"] = train_seconds, None
+        if train_cycles is not None:
+            if train_seconds is not None:
+                _fail("give --train-cycles or --train-seconds, not both")
+            t["train_cycles"], t["train_seconds"] = train_cycles, None
+        for key, value in (("freeze", freeze), ("epochs", epochs)):
+            if value is not None:
+                t[key] = value
+        if update_bn_stats:
+            t["bn_fixed"] = False
+        if keep_overlap:
+            t["keep_overlap"] = True
+        if seed is not None:
+            raw["seed"] = seed
+        given = cfg is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
+            or update_bn_stats or keep_overlap
+        cfg = parse_config(raw, "command-line options") if given else None
+        out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
+        result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say)
+    except ExotaskError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        _fail("interrupted; nothing was written", 130)
+    test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
+    _say(f"Test ({result.metrics['protocol']['description']}): {test}")
+    _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
+
+
 @app.command("evaluate")
 def evaluate_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),

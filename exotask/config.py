@@ -52,6 +52,29 @@ class TrainSettings(_Strict):
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
 
 
+class TransferSettings(_Strict):
+    """Frozen-backbone transfer of a new task onto a trained model (``exotask transfer``)."""
+
+    epochs: int = Field(default=10, ge=1, description="training epochs of the new head (the paper's TC: 10)")
+    freeze: str = Field(default="all", description="blocks kept fixed: all, none, N (blocks 1..N) or block1,block2,...")
+    bn_fixed: bool = Field(default=True, description="keep BatchNorm statistics of frozen blocks fixed")
+    train_cycles: int | None = Field(default=5, ge=1, description="gait cycles per class that train (needs contact)")
+    train_seconds: float | None = Field(default=None, gt=0, description="seconds per class that train, instead of cycles")
+    piece_seconds: float = Field(default=1.0, gt=0, description="length of each contiguous stretch with train_seconds")
+    keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval (paper)")
+
+
+class ExperimentSettings(_Strict):
+    """The data-efficiency experiment (``exotask experiment data-efficiency``)."""
+
+    seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
+    cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
+    pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
+    pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
+    curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
+    models: list[Literal["pretrained", "scratch", "mlp"]] = Field(default=["pretrained", "scratch", "mlp"], min_length=1)
+
+
 class ExotaskConfig(_Strict):
     seed: int = 0
     tasks: dict[str, TaskSettings] = Field(default_factory=lambda: {"gait_phase": TaskSettings()})
@@ -60,6 +83,8 @@ class ExotaskConfig(_Strict):
     backbone: BackboneSpec = Field(default_factory=BackboneSpec)
     split: SplitSettings = Field(default_factory=SplitSettings)
     train: TrainSettings = Field(default_factory=TrainSettings)
+    transfer: TransferSettings = Field(default_factory=TransferSettings)
+    experiment: ExperimentSettings = Field(default_factory=ExperimentSettings)
 
 
 def _allowed(model: type[BaseModel] | None, loc: tuple) -> list[str]:

@@ -43,6 +43,8 @@ class MultiTaskModule(L.LightningModule):
         self.description = dict(description or {})
         self.val_metrics = self._metrics("val")
         self.test_metrics = self._metrics("test")
+        #: non-scalar metric values (e.g. confusion matrices) of the last val/test epoch, as nested lists
+        self.matrices: dict[str, list] = {}
 
     def _metrics(self, stage: str) -> nn.ModuleDict:
         return nn.ModuleDict({
@@ -59,16 +61,27 @@ class MultiTaskModule(L.LightningModule):
         for stage, md in (("val", self.val_metrics), ("test", self.test_metrics)):
             md[name] = MetricCollection(dict(task.metrics()), prefix=f"{stage}/{name}/")
 
+    def remove_task(self, name: str) -> None:
+        """Drop a task's head and metrics (``transfer --replace``)."""
+        for d in (self.tasks, self.attach, self.loss_weights):
+            d.pop(name)
+        del self.heads[name]
+        del self.val_metrics[name]
+        del self.test_metrics[name]
+
     def forward(self, x: torch.Tensor, tasks: list[str] | None = None) -> dict[str, torch.Tensor]:
         names = list(self.tasks) if tasks is None else tasks
         feats = self.backbone(x, {self.attach[n] for n in names})
         return {n: self.heads[n](feats[self.attach[n]]) for n in names}
 
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
-        outputs = self(batch["x"])
+        """Masked, weighted sum of the losses of the tasks the batch has targets for."""
+        names = [n for n in self.tasks if n in batch["target"]]
+        outputs = self(batch["x"], names)
         total = batch["x"].new_zeros(())
         size = batch["x"].shape[0]
-        for name, task in self.tasks.items():
+        for name in names:
+            task = self.tasks[name]
             out, target, valid = outputs[name], batch["target"][name], batch["valid"][name]
             per_sample = task.loss(out, target)
             n_valid = valid.sum()
@@ -84,7 +97,9 @@ class MultiTaskModule(L.LightningModule):
     def _log_metrics(self, metrics: nn.ModuleDict) -> None:
         for coll in metrics.values():
             if any(getattr(m, "_update_count", 0) for m in coll.values()):
-                self.log_dict(coll.compute(), prog_bar=False)
+                values = coll.compute()
+                self.log_dict({k: v for k, v in values.items() if v.numel() == 1}, prog_bar=False)
+                self.matrices.update({k: v.tolist() for k, v in values.items() if v.numel() > 1})
             coll.reset()
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:

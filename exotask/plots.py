@@ -74,3 +74,23 @@ def nan_where(values: np.ndarray, invalid: np.ndarray) -> np.ndarray:
     v = values.astype(float).copy()
     v[invalid] = math.nan
     return v
+
+
+def confusion(matrix: np.ndarray, names: list[str], out: Path, title: str) -> None:
+    """Confusion matrix (rows: true class, columns: predicted), counts and row-normalised shading."""
+    m = np.asarray(matrix, dtype=float)
+    share = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(names), 1.2 + 1.1 * len(names)))
+    ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            ax.text(j, i, f"{int(m[i, j])}\n{100 * share[i, j]:.1f} %", ha="center", va="center", fontsize=8,
+                    color="white" if share[i, j] > 0.6 else "black")
+    ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

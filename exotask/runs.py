@@ -45,6 +45,7 @@ def quiet_lightning() -> None:
     warnings.filterwarnings("ignore", message=".*LeafSpec.*")
     warnings.filterwarnings("ignore", message=".*litlogger.*")
     warnings.filterwarnings("ignore", message=".*Checkpoint directory .* exists and is not empty.*")
+    warnings.filterwarnings("ignore", message=".*but have no `val_dataloader`.*")
 
 
 def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]]:
@@ -55,6 +56,13 @@ def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]
     path = Path(data.path).expanduser()
     recs = read_folder(path)
     return recs, {"kind": "path", "path": str(path.resolve()), "recordings": len(recs)}
+
+
+def recordings_from_desc(desc: dict[str, Any]) -> list[Recording]:
+    """The recordings a checkpoint's data description names (synthetic settings or a path)."""
+    if desc["kind"] == "synthetic":
+        return load_recordings(DataSettings(synth=desc["synth"]))[0]
+    return load_recordings(DataSettings(path=desc["path"]))[0]
 
 
 def describe_data(desc: dict[str, Any]) -> str:
@@ -95,8 +103,9 @@ class EpochLine(Callback):
 
 
 def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: bool, say: Say,
-                 monitor: str | None, keep: str) -> tuple[L.Trainer, ModelCheckpoint | None]:
-    callbacks: list[Callback] = [EpochLine(say)]
+                 monitor: str | None, keep: str, extra_callbacks: Sequence[Callback] = ()
+                 ) -> tuple[L.Trainer, ModelCheckpoint | None]:
+    callbacks: list[Callback] = [EpochLine(say), *extra_callbacks]
     ckpt = None
     if root is not None:
         ckpt = ModelCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
@@ -182,15 +191,20 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
             "data": data_desc,
             "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
             "test": _json_metrics(results, "test/"),
+            "matrices": _test_matrices(module),
         }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         (tmp / "config.yaml").write_text(dump_config(config))
-        _plots(tmp, module, windows, split, tasks)
+        _plots(tmp, module, windows, split, tasks, metrics["matrices"])
         _finish_run_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return RunResult(out, metrics, time.perf_counter() - start)
+
+
+def _test_matrices(module: MultiTaskModule) -> dict[str, list]:
+    return {k[len("test/"):]: v for k, v in sorted(module.matrices.items()) if k.startswith("test/")}
 
 
 def _report_labels(windows: WindowSet, say: Say) -> None:
@@ -205,9 +219,14 @@ def _report_labels(windows: WindowSet, say: Say) -> None:
 
 
 def _plots(root: Path, module: MultiTaskModule, windows: WindowSet, split, tasks: dict[str, Task],
-           seconds: float = 10.0) -> None:
+           class_names_matrix: dict[str, list] | None = None, seconds: float = 10.0) -> None:
     log = plots.read_epoch_log(root / "logs" / "metrics.csv")
     plots.loss_curves(log, root / "loss.png", "loss per epoch")
+    for key, matrix in (class_names_matrix or {}).items():
+        name = key.split("/")[0]
+        names = tasks[name].class_names() if name in tasks else None
+        if names is not None and key.endswith("confusion"):
+            plots.confusion(np.array(matrix), list(names), root / f"{name}_confusion.png", f"{name}: test confusion matrix")
     # ~10 s of one test recording, every window end there (middle window length)
     test_recs = np.unique(windows.end_recording[split.test])
     counts = [(np.sum(windows.end_recording[split.test] == r), r) for r in test_recs]
@@ -223,7 +242,8 @@ def _plots(root: Path, module: MultiTaskModule, windows: WindowSet, split, tasks
     with torch.no_grad():
         outputs = module(batch["x"])
     t = (windows.ends[pos] - windows.offsets[rec_i]) / rec.rate
-    note = " (random split: neighbouring windows were trained on)" if split.kind == "random" else ""
+    note = {"random": " (random split: neighbouring windows were trained on)",
+            "few-shot": " (few-shot split: training windows included)"}.get(split.kind, "")
     for name, task in tasks.items():
         names = task.class_names()
         pred = task.decode(outputs[name])
@@ -238,36 +258,60 @@ def _plots(root: Path, module: MultiTaskModule, windows: WindowSet, split, tasks
                     task.outputs, list(names) if names is not None else None)
 
 
+def _test_ends(windows: WindowSet, split: dict[str, Any], task: Task | None, name: str | None) -> np.ndarray:
+    if split["kind"] == "all":
+        return np.arange(windows.ends.size)
+    if split["kind"] == "few-shot":
+        from .fewshot import fewshot_split
+
+        return fewshot_split(windows, name, list(task.class_names() or []), split)[0].test
+    return windows.split(split["kind"], split["test_fraction"], split["val_fraction"], split["seed"]).test
+
+
 def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print) -> dict[str, Any]:
-    """Test metrics of a checkpoint: on its own test split (no ``data_path``) or on every window of new data."""
+    """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
+    split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
+    every window of new data."""
     quiet_lightning()
     loaded = load_model(ckpt_path)
-    meta = loaded.meta
+    meta, module = loaded.meta, loaded.module
     config = loaded.config
-    if data_path is None:
-        if meta["data"]["kind"] == "synthetic":
-            recordings, data_desc = load_recordings(config.data)
+    groups: dict[str, tuple[dict, dict, list[str]]] = {}
+    for name, rec in meta["tasks"].items():
+        if data_path is None:
+            data, split = rec.get("data", meta["data"]), rec.get("split", meta["split"])
         else:
-            recordings, data_desc = load_recordings(DataSettings(path=meta["data"]["path"]))
-        subset = "test split"
-    else:
-        recordings, data_desc = load_recordings(DataSettings(path=data_path))
-        subset = "all windows"
-    say(f"Evaluating {ckpt_path} on {describe_data(data_desc)} ({subset})")
-    windows = WindowSet(recordings, loaded.module.tasks, loaded.pipeline)
-    if data_path is None:
-        sp = meta["split"]
-        split = windows.split(sp["kind"], sp["test_fraction"], sp["val_fraction"], sp["seed"])
-        ends = split.test
-    else:
-        ends = np.arange(windows.ends.size)
-    loader = batch_loader(windows, windows.windows_of(ends), config.train.batch_size, False, config.seed)
-    trainer, _ = make_trainer(None, 1, config.train.accelerator, progress, say, None, "last")
-    results = trainer.test(loaded.module, loader, verbose=False)[0]
-    return {
-        "checkpoint": str(ckpt_path),
-        "split": meta["split"] if data_path is None else {"kind": "all"},
-        "data": data_desc,
-        "windows": int(ends.size * windows.n_copies),
-        "test": _json_metrics(results, "test/"),
-    }
+            data, split = {"kind": "path", "path": data_path}, {"kind": "all"}
+        key = json.dumps([data, split], sort_keys=True)
+        groups.setdefault(key, (data, split, []))[2].append(name)
+    results: dict[str, float] = {}
+    parts = []
+    cache: dict[str, list[Recording]] = {}
+    for data, split, names in groups.values():
+        dkey = json.dumps(data, sort_keys=True)
+        if dkey not in cache:
+            cache[dkey] = recordings_from_desc(data) if data_path is None else load_recordings(DataSettings(path=data_path))[0]
+        recordings = cache[dkey]
+        desc = data if data_path is None else {"kind": "path", "path": str(Path(data_path).resolve()),
+                                               "recordings": len(recordings)}
+        usable = [n for n in names if any(set(module.tasks[n].requires) <= r.provides() for r in recordings)]
+        for n in sorted(set(names) - set(usable)):
+            say(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")
+        if not usable:
+            continue
+        names = usable
+        windows = WindowSet(recordings, {n: module.tasks[n] for n in names}, loaded.pipeline)
+        few = names[0] if split["kind"] == "few-shot" else None
+        ends = _test_ends(windows, split, module.tasks.get(few) if few else None, few)
+        say(f"Evaluating {', '.join(names)} on {describe_data(desc)}: {split['kind']} split, {ends.size * windows.n_copies} windows")
+        loader = batch_loader(windows, windows.windows_of(ends), config.train.batch_size, False, config.seed)
+        trainer, _ = make_trainer(None, 1, config.train.accelerator, progress, say, None, "last")
+        module.matrices.clear()
+        out = trainer.test(module, loader, verbose=False)[0]
+        results.update(_json_metrics({k: v for k, v in out.items() if k.split("/")[1] in names}, "test/"))
+        parts.append({"tasks": names, "data": desc, "split": split, "windows": int(ends.size * windows.n_copies),
+                      "matrices": _test_matrices(module)})
+    if not parts:
+        raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
+                        + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))
+    return {"checkpoint": str(ckpt_path), "parts": parts, "test": dict(sorted(results.items()))}
