@@ -234,6 +234,55 @@ def evaluate_cmd(
         _say(f"{k}: {v:.6g}")
 
 
+experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
+
+
+def _int_list(text: str | None, option: str) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"{option} expects comma-separated whole numbers, got {text!r}")
+    if not values:
+        _fail(f"{option} is empty")
+    return values
+
+
+@experiment_app.command("data-efficiency")
+def data_efficiency_cmd(
+    config: Path = typer.Option(Path("configs/paper_tc.yaml"), "--config", help="experiment config"),
+    data: Optional[str] = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
+                                       " default: the config's (the built-in synthetic set)"),
+    from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
+                                             " instead of pretraining one per seed"),
+    out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
+    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
+) -> None:
+    """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
+    terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
+    from .config import load_config, parse_config
+    from .experiments import data_efficiency
+
+    try:
+        raw = load_config(config).model_dump(mode="json")
+        if data is not None:
+            raw["data"]["path"] = data
+        for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
+            if value is not None:
+                raw["experiment"][key] = value
+        cfg = parse_config(raw, "command-line options")
+        results = data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
+    except ExotaskError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        _fail(f"interrupted; finished runs are kept in {out}, rerun the same command to resume", 130)
+    _say((out / "results.md").read_text())
+    _say(f"Results: {out}/results.json, results.md and PNG figures")
+
+
 def main() -> None:
     app()
 

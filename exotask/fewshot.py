@@ -46,7 +46,7 @@ def _single_class(target: np.ndarray, valid: np.ndarray, s: int, e: int) -> int:
 
 
 def cycle_intervals(windows, task: str, contact: ContactSettings) -> Intervals:
-    """Every complete gait cycle lying wholly in one class of ``task``."""
+    """Every complete gait cycle lying wholly in one class of ``task``, where full windows can end."""
     starts, ends, classes = [], [], []
     target, valid = windows.targets[task], windows.valid[task]
     with_contact = 0
@@ -56,7 +56,8 @@ def cycle_intervals(windows, task: str, contact: ContactSettings) -> Intervals:
         with_contact += 1
         cyc = recording_cycles(rec, contact)
         off = windows.offsets[i]
-        for s, e in zip(cyc.start + off, cyc.end + off):
+        usable = cyc.start >= windows.pipeline.first_end(rec.rate)  # every sample can end a full window
+        for s, e in zip(cyc.start[usable] + off, cyc.end[usable] + off):
             c = _single_class(target, valid, s, e)
             if c >= 0:
                 starts.append(s), ends.append(e), classes.append(c)
@@ -74,6 +75,7 @@ def piece_intervals(windows, task: str, piece_seconds: float) -> Intervals:
         lo, hi = windows.offsets[i], windows.offsets[i + 1]
         n = max(int(round(piece_seconds * rec.rate)), 1)
         lab = np.where(valid[lo:hi], target[lo:hi], -1)
+        lab[: windows.pipeline.first_end(rec.rate)] = -1  # no full window ends there
         change = np.flatnonzero(np.diff(lab)) + 1
         run_starts = np.concatenate(([0], change))
         run_ends = np.concatenate((change, [lab.size]))

@@ -46,6 +46,7 @@ def quiet_lightning() -> None:
     warnings.filterwarnings("ignore", message=".*litlogger.*")
     warnings.filterwarnings("ignore", message=".*Checkpoint directory .* exists and is not empty.*")
     warnings.filterwarnings("ignore", message=".*but have no `val_dataloader`.*")
+    warnings.filterwarnings("ignore", message=".*module\\(s\\) in eval mode at the start of training.*")
 
 
 def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]]:
@@ -119,7 +120,7 @@ def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: boo
         logger=CSVLogger(root, name="logs", version="") if root is not None else False,
         callbacks=callbacks, enable_progress_bar=progress, enable_model_summary=False,
         enable_checkpointing=ckpt is not None, num_sanity_val_steps=0, use_distributed_sampler=False,
-        log_every_n_steps=10,
+        log_every_n_steps=1,
     )
     return trainer, ckpt
 
