@@ -11,6 +11,7 @@ from typing import Optional
 import typer
 from pydantic import ValidationError
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .errors import ExotaskError
@@ -30,12 +31,12 @@ err_console = Console(stderr=True)
 
 
 def _fail(message: str, code: int = 2) -> None:
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
 def _say(message: str) -> None:
-    out_console.print(message, highlight=False, soft_wrap=True)
+    out_console.print(message, highlight=False, soft_wrap=True, markup=False)
 
 
 def _progress() -> bool:
@@ -260,6 +261,8 @@ def data_efficiency_cmd(
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
     cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
+    models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
+                                         " (Model 2), mlp (Model 3), and the diagnostics finetuned, pretrained_bn"),
 ) -> None:
     """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
     terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
@@ -273,6 +276,8 @@ def data_efficiency_cmd(
         for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
             if value is not None:
                 raw["experiment"][key] = value
+        if models is not None:
+            raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
         cfg = parse_config(raw, "command-line options")
         results = data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
     except ExotaskError as exc:

@@ -72,7 +72,9 @@ class ExperimentSettings(_Strict):
     pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
     pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
     curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
-    models: list[Literal["pretrained", "scratch", "mlp"]] = Field(default=["pretrained", "scratch", "mlp"], min_length=1)
+    models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp"]] = Field(
+        default=["pretrained", "scratch", "mlp"], min_length=1,
+        description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are diagnostics")
 
 
 class ExotaskConfig(_Strict):

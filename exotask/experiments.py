@@ -38,6 +38,8 @@ from .transfer import KeepFrozenInEval, freeze, train_and_test
 TASK = "terrain"
 MODEL_TITLES = {
     "pretrained": "Model 1: frozen pretrained blocks 1-2 + TC head",
+    "pretrained_bn": "Model 1, BatchNorm statistics adapting to the TC data",
+    "finetuned": "pretrained blocks 1-2 fine-tuned with the TC head",
     "scratch": "Model 2: blocks 1-2 + TC head from scratch",
     "mlp": "Model 3: MLP on the raw input",
 }
@@ -56,12 +58,12 @@ class CurveRecorder(Callback):
 
 def _build(model: str, config: ExotaskConfig, pretrained: Path | None, task, attach: str):
     optim = config.train.model_dump(include={"optimizer", "lr", "weight_decay"})
-    if model == "pretrained":
+    if model in ("pretrained", "pretrained_bn", "finetuned"):
         loaded = load_model(pretrained)
-        module = loaded.module
-        blocks = list(module.backbone.names)
+        module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
+        blocks = [] if model == "finetuned" else list(module.backbone.names)
         old = list(module.tasks)
-        keep_eval = freeze(module, blocks, config.transfer.bn_fixed, old)
+        keep_eval = freeze(module, blocks, model == "pretrained" and config.transfer.bn_fixed, old)
         module.add_task(TASK, task, attach)
         module.optim = optim
         return module, [KeepFrozenInEval(keep_eval)]
@@ -92,7 +94,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     names = list(task.class_names())
 
     units = [(s, k, m) for s in exp.seeds for k in exp.cycles for m in exp.models]
-    needs_pretrain = "pretrained" in exp.models and pretrained is None
+    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned"} & set(exp.models)) and pretrained is None
     total = len(units) + (len(exp.seeds) if needs_pretrain else 0)
     runs: list[dict[str, Any]] = []
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),

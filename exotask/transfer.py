@@ -94,7 +94,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     quiet_lightning()
     start = time.perf_counter()
     loaded = load_model(ckpt)
-    module, meta = loaded.module, copy.deepcopy(loaded.meta)
+    module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
     user = config or ExotaskConfig()
     ts = user.transfer
     registry = discover()

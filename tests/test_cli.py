@@ -128,3 +128,23 @@ def test_bad_config_missing_data_and_malformed_csv_fail_cleanly(tmp_path):
 def test_help_explains_commands():
     res = runner.invoke(app, ["fit", "--help"])
     assert res.exit_code == 0 and "--tasks" in res.output and "synthetic" in res.output
+
+
+def test_transfer_cli_adds_terrain_and_reports_missing_classes(fitted, tmp_path):
+    _, out, _ = fitted
+    ckpt = out / "model.ckpt"
+    # the tiny set has no stair descent: the default classes cannot be drawn
+    res = runner.invoke(app, ["transfer", "--from", str(ckpt), "--task", "terrain", "--out", str(tmp_path / "no")])
+    assert res.exit_code == 2 and "only 0 gait cycles of class 'stair_descent'" in res.output
+    assert not (tmp_path / "no").exists()
+    cfg = tiny_config(tmp_path, tasks={"terrain": {"options": {"classes": ["level_walking", "stair_ascent"]}}})
+    run_ok("transfer", "--from", ckpt, "--task", "terrain", "--config", cfg, "--train-seconds", "2",
+           "--keep-overlap", "--epochs", "2", "--out", tmp_path / "tc")
+    metrics = json.loads((tmp_path / "tc" / "metrics.json").read_text())
+    assert metrics["protocol"]["by"] == "seconds" and metrics["protocol"]["keep_overlap"] is True
+    assert metrics["protocol"]["per_class"] == 2
+    res = run_ok("evaluate", "--ckpt", tmp_path / "tc" / "model.ckpt")
+    assert "gait_phase/rmse" in res.output and "terrain/accuracy" in res.output
+    res = runner.invoke(app, ["transfer", "--from", str(tmp_path / "tc" / "model.ckpt"), "--task", "terrain",
+                              "--config", str(cfg), "--out", str(tmp_path / "again")])
+    assert res.exit_code == 2 and "--replace" in res.output

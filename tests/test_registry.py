@@ -4,7 +4,7 @@ import sys
 import pytest
 
 from exotask.errors import PluginError
-from exotask.registry import DISABLE_ENV, discover
+from exotask.registry import DISABLE_TASKS_ENV as DISABLE_ENV, discover
 from exotask.task import Task
 
 from .conftest import PLUGINS

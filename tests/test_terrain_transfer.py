@@ -152,6 +152,9 @@ def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path):
     a, b = load_model(gpr).module.state_dict(), load_model(tmp_path / "p" / "model.ckpt").module.state_dict()
     assert torch.equal(a["backbone.blocks.0.0.weight"], b["backbone.blocks.0.0.weight"])
     assert not torch.equal(a["backbone.blocks.1.0.weight"], b["backbone.blocks.1.0.weight"])
+    # the unfrozen block trains in train mode: its BatchNorm statistics follow the new data; frozen ones do not
+    assert not torch.equal(a["backbone.blocks.1.1.running_mean"], b["backbone.blocks.1.1.running_mean"])
+    assert torch.equal(a["backbone.blocks.0.1.running_mean"], b["backbone.blocks.0.1.running_mean"])
 
 
 def test_transfer_errors(gpr, tmp_path, recordings):
