@@ -26,7 +26,7 @@ app = typer.Typer(
 data_app = typer.Typer(help="Make and inspect recording sets.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 
-out_console = Console()
+out_console = Console(width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True)
 
 
@@ -106,6 +106,71 @@ def synth_cmd(
         _fail(str(exc))
 
 
+@data_app.command("formats")
+def formats_cmd() -> None:
+    """List the dataset readers found in the `exotask.datasets` entry-point group."""
+    from .dataset import discover_readers
+
+    reg = discover_readers()
+    for name in reg.names():
+        e = reg.entries[name]
+        _say(f"{name} ({e.distribution} {e.version}): {e.cls.description}; files {', '.join(e.cls.patterns)}")
+    for e in reg.broken:
+        _say(f"{e.name} ({e.distribution} {e.version}): broken: {e.error}")
+
+
+@data_app.command("inspect")
+def inspect_cmd(
+    path: str = typer.Argument(..., help="folder (or file) of recordings"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader; default: chosen from the files"),
+    side: Optional[str] = typer.Option(None, "--side", help="hugadb: left or right"),
+    plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
+    out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
+                                       " --plot: write the whole report as JSON here"),
+) -> None:
+    """Per subject and recording: duration, rate, samples per terrain and activity, gait cycles per terrain,
+    stance fraction, and every sensor fault found with the action taken."""
+    from .inspection import inspect, plot_recording
+
+    options = {"side": side} if side else {}
+    try:
+        if plot is not None:
+            written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
+            _say(f"Wrote {written}")
+            return
+        report = inspect(path, data_format, options)
+        if out is not None:
+            from .csvformat import atomic_write_text
+
+            atomic_write_text(out, json.dumps(report, indent=1) + "\n")
+    except ExotaskError as exc:
+        _fail(str(exc))
+    by_subject: dict[str, list[dict]] = {}
+    for r in report["recordings"]:
+        by_subject.setdefault(r["subject"], []).append(r)
+    _say(f"{report['path']} ({report['format']}): {len(report['recordings'])} recordings of {len(by_subject)} subjects,"
+         f" {len(report['excluded'])} excluded")
+    for subject, rows in sorted(by_subject.items()):
+        table = Table(title=f"subject {subject}", title_justify="left")
+        for col in ("recording", "s", "Hz", "samples per terrain", "cycles per terrain", "stance median [min, max]", "faults / actions"):
+            table.add_column(col, overflow="fold")
+        for r in rows:
+            terr = ", ".join(f"{k} {v}" for k, v in r["samples_per_terrain"].items()) or "-"
+            cyc = ", ".join(f"{k} {v}" for k, v in r.get("cycles_per_terrain", {}).items()) or "-"
+            stance = ", ".join(f"{k} {m:.2f} [{lo:.2f}, {hi:.2f}]" for k, (m, lo, hi) in r.get("stance_fraction", {}).items()) or "-"
+            masked = f"; {r['masked_cycles']} implausible cycles masked" if r.get("masked_cycles") else ""
+            table.add_row(r["recording"], f"{r['seconds']:.0f}", f"{r['rate_hz']:g}", terr, cyc, stance,
+                          ("; ".join(r["faults"]) or "none") + masked)
+        out_console.print(table)
+    if report["excluded"]:
+        table = Table(title="excluded recordings", title_justify="left")
+        table.add_column("recording")
+        table.add_column("why", overflow="fold")
+        for rid, why in report["excluded"].items():
+            table.add_row(rid, why)
+        out_console.print(table)
+
+
 def _split_tasks(tasks: str) -> list[str]:
     names = [t.strip() for t in tasks.split(",") if t.strip()]
     if len(set(names)) != len(names):
@@ -117,7 +182,9 @@ def _split_tasks(tasks: str) -> list[str]:
 def fit_cmd(
     tasks: str = typer.Option(..., "--tasks", help="comma-separated task names, trained jointly (see `exotask tasks`)"),
     config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml); defaults otherwise"),
-    data: Optional[str] = typer.Option(None, "--data", help="folder of CSV recordings; default: built-in synthetic data"),
+    data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
+                                              " chosen from the files (see `exotask data formats`)"),
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
@@ -134,6 +201,8 @@ def fit_cmd(
         raw = cfg.model_dump(mode="json")
         if data is not None:
             raw["data"]["path"] = data
+        if data_format is not None:
+            raw["data"]["format"] = data_format
         if epochs is not None:
             raw["train"]["epochs"] = epochs
         if seed is not None:
@@ -160,6 +229,8 @@ def transfer_cmd(
                                           " task's options, training and transfer settings"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
                                        " checkpoint's own data"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
+                                              " chosen from the files (see `exotask data formats`)"),
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
     train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
                                                " (default 5; needs foot contact)"),
@@ -203,7 +274,8 @@ def transfer_cmd(
             or update_bn_stats or keep_overlap
         cfg = parse_config(raw, "command-line options") if given else None
         out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
-        result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say)
+        result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,
+                          data_format=data_format)
     except ExotaskError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -218,13 +290,15 @@ def evaluate_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
     data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
                                        " the checkpoint's own test split"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
+                                              " chosen from the files (see `exotask data formats`)"),
     out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
 ) -> None:
     """Report every task's test metrics of a checkpoint."""
     from .runs import evaluate
 
     try:
-        result = evaluate(ckpt, data, progress=_progress(), say=_say)
+        result = evaluate(ckpt, data, progress=_progress(), say=_say, data_format=data_format)
         if out is not None:
             from .csvformat import atomic_write_text
 
@@ -256,6 +330,8 @@ def data_efficiency_cmd(
     config: Path = typer.Option(Path("configs/paper_tc.yaml"), "--config", help="experiment config"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
                                        " default: the config's (the built-in synthetic set)"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
+                                              " chosen from the files (see `exotask data formats`)"),
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
@@ -273,6 +349,8 @@ def data_efficiency_cmd(
         raw = load_config(config).model_dump(mode="json")
         if data is not None:
             raw["data"]["path"] = data
+        if data_format is not None:
+            raw["data"]["format"] = data_format
         for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
             if value is not None:
                 raw["experiment"][key] = value

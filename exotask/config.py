@@ -24,6 +24,8 @@ class _Strict(BaseModel):
 
 class DataSettings(_Strict):
     path: str | None = Field(default=None, description="folder or file of recordings; null = built-in synthetic set")
+    format: str | None = Field(default=None, description="dataset reader (csv, hugadb, ...); null = chosen from the files")
+    options: dict[str, Any] = Field(default_factory=dict, description="the reader's options (e.g. hugadb: side, rate_hz)")
     synth: SynthSettings = Field(default_factory=SynthSettings, description="the synthetic set used when path is null")
 
 

@@ -151,12 +151,13 @@ def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: i
     return declared or rate
 
 
-def read_folder(path: str | os.PathLike) -> list[Recording]:
-    """Every ``*.csv`` recording under ``path`` (recursively, sorted); a folder with none is an error."""
+def read_folder(path: str | os.PathLike, files: list[Path] | None = None) -> list[Recording]:
+    """Every ``*.csv`` recording under ``path`` (recursively, sorted; or the given ``files``); none is an error."""
     root = Path(path)
     if not root.exists():
         raise DataError(f"data folder {root} does not exist")
-    files = [root] if root.is_file() else sorted(root.rglob("*.csv"))
+    if files is None:
+        files = [root] if root.is_file() else sorted(root.rglob("*.csv"))
     if not files:
         raise DataError(f"{root}: no *.csv recordings found (format: docs/data-format.md)")
     recs = [read_recording(f, root if root.is_dir() else None) for f in files]

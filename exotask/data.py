@@ -104,6 +104,9 @@ class WindowSet:
             keep = np.zeros(g.size, dtype=bool)
             for v in self.valid.values():
                 keep |= v[g]
+            if r.input_valid is not None:  # no window may touch a faulty input sample
+                bad = np.concatenate(([0], np.cumsum(~r.input_valid)))
+                keep &= (bad[local + 1] - bad[local + 1 - self.spans[i].max()]) == 0
             ends.append(g[keep])
             recs.append(np.full(int(keep.sum()), i, dtype=np.int32))
         self.ends = np.concatenate(ends) if ends else np.zeros(0, dtype=np.int64)

@@ -12,6 +12,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .errors import DataError
+from .foot_events import FootEventSettings, contact_from_events, detect
 from .recording import Recording
 
 
@@ -151,6 +152,10 @@ class ContactSettings(BaseModel):
     min_stance_s: float = Field(default=0.2, ge=0, description="shorter contacts are noise")
     min_swing_s: float = Field(default=0.15, ge=0, description="shorter lift-offs are noise")
     max_cycle_s: float = Field(default=3.0, gt=0, description="longer cycles (pauses) are not labelled")
+    max_cycle_ratio: float = Field(default=1.6, gt=1, description="cycles longer/shorter than this × the recording's"
+                                   " median cycle are masked (a missed or spurious event)")
+    stance_range: tuple[float, float] = Field(default=(0.35, 0.85), description="plausible stance fraction of a cycle")
+    foot: FootEventSettings = Field(default_factory=FootEventSettings, description="foot-IMU event detection")
 
     @model_validator(mode="after")
     def _order(self) -> "ContactSettings":
@@ -160,17 +165,42 @@ class ContactSettings(BaseModel):
 
 
 def recording_contact(recording: Recording, settings: ContactSettings) -> np.ndarray:
-    """Boolean foot contact of a recording: its 0/1 contact channel if present, else from its FSR."""
+    """Boolean foot contact of a recording: its 0/1 contact channel if present, else from its FSR, else from
+    the gait events of its foot IMU."""
     if recording.contact is not None:
         return debounce(recording.contact.astype(bool), recording.rate, settings.min_stance_s, settings.min_swing_s)
     if recording.fsr is not None:
         return contact_from_fsr(
             recording.fsr, recording.rate, settings.fsr_on, settings.fsr_off, settings.min_stance_s, settings.min_swing_s
         )
-    raise DataError(f"{recording.source}: no foot-contact source (fsr_heel/fsr_toe or contact columns)")
+    if recording.foot_imu is not None:
+        ev = detect(recording.foot_imu[:, :3], recording.foot_imu[:, 3:], recording.rate, settings.foot)
+        fo, fs = ev.indices()
+        return contact_from_events(recording.n_samples, fo, fs)
+    raise DataError(f"{recording.source}: no foot-contact source (fsr_heel/fsr_toe, contact or a foot IMU)")
 
 
-def recording_cycles(recording: Recording, settings: ContactSettings) -> GaitCycles:
-    """The complete, plausible gait cycles of a recording."""
+def plausible(cycles: GaitCycles, settings: ContactSettings) -> np.ndarray:
+    """Which cycles have a duration near the recording's median and a plausible stance fraction."""
+    if len(cycles) == 0:
+        return np.zeros(0, dtype=bool)
+    dur = (cycles.end - cycles.start).astype(float)
+    med = np.median(dur)
+    stance = (cycles.end - cycles.strike) / dur
+    lo, hi = settings.stance_range
+    return (dur <= med * settings.max_cycle_ratio) & (dur >= med / settings.max_cycle_ratio) & (stance >= lo) & (stance <= hi)
+
+
+def recording_cycles(recording: Recording, settings: ContactSettings, report: dict | None = None) -> GaitCycles:
+    """The complete, plausible gait cycles of a recording (implausible ones and cycles touching a faulty
+    contact source are dropped; ``report`` receives the counts)."""
     flp, fsp = contact_events(recording_contact(recording, settings))
-    return gait_cycles(flp, fsp, recording.rate, settings.max_cycle_s)
+    cycles = gait_cycles(flp, fsp, recording.rate, settings.max_cycle_s)
+    keep = plausible(cycles, settings)
+    if recording.contact_valid is not None and len(cycles):
+        bad = np.concatenate(([0], np.cumsum(~recording.contact_valid)))
+        keep &= (bad[cycles.end] - bad[cycles.start]) == 0
+    if report is not None:
+        report["cycles"] = report.get("cycles", 0) + int(keep.sum())
+        report["masked_cycles"] = report.get("masked_cycles", 0) + int((~keep).sum())
+    return GaitCycles(cycles.start[keep], cycles.strike[keep], cycles.end[keep])

@@ -34,6 +34,11 @@ class Recording:
         subject: subject id (splits by subject use it).
         recording_id: unique id of the recording within its data set.
         source: where it came from (a file path, or ``synthetic``), for error messages.
+        foot_imu: optional ``(n, 6)`` IMU on the foot of the same side (acc m/s², gyro rad/s, sensor frame);
+            gait events are then found from it (:mod:`exotask.foot_events`).
+        input_valid: optional ``(n,)`` bool, False where the model input (thigh IMU) is faulty; windows
+            touching such samples are not used.
+        notes: one-line notes of what the reader found and did (faults, gaps), for reports.
     """
 
     rate: float
@@ -44,6 +49,10 @@ class Recording:
     contact: np.ndarray | None = None
     labels: Mapping[str, np.ndarray] = field(default_factory=dict)
     source: str = "memory"
+    foot_imu: np.ndarray | None = None
+    input_valid: np.ndarray | None = None
+    contact_valid: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         where = self.source
@@ -65,6 +74,14 @@ class Recording:
                 raise DataError(
                     f"{where}: column 'contact' row {bad[0]}: expected 0 or 1, got {self.contact[bad[0]]!r}"
                 )
+        if self.foot_imu is not None:
+            if self.foot_imu.shape != (n, 6):
+                raise DataError(f"{where}: foot_imu must have shape ({n}, 6), got {self.foot_imu.shape}")
+            _check_finite(self.foot_imu, tuple("foot_" + c for c in IMU_CHANNELS), where)
+        for name in ("input_valid", "contact_valid"):
+            mask = getattr(self, name)
+            if mask is not None and mask.shape != (n,):
+                raise DataError(f"{where}: {name} must have shape ({n},), got {mask.shape}")
         for name, values in self.labels.items():
             if values.shape != (n,):
                 raise DataError(f"{where}: label '{name}' must have shape ({n},), got {values.shape}")
@@ -80,7 +97,7 @@ class Recording:
     def provides(self) -> frozenset[str]:
         """The capabilities this recording offers (see :data:`IMU`, :data:`CONTACT`, :func:`label_capability`)."""
         caps = {IMU}
-        if self.fsr is not None or self.contact is not None:
+        if self.fsr is not None or self.contact is not None or self.foot_imu is not None:
             caps.add(CONTACT)
         caps.update(label_capability(k) for k in self.labels)
         return frozenset(caps)

@@ -26,7 +26,6 @@ from lightning.pytorch.loggers import CSVLogger
 from . import plots
 from .checkpoint import describe, instantiate_task, load_model, task_record
 from .config import DataSettings, ExotaskConfig, dump_config
-from .csvformat import read_folder
 from .data import WindowDataModule, WindowSet, batch_loader
 from .errors import ConfigError, DataError
 from .module import MultiTaskModule
@@ -54,16 +53,19 @@ def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]
     if data.path is None:
         recs = generate(data.synth)
         return recs, {"kind": "synthetic", "synth": data.synth.model_dump(mode="json")}
+    from .dataset import read_data
+
     path = Path(data.path).expanduser()
-    recs = read_folder(path)
-    return recs, {"kind": "path", "path": str(path.resolve()), "recordings": len(recs)}
+    recs, fmt = read_data(path, data.format, data.options)
+    return recs, {"kind": "path", "path": str(path.resolve()), "format": fmt, "options": dict(data.options),
+                  "recordings": len(recs)}
 
 
 def recordings_from_desc(desc: dict[str, Any]) -> list[Recording]:
     """The recordings a checkpoint's data description names (synthetic settings or a path)."""
     if desc["kind"] == "synthetic":
         return load_recordings(DataSettings(synth=desc["synth"]))[0]
-    return load_recordings(DataSettings(path=desc["path"]))[0]
+    return load_recordings(DataSettings(path=desc["path"], format=desc.get("format"), options=desc.get("options", {})))[0]
 
 
 def describe_data(desc: dict[str, Any]) -> str:
@@ -71,7 +73,7 @@ def describe_data(desc: dict[str, Any]) -> str:
         s = desc["synth"]
         return (f"built-in synthetic data ({s['subjects']} subjects × {len(s['terrains'])} terrains × "
                 f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']})")
-    return f"{desc['recordings']} recordings from {desc['path']}"
+    return f"{desc['recordings']} {desc.get('format', 'csv')} recordings from {desc['path']}"
 
 
 def resolve_tasks(config: ExotaskConfig, names: Sequence[str], registry: TaskRegistry):
@@ -269,7 +271,8 @@ def _test_ends(windows: WindowSet, split: dict[str, Any], task: Task | None, nam
     return windows.split(split["kind"], split["test_fraction"], split["val_fraction"], split["seed"]).test
 
 
-def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print) -> dict[str, Any]:
+def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print,
+             data_format: str | None = None, data_options: dict | None = None) -> dict[str, Any]:
     """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
     split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
     every window of new data."""
@@ -291,10 +294,11 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
     for data, split, names in groups.values():
         dkey = json.dumps(data, sort_keys=True)
         if dkey not in cache:
-            cache[dkey] = recordings_from_desc(data) if data_path is None else load_recordings(DataSettings(path=data_path))[0]
+            cache[dkey] = (recordings_from_desc(data) if data_path is None else load_recordings(
+                DataSettings(path=data_path, format=data_format, options=data_options or {}))[0])
         recordings = cache[dkey]
         desc = data if data_path is None else {"kind": "path", "path": str(Path(data_path).resolve()),
-                                               "recordings": len(recordings)}
+                                               "format": data_format or "auto", "recordings": len(recordings)}
         usable = [n for n in names if any(set(module.tasks[n].requires) <= r.provides() for r in recordings)]
         for n in sorted(set(names) - set(usable)):
             say(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")

@@ -89,7 +89,7 @@ def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_
 
 
 def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path: str | None, out: Path,
-             replace: bool = False, progress: bool = False, say: Say = print) -> RunResult:
+             replace: bool = False, progress: bool = False, say: Say = print, data_format: str | None = None) -> RunResult:
     """Add ``task_name`` to the model in ``ckpt`` by frozen-backbone transfer; write the run folder ``out``."""
     quiet_lightning()
     start = time.perf_counter()
@@ -112,7 +112,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         raise ConfigError("transfer needs train_cycles (--train-cycles K) or train_seconds (--train-seconds S)")
 
     if data_path is not None:
-        recordings, data_desc = load_recordings(DataSettings(path=data_path))
+        opts = config.data.options if config is not None else {}
+        recordings, data_desc = load_recordings(DataSettings(path=data_path, format=data_format, options=opts))
     elif config is not None and config.data.path is not None:
         recordings, data_desc = load_recordings(config.data)
     else:

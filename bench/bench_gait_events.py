@@ -1,0 +1,105 @@
+"""Accuracy of exotask's foot-IMU gait-event detector against hand-annotated foot-off / foot-strike times.
+
+    python bench/bench_gait_events.py [--data ../shared/data/gait-events] [--write docs/gait-events-bench.md]
+
+Scored inside each trial's walk boundaries, excluding the U-turn; an annotated event counts as found when a
+detected event of the same kind lies within ±``--tolerance`` s of it (each detection matched once); other
+detections are false events. Timing errors (detected − annotated) in ms: median and 95th percentile of
+|error|, and the bias (median signed error). At 100 Hz (as recorded) and resampled to 50 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import resample_poly
+
+sys.path.insert(0, str(Path(__file__).parent))
+from gait_events_data import data_root, trials  # noqa: E402
+
+from exotask.foot_events import detect  # noqa: E402
+
+
+def match(true: np.ndarray, found: np.ndarray, tol: float):
+    """Greedy nearest matching; returns errors of matched events, #missed, #false."""
+    found = np.sort(found)
+    used = np.zeros(found.size, dtype=bool)
+    errors = []
+    missed = 0
+    for t in np.sort(true):
+        if found.size == 0:
+            missed += 1
+            continue
+        d = np.abs(found - t)
+        d[used] = np.inf
+        k = int(np.argmin(d))
+        if d[k] <= tol:
+            used[k] = True
+            errors.append(found[k] - t)
+        else:
+            missed += 1
+    return errors, missed, int((~used).sum())
+
+
+def score(feet, factor: int, tol_s: float):
+    out = {"foot_off": [[], 0, 0, 0], "foot_strike": [[], 0, 0, 0]}
+    for f in feet:
+        rate = f.rate / factor
+        acc, gyro = f.acc, f.gyro
+        if factor > 1:
+            acc, gyro = resample_poly(acc, 1, factor, axis=0), resample_poly(gyro, 1, factor, axis=0)
+        ev = detect(acc, gyro, rate)
+        to_counter = lambda x: x * factor + f.first  # noqa: E731  (detected sample → PacketCounter units)
+        lo, hi = f.walk
+        u0, u1 = f.uturn
+
+        def keep(x):
+            return x[(x >= lo) & (x <= hi) & ~((x >= u0 - 20) & (x <= u1 + 20))]
+
+        for k, (col, found) in enumerate((("foot_off", ev.foot_off), ("foot_strike", ev.foot_strike))):
+            true = keep(f.events[:, k].astype(float))
+            det = keep(to_counter(np.asarray(found)))
+            errors, missed, false = match(true, det, tol_s * f.rate)
+            o = out[col]
+            o[0] += [e * 1000 / f.rate for e in errors]
+            o[1] += missed
+            o[2] += false
+            o[3] += true.size
+    rows = {}
+    for col, (errors, missed, false, n) in out.items():
+        e = np.array(errors)
+        rows[col] = dict(n=n, found=100 * (n - missed) / n, false=100 * false / n, median=np.median(np.abs(e)),
+                         p95=np.percentile(np.abs(e), 95), bias=np.median(e))
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--tolerance", type=float, default=0.15, help="s; a detection this close to an annotation matches")
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    t = time.perf_counter()
+    feet = list(trials(data_root(args.data)))
+    lines = [f"Measured with `python bench/bench_gait_events.py {' '.join(sys.argv[1:])}`".strip() + f" on {len(feet)} foot"
+             f" recordings ({len({f.trial for f in feet})} trials, subjects 1–9 of the gait-events set; U-turns excluded;"
+             f" match tolerance ±{1000 * args.tolerance:.0f} ms).", "",
+             "| rate | event | annotated | found % | false per 100 | median abs error ms | p95 abs error ms | bias ms |",
+             "|---|---|---|---|---|---|---|---|"]
+    for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
+        for col, r in score(feet, factor, args.tolerance).items():
+            lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
+                         f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
+    lines += ["", f"({time.perf_counter() - t:.0f} s)"]
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if args.write:
+        args.write.write_text(report)
+
+
+if __name__ == "__main__":
+    main()

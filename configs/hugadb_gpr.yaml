@@ -1,0 +1,28 @@
+# Gait phase on HuGaDB v1: left thigh IMU input, gait events from the left foot IMU (no insole in HuGaDB).
+# Run: exotask fit --tasks gait_phase --data ../shared/data/hugadb --config configs/hugadb_gpr.yaml
+# Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 15 epochs (the paper: every sample, 20).
+seed: 0
+tasks:
+  gait_phase:
+    attach: block9
+data:
+  path: ../shared/data/hugadb
+  format: hugadb
+  options:
+    side: left
+    rate_hz: 58.8
+    activities: [walking, various]   # the files with level walking and stairs
+pipeline:
+  window_seconds: [1.5, 1.6, 1.7]
+  length: 200
+  smoothing: 5
+  stride: 4
+split:
+  kind: random
+  test_fraction: 0.1
+  val_fraction: 0.1
+train:
+  optimizer: adam
+  lr: 1.0e-4
+  batch_size: 128
+  epochs: 15

@@ -1,0 +1,1 @@
+"""exotask's built-in dataset readers, registered through the ``exotask.datasets`` entry-point group."""

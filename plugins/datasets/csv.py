@@ -1,0 +1,31 @@
+"""The generic CSV recording format (docs/data-format.md) as a dataset reader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from exotask.csvformat import read_folder
+from exotask.dataset import DatasetReader
+from exotask.recording import IMU_CHANNELS, Recording
+
+
+class CsvReader(DatasetReader):
+    name = "csv"
+    description = "exotask's generic CSV format: one file per recording (docs/data-format.md)"
+    patterns = ("*.csv",)
+
+    @classmethod
+    def recognises(cls, file: Path) -> bool:
+        """A recording has the IMU columns in its header (other CSV files, e.g. lists, are not recordings)."""
+        try:
+            with open(file, encoding="utf-8", errors="replace") as f:
+                for line in f:
+                    if line.startswith("#") or not line.strip():
+                        continue
+                    return all(c in line for c in IMU_CHANNELS)
+        except OSError:
+            return False
+        return False
+
+    def read(self, path: Path) -> list[Recording]:
+        return read_folder(path, self.files(path))

@@ -1,0 +1,229 @@
+"""HuGaDB v1 (Chereshnev & Kertész-Farkas, AIST 2017) as published: ``HuGaDB_v1_<activity>_<subject>_<nn>.txt``,
+also ``.txt.xz`` / ``.txt.gz``.
+
+- 4 header lines (``#Activity``, ``#ActivityID``, ``#Date``, the 39 tab-separated column names), then one row of
+  raw int16 values per sample: 6 IMUs (RF RS RT LF LS LT: right/left foot, shin, thigh) × acc xyz, gyro xyz,
+  then EMG_r, EMG_l, act.
+- Units: acc raw/16384 g → m/s²; gyro raw/16.384 °/s → rad/s. No timestamps are stored: ``rate_hz``
+  (default 58.8 Hz, the data set's own average: 2,111,962 samples in 35,903 s) is a reader option.
+- ``side``: that side's thigh IMU is the model input and that side's foot IMU gives the gait events.
+- Per-sample activity ids → terrain: 1 walking → level_walking, 3 → stair_ascent, 4 → stair_descent; other
+  activities are masked for terrain (``label_terrain`` = "") and kept as ``label_activity``.
+- Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
+  whose chosen thigh or foot gyroscope is listed as corrupted; independently of the list, each recording's
+  thigh and foot channels are checked (:func:`exotask.faults.find_faults`); faulty stretches are masked and a
+  dead or mostly faulty sensor excludes the recording. Every action is noted on the recording.
+- Parsed files are cached (``exotask.cache``), keyed on path, size and modification time.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import lzma
+import re
+import warnings
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from exotask.cache import cached
+from exotask.dataset import DatasetReader
+from exotask.errors import DataError
+from exotask.faults import FaultSettings, apply_faults, find_faults
+from exotask.recording import Recording
+
+SENSORS = ("rf", "rs", "rt", "lf", "ls", "lt")
+COLUMNS = [f"{kind}_{s}_{ax}" for s in SENSORS for kind in ("acc", "gyro") for ax in "xyz"] + ["EMG_r", "EMG_l", "act"]
+ACTIVITIES = {1: "walking", 2: "running", 3: "going_up", 4: "going_down", 5: "sitting", 6: "sitting_down",
+              7: "standing_up", 8: "standing", 9: "bicycling", 10: "up_by_elevator", 11: "down_by_elevator",
+              12: "sitting_in_car"}
+TERRAIN_OF_ACTIVITY = {1: "level_walking", 3: "stair_ascent", 4: "stair_descent"}
+G = 9.80665
+ACC_SCALE = G / 16384.0
+GYRO_SCALE = np.deg2rad(1.0 / 16.384)
+NAME = re.compile(r"^HuGaDB_v1_(?P<activity>[a-z_]+?)_(?P<subject>\d+)_(?P<counter>\d+)\.txt(\.xz|\.gz)?$")
+LIST_COLUMNS = {"right_foot": "rf", "left_foot": "lf", "right_shin": "rs", "left_shin": "ls",
+                "right_thigh": "rt", "left_thigh": "lt"}
+PARSER_VERSION = 1
+
+
+class HugadbOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    side: Literal["left", "right"] = Field(default="left", description="thigh IMU input and foot IMU events of this side")
+    rate_hz: float = Field(default=58.8, gt=0, description="sampling rate (HuGaDB stores no time)")
+    corrupted_list: str | None = Field(default=None, description="corrupted_gyro.csv path; default: next to the data")
+    use_corrupted_list: bool = True
+    faults: FaultSettings = Field(default_factory=FaultSettings)
+    activities: list[str] | None = Field(default=None, description="only files of these activities (file-name part)")
+
+
+def _open_text(path: Path) -> str:
+    try:
+        if path.name.endswith(".xz"):
+            with lzma.open(path, "rt", encoding="utf-8") as f:
+                return f.read()
+        if path.name.endswith(".gz"):
+            with gzip.open(path, "rt", encoding="utf-8") as f:
+                return f.read()
+        return path.read_text(encoding="utf-8")
+    except (OSError, EOFError, lzma.LZMAError, UnicodeDecodeError) as exc:
+        raise DataError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
+
+
+def parse_file(path: Path) -> dict:
+    """Header and raw values of one file: ``{"activity_names", "activity_ids", "date", "data" (n, 39) int16}``."""
+    text = _open_text(path)
+    if not text.strip():
+        raise DataError(f"{path}: empty file; expected 4 HuGaDB header lines and data rows")
+    parts = text.split("\n", 4)
+    if len(parts) < 4 or not parts[0].startswith("#Activity") or not parts[1].startswith("#ActivityID"):
+        raise DataError(f"{path} line 1: expected the HuGaDB header (#Activity, #ActivityID, #Date, column names)")
+    columns = parts[3].strip().split("\t")
+    if columns != COLUMNS:
+        if len(columns) != len(COLUMNS):
+            raise DataError(f"{path} line 4: expected the {len(COLUMNS)} HuGaDB columns, got {len(columns)}")
+        bad = next(i for i, (a, b) in enumerate(zip(columns, COLUMNS)) if a != b)
+        raise DataError(f"{path} line 4: column {bad + 1} is {columns[bad]!r}, expected {COLUMNS[bad]!r}")
+    body = parts[4] if len(parts) > 4 else ""
+    n_lines = body.count("\n") + (0 if body.endswith("\n") or not body else 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            values = np.fromstring(body, dtype=np.int64, sep=" ")  # tabs and newlines are whitespace
+        except (DeprecationWarning, ValueError):
+            values = None
+    if values is None or values.size != n_lines * len(COLUMNS) or n_lines == 0:
+        _locate_bad_row(path, body, n_lines)
+    data = values.reshape(n_lines, len(COLUMNS))
+    # values outside int16 do occur in the published files: they are sensor faults (exotask.faults), kept as int32
+    try:
+        ids = [int(v) for v in parts[1].split()[1:]]
+    except ValueError:
+        raise DataError(f"{path} line 2: #ActivityID must list whole numbers") from None
+    return {"activity_names": parts[0].split()[1:], "activity_ids": ids, "date": parts[2].split()[-1],
+            "data": data.astype(np.int16 if np.abs(data).max(initial=0) <= 32767 else np.int32)}
+
+
+def _locate_bad_row(path: Path, body: str, n_lines: int) -> None:
+    if n_lines == 0:
+        raise DataError(f"{path}: no data rows after the 4 header lines")
+    for i, line in enumerate(body.split("\n")):
+        if not line.strip():
+            if i < n_lines - 1:
+                raise DataError(f"{path} line {i + 5}: empty row")
+            continue
+        cells = line.split("\t")
+        if len(cells) != len(COLUMNS):
+            what = "truncated row" if i == n_lines - 1 else "wrong number of cells"
+            raise DataError(f"{path} line {i + 5}: {what}: expected {len(COLUMNS)} cells, got {len(cells)}")
+        for j, c in enumerate(cells):
+            try:
+                int(c)
+            except ValueError:
+                raise DataError(f"{path} line {i + 5}, column '{COLUMNS[j]}': expected a whole number, got {c!r}") from None
+    raise DataError(f"{path}: could not parse the data rows")
+
+
+def read_corrupted_list(path: Path) -> dict[str, dict[str, bool]]:
+    """``{file name (.txt): {sensor: corrupted}}`` from the published corrupted_gyro.csv."""
+    out: dict[str, dict[str, bool]] = {}
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in ["file", *LIST_COLUMNS] if c not in (reader.fieldnames or [])]
+        if missing:
+            raise DataError(f"{path}: missing column '{missing[0]}' (expected file, {', '.join(LIST_COLUMNS)})")
+        for line, row in enumerate(reader, start=2):
+            flags = {}
+            for col, sensor in LIST_COLUMNS.items():
+                v = (row[col] or "").strip()
+                if v not in ("Corrupted", "OK", ""):  # the published list leaves one cell empty: not reported
+                    raise DataError(f"{path} line {line}, column '{col}': expected Corrupted, OK or empty, got {v!r}")
+                if v:
+                    flags[sensor] = v == "Corrupted"
+            out[row["file"].strip()] = flags
+    return out
+
+
+def base_name(path: Path) -> str:
+    name = path.name
+    for suffix in (".xz", ".gz"):
+        if name.endswith(suffix):
+            name = name[: -len(suffix)]
+    return name
+
+
+class HugadbReader(DatasetReader):
+    name = "hugadb"
+    description = "HuGaDB v1 files as published (.txt, .txt.xz, .txt.gz): thigh IMU input, foot-IMU gait events"
+    patterns = ("HuGaDB_v1_*.txt", "HuGaDB_v1_*.txt.xz", "HuGaDB_v1_*.txt.gz")
+    Options = HugadbOptions
+
+    def files(self, path: Path) -> list[Path]:
+        files = super().files(path)
+        if self.options.activities is not None:
+            files = [f for f in files if (m := NAME.match(f.name)) and m["activity"] in self.options.activities]
+        return files
+
+    def _corrupted(self, path: Path) -> tuple[dict[str, dict[str, bool]], Path | None]:
+        if not self.options.use_corrupted_list:
+            return {}, None
+        if self.options.corrupted_list is not None:
+            p = Path(self.options.corrupted_list).expanduser()
+            if not p.is_file():
+                raise DataError(f"corrupted list {p} does not exist (data.options.corrupted_list)")
+            return read_corrupted_list(p), p
+        folder = path if path.is_dir() else path.parent
+        p = folder / "corrupted_gyro.csv"
+        return (read_corrupted_list(p), p) if p.is_file() else ({}, None)
+
+    def read(self, path: Path) -> list[Recording]:
+        listed, _ = self._corrupted(path)
+        recs = []
+        for f in self.files(path):
+            rec = self.read_file(f, listed.get(base_name(f)))
+            if rec is not None:
+                recs.append(rec)
+        return recs
+
+    def read_file(self, f: Path, listed: dict[str, bool] | None = None) -> Recording | None:
+        """One recording of the chosen side, or None when it is excluded (the reason is in ``self.excluded``)."""
+        m = NAME.match(f.name)
+        if m is None:
+            raise DataError(f"{f}: not a HuGaDB v1 file name (HuGaDB_v1_<activity>_<subject>_<nn>.txt[.xz|.gz])")
+        parsed = cached("hugadb", f, PARSER_VERSION, lambda: parse_file(f))
+        data = parsed["data"]
+        side = self.options.side[0]
+        thigh, foot = f"{side}t", f"{side}f"
+        rid = base_name(f).removesuffix(".txt")
+        if listed and (listed.get(thigh) or listed.get(foot)):
+            which = " and ".join(s for s in (thigh, foot) if listed.get(s))
+            self.excluded[rid] = f"excluded: {which} gyroscope listed as corrupted in corrupted_gyro.csv"
+            return None
+        cols = {c: i for i, c in enumerate(COLUMNS)}
+        raw_thigh = data[:, [cols[f"{k}_{thigh}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
+        raw_foot = data[:, [cols[f"{k}_{foot}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
+        faults = find_faults({"thigh": raw_thigh, "foot": raw_foot}, self.options.rate_hz, self.options.faults)
+        act = data[:, cols["act"]].astype(np.int64)
+        unknown = sorted(set(np.unique(act)) - set(ACTIVITIES))
+        if unknown:
+            row = int(np.flatnonzero(act == unknown[0])[0])
+            raise DataError(f"{f} line {row + 5}, column 'act': unknown activity id {unknown[0]} (expected 1-12)")
+        terrain = np.array([TERRAIN_OF_ACTIVITY.get(int(a), "") for a in range(13)])[act]
+        activity = np.array([ACTIVITIES.get(a, "") for a in range(13)])[act]
+
+        def si(raw: np.ndarray) -> np.ndarray:
+            return np.concatenate([raw[:, :3] * ACC_SCALE, raw[:, 3:] * GYRO_SCALE], axis=1).astype(np.float32)
+
+        rec = Recording(
+            rate=self.options.rate_hz, imu=si(raw_thigh), foot_imu=si(raw_foot),
+            labels={"terrain": terrain, "activity": activity}, subject=m["subject"], recording_id=rid, source=str(f),
+        )
+        out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"})
+        if out is None:
+            self.excluded[rid] = "; ".join(faults.exclude)
+        return out
+

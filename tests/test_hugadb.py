@@ -1,0 +1,235 @@
+"""Dataset readers, the HuGaDB reader, sensor faults and gait events from a foot IMU."""
+
+import gzip
+import lzma
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exotask.dataset import choose_format, discover_readers, open_data, read_data
+from exotask.errors import DataError, PluginError
+from exotask.events import ContactSettings, recording_cycles
+from exotask.foot_events import detect
+from exotask_plugins.datasets import hugadb
+from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
+
+SHARED = Path(os.environ.get("EXOTASK_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data" / "hugadb"
+needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason=f"HuGaDB files not found at {SHARED} (set EXOTASK_SHARED)")
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("EXOTASK_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def write_hugadb(path: Path, rows: np.ndarray, acts=(1,), text_rows=None, opener=open):
+    head = ["#Activity\t" + " ".join(hugadb.ACTIVITIES[a] for a in acts), "#ActivityID\t" + " ".join(map(str, acts)),
+            "#Date\t10-26-17-47", "\t".join(COLUMNS)]
+    body = text_rows if text_rows is not None else ["\t".join(str(int(v)) for v in r) for r in rows]
+    with opener(path, "wt") as f:
+        f.write("\n".join(head + body) + "\n")
+    return path
+
+
+def rows_with(n=300, act=1, **channels):
+    """Raw rows: quiet sensors at 1 g along x, with given columns (name → value or array) set."""
+    r = np.zeros((n, len(COLUMNS)), dtype=np.int64)
+    for s in hugadb.SENSORS:
+        r[:, COLUMNS.index(f"acc_{s}_x")] = 16384
+    for name, value in channels.items():
+        r[:, COLUMNS.index(name)] = value
+    noise = np.random.default_rng(0).integers(-20, 20, size=r.shape)
+    noise[:, [COLUMNS.index(c) for c in channels if np.ndim(channels[c]) > 0]] = 0  # given signals stay exact
+    r += noise
+    r[:, COLUMNS.index("act")] = act
+    return r
+
+
+def test_header_columns_units_side_and_activity_mapping(tmp_path):
+    rows = rows_with(acc_lt_x=16384, gyro_lt_z=1638, acc_rt_x=-16384)  # 1638 raw = 100 °/s
+    rows[:100, COLUMNS.index("act")] = 3
+    rows[100:200, COLUMNS.index("act")] = 8
+    write_hugadb(tmp_path / "HuGaDB_v1_various_07_03.txt", rows, acts=(3, 8, 1))
+    (left,) = HugadbReader({"side": "left"}).read(tmp_path)
+    assert (left.subject, left.recording_id, left.rate) == ("07", "HuGaDB_v1_various_07_03", 58.8)
+    np.testing.assert_allclose(left.imu[:, 0], 9.80665, atol=0.02)  # raw/16384 g → m/s²
+    np.testing.assert_allclose(np.median(left.imu[:, 5]), np.deg2rad(1638 / 16.384), rtol=2e-3)  # raw/16.384 °/s → rad/s
+    assert left.foot_imu.shape == (300, 6)
+    assert left.labels["terrain"][0] == "stair_ascent" and left.labels["terrain"][150] == ""  # standing: masked
+    assert left.labels["terrain"][250] == "level_walking" and left.labels["activity"][150] == "standing"
+    (right,) = HugadbReader({"side": "right", "rate_hz": 100}).read(tmp_path)
+    np.testing.assert_allclose(right.imu[:, 0], -9.80665, atol=0.02)
+    assert right.rate == 100
+
+
+@pytest.mark.parametrize("suffix, opener", [(".txt.xz", lzma.open), (".txt.gz", gzip.open)])
+def test_compressed_files_read_the_same(tmp_path, suffix, opener):
+    rows = rows_with()
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_01_00.txt", rows)
+    (plain,) = HugadbReader().read(tmp_path / "HuGaDB_v1_walking_01_00.txt")
+    comp = write_hugadb(tmp_path / f"HuGaDB_v1_walking_01_01{suffix}", rows, opener=opener)
+    (packed,) = HugadbReader().read(comp)
+    np.testing.assert_array_equal(plain.imu, packed.imu)
+
+
+def test_cache_hit_and_invalidation(tmp_path, monkeypatch):
+    f = write_hugadb(tmp_path / "HuGaDB_v1_walking_02_00.txt", rows_with())
+    calls = []
+    real = hugadb.parse_file
+    monkeypatch.setattr(hugadb, "parse_file", lambda p: calls.append(p) or real(p))
+    HugadbReader().read(f)
+    HugadbReader().read(f)
+    assert len(calls) == 1  # the second read came from the cache
+    write_hugadb(f, rows_with(n=280))
+    os.utime(f, ns=(f.stat().st_atime_ns, f.stat().st_mtime_ns + 10**9))
+    (rec,) = HugadbReader().read(f)
+    assert len(calls) == 2 and rec.n_samples == 280
+
+
+def test_listed_corrupted_gyro_is_excluded(tmp_path):
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_03_00.txt", rows_with())
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_03_01.txt", rows_with())
+    (tmp_path / "corrupted_gyro.csv").write_text(
+        "file,right_foot,left_foot,right_shin,left_shin,right_thigh,left_thigh\r\n"
+        "HuGaDB_v1_walking_03_00.txt,OK,OK,OK,OK,OK,Corrupted\r\n"
+        "HuGaDB_v1_walking_03_01.txt,Corrupted,OK,,OK,OK,OK\r\n")
+    recs, reader = open_data(tmp_path, "hugadb")
+    assert [r.recording_id for r in recs] == ["HuGaDB_v1_walking_03_01"]  # right-side faults do not matter for left
+    assert "lt gyroscope listed as corrupted" in reader.excluded["HuGaDB_v1_walking_03_00"]
+    recs_right, reader_r = open_data(tmp_path, "hugadb", {"side": "right"})
+    assert "rf gyroscope listed as corrupted" in reader_r.excluded["HuGaDB_v1_walking_03_01"]
+
+
+def test_clipped_and_flat_channels_are_found_from_the_signal(tmp_path):
+    gyro = np.random.default_rng(1).integers(-3000, 3000, 600)
+    gyro[200:212] = 32767  # a gyro pinned at the rail for 12 samples
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_04_00.txt", rows_with(n=600, gyro_lt_y=gyro))
+    (rec,) = HugadbReader().read(tmp_path)
+    assert not rec.input_valid[200:212].any() and rec.input_valid[:150].all()
+    assert any("gyro_y: gyro at rail, 12 samples" in n for n in rec.notes)
+    dead = write_hugadb(tmp_path / "HuGaDB_v1_walking_04_01.txt", rows_with(n=600, gyro_lf_x=np.full(600, 17)))
+    reader = HugadbReader()
+    assert reader.read(dead) == []
+    assert "foot gyro_x is dead" in reader.excluded["HuGaDB_v1_walking_04_01"]
+    railed = np.where(np.arange(600) % 5 == 0, -32768, gyro)  # 20 % at the rail: an amplified gyroscope
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_04_02.txt", rows_with(n=600, gyro_lt_x=railed))
+    reader = HugadbReader()
+    reader.read(tmp_path / "HuGaDB_v1_walking_04_02.txt")
+    assert "thigh gyro_x at the rails in" in reader.excluded["HuGaDB_v1_walking_04_02"]
+
+
+@pytest.mark.parametrize("lines, message", [
+    (None, "empty file"),
+    (["1\t2"], "line 5: truncated row: expected 39 cells, got 2"),
+    (["\t".join(["0"] * 38)] * 2, "line 5: wrong number of cells: expected 39 cells, got 38"),
+    (["\t".join(["0"] * 20 + ["x"] + ["0"] * 18)], "line 5, column 'acc_lf_z': expected a whole number, got 'x'"),
+])
+def test_bad_files_give_one_line_errors(tmp_path, lines, message):
+    f = tmp_path / "HuGaDB_v1_walking_05_00.txt"
+    if lines is None:
+        f.write_text("")
+    else:
+        good = ["\t".join(map(str, r)) for r in rows_with(n=3)]
+        write_hugadb(f, None, text_rows=good + lines if "truncated" in message else lines)
+    with pytest.raises(DataError) as exc:
+        HugadbReader().read(f)
+    assert str(f) in str(exc.value) and message.replace("line 5", "line 8" if "truncated" in message else "line 5") in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_wrong_header_columns(tmp_path):
+    f = tmp_path / "HuGaDB_v1_walking_05_01.txt"
+    f.write_text("#Activity\twalking\n#ActivityID\t1\n#Date\tx\n" + "\t".join(COLUMNS[:-1]) + "\n")
+    with pytest.raises(DataError, match="line 4: expected the 39 HuGaDB columns, got 38"):
+        HugadbReader().read(f)
+
+
+def test_reader_registry_formats_and_errors(tmp_path, plugin_path):
+    reg = discover_readers()
+    assert {"csv", "hugadb"} <= set(reg.names())
+    assert reg.get("hugadb").distribution == "exotask"
+    with pytest.raises(PluginError, match="unknown data format 'hugdb'.*did you mean hugadb"):
+        read_data(tmp_path, "hugdb")
+    with pytest.raises(DataError, match="no recordings of a known format; formats: csv"):
+        choose_format(tmp_path, reg)
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_06_00.txt", rows_with())
+    (tmp_path / "corrupted_gyro.csv").write_text("file,right_foot\n")  # a CSV that is not a recording
+    assert choose_format(tmp_path, reg) == "hugadb"
+    (tmp_path / "rec.csv").write_text("# rate_hz: 50\nacc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n" + "0,0,9.8,0,0,0\n" * 100)
+    with pytest.raises(DataError, match=r"ambiguous folder.*csv \(1 files\), hugadb \(1 files\); pass --format"):
+        choose_format(tmp_path, reg)
+    plugin_path("reader")
+    sub = tmp_path / "npz" / "P1"
+    sub.mkdir(parents=True)
+    np.savez(sub / "walk.imu.npz", rate=100.0, imu=np.zeros((300, 6)), contact=np.zeros(300, dtype=np.int8))
+    recs, fmt = read_data(tmp_path / "npz")
+    assert fmt == "demo_npz" and recs[0].subject == "P1"
+
+
+def test_folder_without_readable_recordings(tmp_path):
+    f = write_hugadb(tmp_path / "HuGaDB_v1_walking_09_00.txt", rows_with())
+    (tmp_path / "corrupted_gyro.csv").write_text(
+        "file,right_foot,left_foot,right_shin,left_shin,right_thigh,left_thigh\nHuGaDB_v1_walking_09_00.txt,OK,Corrupted,OK,OK,OK,OK\n")
+    with pytest.raises(DataError, match="no readable hugadb recordings.*all 1 were excluded"):
+        read_data(f.parent, "hugadb")
+
+
+def synthetic_foot(rate: float, seed: int = 0):
+    """A foot IMU walking at ~1.1 s strides with known events, in a random mounting orientation.
+
+    The sagittal rate per stride: still stance (0) → push-off trough (−6 rad/s) → mid-swing peak (+6) →
+    strike trough (−3) → still. Foot-off is where the rate recovers to 70 % of the push-off trough and
+    foot-strike where it falls to 60 % of the strike trough: the events are known by construction.
+    """
+    rng = np.random.default_rng(seed)
+    fo_true, fs_true, knots_t, knots_v = [], [], [], []
+    t = 0.5
+    for _ in range(12):
+        stride = 1.1 * (1 + 0.03 * rng.standard_normal())
+        tr = t + 0.6 * stride  # push-off trough
+        fo = tr + 0.1 * (0.3 * 6) / 12  # 70 % recovery on the rising line −6 → +6 over 0.1 s
+        pk, st = tr + 0.2, tr + 0.38
+        fs = st - 0.06 + 0.06 * 0.6  # falling line 0 → −3 over 0.06 s: its 60 % point
+        knots_t += [tr - 0.12, tr, tr + 0.1, pk, st - 0.06, st, st + 0.1]
+        knots_v += [0, -6, 6, 6, 0, -3, 0]
+        fo_true.append(fo), fs_true.append(fs)
+        t += stride
+    n = int((t + 0.5) * rate)
+    time = np.arange(n) / rate
+    w = np.interp(time, knots_t, knots_v)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))  # random mounting
+    gyro = np.stack([np.zeros(n), np.zeros(n), w], axis=1) @ q.T + rng.normal(0, 0.02, (n, 3))
+    acc = np.tile(q @ np.array([0, 9.81, 0]), (n, 1)) + rng.normal(0, 0.05, (n, 3))
+    return acc, gyro, np.array(fo_true) * rate, np.array(fs_true) * rate
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_foot_imu_events_at_known_times_any_orientation(rate):
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=int(rate))
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_off.size == fo.size and ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_off, fo, atol=0.02 * rate)  # within 20 ms
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # within 30 ms (the strike is low-passed)
+    mirrored = detect(acc, -gyro, rate)  # the sign comes from the swing, not the mounting
+    np.testing.assert_allclose(mirrored.foot_off, ev.foot_off)
+
+
+@needs_shared
+def test_real_hugadb_files_units_faults_and_events():
+    recs, reader = open_data(SHARED, "hugadb", {"activities": ["walking", "standing", "running"]})
+    by_id = {r.recording_id: r for r in recs}
+    walk, stand = by_id["HuGaDB_v1_walking_01_00"], by_id["HuGaDB_v1_standing_01_00"]
+    assert 9.3 < np.median(np.linalg.norm(stand.imu[:, :3], axis=1)) < 10.3  # standing: about 1 g in m/s²
+    assert np.abs(np.median(stand.imu[:, 3:], axis=0)).max() < 0.2  # rad/s, not raw counts
+    import csv
+
+    listed = [row["file"].removesuffix(".txt") for row in csv.DictReader(open(SHARED / "corrupted_gyro.csv"))
+              if "Corrupted" in (row["left_thigh"].strip(), row["left_foot"].strip())
+              and row["file"].split("_")[2] in ("walking", "standing", "running")]
+    assert listed and all(f not in by_id and "listed as corrupted" in reader.excluded[f] for f in listed)
+    cycles = recording_cycles(walk, ContactSettings())
+    stance = (cycles.end - cycles.strike) / (cycles.end - cycles.start)
+    assert len(cycles) > 10 and 0.55 < np.median(stance) < 0.68
+    assert any("listed as corrupted" in why for why in reader.excluded.values())
