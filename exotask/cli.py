@@ -39,6 +39,13 @@ def _say(message: str) -> None:
     out_console.print(message, highlight=False, soft_wrap=True, markup=False)
 
 
+def _report_run(result, protocol: str) -> None:
+    """The last lines of a training command: test metrics with the split named, and the run folder."""
+    test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
+    _say(f"Test ({protocol}): {test}")
+    _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
+
+
 def _progress() -> bool:
     return sys.stderr.isatty()
 
@@ -216,9 +223,7 @@ def fit_cmd(
         _fail(str(exc))
     except KeyboardInterrupt:
         _fail("interrupted; nothing was written", 130)
-    test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
-    _say(f"Test ({result.metrics['split']['kind']} split): {test}")
-    _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
+    _report_run(result, f"{result.metrics['split']['kind']} split")
 
 
 @app.command("transfer")
@@ -280,9 +285,7 @@ def transfer_cmd(
         _fail(str(exc))
     except KeyboardInterrupt:
         _fail("interrupted; nothing was written", 130)
-    test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
-    _say(f"Test ({result.metrics['protocol']['description']}): {test}")
-    _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
+    _report_run(result, result.metrics["protocol"]["description"])
 
 
 @app.command("evaluate")
