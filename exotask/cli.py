@@ -342,6 +342,7 @@ def data_efficiency_cmd(
     seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
     models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
                                          " (Model 2), mlp (Model 3), and the diagnostics finetuned, pretrained_bn"),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs (each model's training)"),
 ) -> None:
     """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
     terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
@@ -359,6 +360,8 @@ def data_efficiency_cmd(
                 raw["experiment"][key] = value
         if models is not None:
             raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
+        if epochs is not None:
+            raw["transfer"]["epochs"] = epochs
         cfg = parse_config(raw, "command-line options")
         results = data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
     except ExotaskError as exc:
@@ -367,6 +370,39 @@ def data_efficiency_cmd(
         _fail(f"interrupted; finished runs are kept in {out}, rerun the same command to resume", 130)
     _say((out / "results.md").read_text())
     _say(f"Results: {out}/results.json, results.md and PNG figures")
+
+
+@experiment_app.command("gait-phase")
+def gait_phase_cmd(
+    config: Path = typer.Option(Path("configs/hugadb_gpr_experiment.yaml"), "--config", help="fit config of each run"),
+    data: Optional[str] = typer.Option(None, "--data", help="recordings; default: the config's"),
+    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader; default: the config's or from the files"),
+    splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
+    seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
+    folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests fold i mod N)"),
+    out: Path = typer.Option(Path("results/gait-phase"), "--out", help="results folder (rerun to resume)"),
+) -> None:
+    """Gait-phase RMSE, mean ± std over runs, per split (random 9:1 over windows, by recording, by subject) and
+    per terrain: results.json and results.md."""
+    from .config import load_config, parse_config
+    from .experiments import gait_phase
+
+    try:
+        raw = load_config(config).model_dump(mode="json")
+        if data is not None:
+            raw["data"]["path"] = data
+        if data_format is not None:
+            raw["data"]["format"] = data_format
+        kinds = [k.strip() for k in splits.split(",") if k.strip()]
+        bad = [k for k in kinds if k not in ("random", "recording", "subject")]
+        if bad:
+            _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
+        results = gait_phase(parse_config(raw, "command-line options"), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
+    except ExotaskError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        _fail(f"interrupted; finished runs are kept in {out}, rerun the same command to resume", 130)
+    _say((out / "results.md").read_text())
 
 
 def main() -> None:

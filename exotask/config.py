@@ -27,6 +27,8 @@ class DataSettings(_Strict):
     format: str | None = Field(default=None, description="dataset reader (csv, hugadb, ...); null = chosen from the files")
     options: dict[str, Any] = Field(default_factory=dict, description="the reader's options (e.g. hugadb: side, rate_hz)")
     synth: SynthSettings = Field(default_factory=SynthSettings, description="the synthetic set used when path is null")
+    subjects: list[str] | None = Field(default=None, description="use only these subjects' recordings")
+    exclude_subjects: list[str] = Field(default_factory=list, description="leave these subjects' recordings out")
 
 
 class TaskSettings(_Strict):
@@ -41,6 +43,9 @@ class SplitSettings(_Strict):
     )
     test_fraction: float = Field(default=0.1, gt=0, lt=1)
     val_fraction: float = Field(default=0.1, ge=0, lt=1, description="of what remains after the test part")
+    folds: int | None = Field(default=None, ge=2, description="recording/subject splits: partition the groups into"
+                              " this many folds and test on fold `fold` (leave-groups-out cross-validation)")
+    fold: int = Field(default=0, ge=0)
 
 
 class TrainSettings(_Strict):
@@ -74,6 +79,8 @@ class ExperimentSettings(_Strict):
     pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
     pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
     curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
+    pretrain_exclude_subjects: list[str] = Field(default_factory=list, description="subjects kept out of GPR"
+                                                 " pretraining (so Model 1's backbone never saw them)")
     models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp"]] = Field(
         default=["pretrained", "scratch", "mlp"], min_length=1,
         description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are diagnostics")

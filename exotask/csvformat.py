@@ -19,6 +19,7 @@ from typing import Iterable
 import numpy as np
 
 from .errors import DataError
+from .gaps import regrid
 from .recording import IMU_CHANNELS, Recording
 
 FSR_COLUMNS = ("fsr_heel", "fsr_toe")
@@ -106,12 +107,39 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
             raise DataError(f"{path} line {first + j}, column 'contact': expected 0 or 1, got {cols['contact'][j]!r}")
         contact = contact.astype(np.int8)
     labels = {h[len(LABEL_PREFIX):]: np.array(v, dtype=str) for h, v in cols.items() if h.startswith(LABEL_PREFIX)}
+    notes: tuple[str, ...] = ()
+    valid = None
+    if "time" in cols and len(cols["time"]) > 1:
+        t = np.array(cols["time"], dtype=np.float64)
+        counter = np.round((t - t[0]) * rate).astype(np.int64)
+        if counter[-1] + 1 != counter.size:  # lost samples: put everything on the uniform grid
+            imu, fsr, contact, labels, valid, notes = _fill_gaps(counter, rate, imu, fsr, contact, labels, path)
     rid = meta.get("recording") or path.stem
     subject = meta.get("subject") or (path.parent.name if root is not None and path.parent != root else rid)
     return Recording(
         rate=rate, imu=imu.astype(np.float32), fsr=fsr, contact=contact, labels=labels,
-        subject=subject, recording_id=rid, source=str(path),
+        subject=subject, recording_id=rid, source=str(path), input_valid=valid, contact_valid=valid, notes=notes,
     )
+
+
+#: gaps up to this long are filled by interpolation; longer ones are filled too but masked
+MAX_FILL_S = 0.2
+
+
+def _fill_gaps(counter, rate, imu, fsr, contact, labels, path):
+    """Lost samples (gaps in the time column): interpolate short gaps, mask long ones (never shift time)."""
+    numeric = [imu] + ([fsr] if fsr is not None else []) + ([contact[:, None].astype(float)] if contact is not None else [])
+    values, report = regrid(counter, np.concatenate(numeric, axis=1), int(round(MAX_FILL_S * rate)), str(path))
+    imu_g = values[:, :6]
+    k = 6
+    fsr_g = None
+    if fsr is not None:
+        fsr_g, k = values[:, k : k + 2].astype(np.float32), k + 2
+    contact_g = np.round(values[:, k]).astype(np.int8) if contact is not None else None
+    nearest = np.searchsorted(counter, np.arange(values.shape[0]), side="right") - 1  # last real sample
+    labels_g = {name: v[nearest] for name, v in labels.items()}
+    note = f"{path.name}: {report.note(rate)}"
+    return imu_g, fsr_g, contact_g, labels_g, ~report.too_long, (note,)
 
 
 def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: int) -> float:
@@ -138,12 +166,14 @@ def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: i
         j = int(back[0]) + 1
         raise DataError(f"{path} line {first + j}, column 'time': time must increase, got {cols['time'][j]} after {cols['time'][j - 1]}")
     med = float(np.median(dt))
-    off = np.flatnonzero(np.abs(dt / med - 1) > RATE_TOLERANCE)
+    steps = dt / med
+    # lost samples show as intervals of (about) whole multiples of the median; anything else is not uniform
+    off = np.flatnonzero((np.abs(steps - np.round(steps)) > RATE_TOLERANCE * np.round(steps).clip(1)) | (steps < 0.5))
     if off.size:
         j = int(off[0]) + 1
         raise DataError(
             f"{path} line {first + j}, column 'time': sampling is not uniform (interval {dt[j - 1]:.6g} s, "
-            f"median {med:.6g} s); resample the recording or fill the gap first"
+            f"median {med:.6g} s); resample the recording first"
         )
     rate = 1.0 / med
     if declared is not None and abs(rate / declared - 1) > RATE_TOLERANCE:

@@ -128,14 +128,20 @@ class WindowSet:
         subj = np.array([r.subject for r in self.recordings])
         return subj[self.end_recording]
 
+    def label_at_ends(self, label: str, end_positions: np.ndarray) -> np.ndarray:
+        """The recordings' per-sample ``label`` (e.g. terrain; "" where unknown or absent) at the given ends."""
+        column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in self.recordings])
+        return column[self.ends[np.asarray(end_positions, dtype=np.int64)]]
+
     def windows_of(self, end_positions: np.ndarray) -> np.ndarray:
         """Window indices of every copy of the given end positions."""
         end_positions = np.asarray(end_positions, dtype=np.int64)
         return (end_positions[:, None] * self.n_copies + np.arange(self.n_copies)).ravel()
 
-    def split(self, kind: str, test_fraction: float, val_fraction: float, seed: int) -> Split:
+    def split(self, kind: str, test_fraction: float, val_fraction: float, seed: int,
+              folds: int | None = None, fold: int = 0) -> Split:
         return make_split(kind, self.ends.size, self.end_recording, self.subjects_of_ends,
-                          test_fraction, val_fraction, seed)
+                          test_fraction, val_fraction, seed, folds, fold)
 
     def batch(self, windows: np.ndarray) -> dict:
         """Inputs ``x`` (B, 6, length) and per-task ``target``/``valid`` for window indices ``windows``."""

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ValidationError
 from .errors import ConfigError, DataError
 from .recording import Recording
 from .registry import PluginRegistry, discover_group
-from .task import NoOptions
+from .options import NoOptions
 
 DATASETS_GROUP = "exotask.datasets"
 

@@ -173,6 +173,9 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say) -> Path:
     raw["train"]["epochs"] = config.experiment.pretrain_epochs
     raw["pipeline"]["stride"] = config.experiment.pretrain_stride
     raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
+    if config.experiment.pretrain_exclude_subjects:  # pretrain on everyone else, not on the TC subjects
+        raw["data"]["subjects"] = None
+    raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | set(config.experiment.pretrain_exclude_subjects))
     fit(ExotaskConfig.model_validate(raw), ["gait_phase"], out, progress=False, say=say)
     return ckpt
 
@@ -274,3 +277,59 @@ def _figures(out: Path, runs, models, cycles, names) -> None:
         fig.tight_layout()
         fig.savefig(out / "data_efficiency.png", dpi=110)
         plt.close(fig)
+
+
+def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[int], folds: int,
+               say: Say = print) -> dict[str, Any]:
+    """Gait-phase RMSE over seeds for each split kind: ``random`` (the paper's 9:1 over windows), ``recording``
+    and ``subject`` (leave-subjects-out: seed i tests fold i mod ``folds`` of a fixed partition of the
+    subjects). Every run is a full ``fit`` run folder under ``out/<split>/seed<i>``; finished runs are reused."""
+    quiet_lightning()
+    out.mkdir(parents=True, exist_ok=True)
+    runs: list[dict[str, Any]] = []
+    for kind in splits:
+        for i, seed in enumerate(seeds):
+            run_dir = out / kind / f"seed{seed}"
+            if not (run_dir / "metrics.json").is_file():
+                raw = config.model_dump(mode="json")
+                raw["seed"] = seed
+                raw["split"]["kind"] = kind
+                raw["split"]["folds"] = folds if kind != "random" else None
+                raw["split"]["fold"] = i % folds if kind != "random" else 0
+                if run_dir.exists():  # an interrupted run leaves no metrics: start it again
+                    import shutil
+
+                    shutil.rmtree(run_dir)
+                fit(ExotaskConfig.model_validate(raw), ["gait_phase"], run_dir, say=lambda m: None)
+            m = json.loads((run_dir / "metrics.json").read_text())
+            row = {"split": kind, "seed": seed, "rmse": m["test"]["gait_phase/rmse"],
+                   "by_terrain": {t: v.get("gait_phase/rmse") for t, v in m.get("test_by_terrain", {}).items()},
+                   "test_subjects": m.get("test_subjects", []), "test_windows": m["windows"]["test"]}
+            runs.append(row)
+            say(f"[{kind}, seed {seed}] test RMSE {row['rmse']:.3f} % (test subjects {', '.join(row['test_subjects'])})")
+    terrains = sorted({t for r in runs for t in r["by_terrain"]})
+    summary: dict[str, Any] = {}
+    for kind in splits:
+        sel = [r for r in runs if r["split"] == kind]
+        mean, std = _mean_std([r["rmse"] for r in sel])
+        entry = {"rmse": {"mean": mean, "std": std}, "runs": len(sel), "by_terrain": {}}
+        for t in terrains:
+            vals = [r["by_terrain"][t] for r in sel if r["by_terrain"].get(t) is not None]
+            if vals:
+                tm, ts = _mean_std(vals)
+                entry["by_terrain"][t] = {"mean": tm, "std": ts}
+        summary[kind] = entry
+    results = {"summary": summary, "runs": runs, "folds": folds, "seeds": seeds,
+               "pipeline": config.pipeline.model_dump(mode="json"), "epochs": config.train.epochs}
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
+    lines = ["# Gait phase: test RMSE (% of the gait cycle, circular)", "",
+             f"{len(seeds)} runs per split (seeds {', '.join(map(str, seeds))}); {config.train.epochs} epochs; a window"
+             f" every {config.pipeline.stride} samples; subject and recording splits test fold (run mod {folds}) of"
+             f" {folds}.", "",
+             "| split | all terrains | " + " | ".join(terrains) + " |", "|---|---|" + "---|" * len(terrains)]
+    for kind, e in summary.items():
+        cells = [f"{e['by_terrain'][t]['mean']:.2f} ± {e['by_terrain'][t]['std']:.2f}" if t in e["by_terrain"] else "-"
+                 for t in terrains]
+        lines.append(f"| {kind} | {e['rmse']['mean']:.2f} ± {e['rmse']['std']:.2f} | " + " | ".join(cells) + " |")
+    atomic_write_text(out / "results.md", "\n".join(lines) + "\n")
+    return results

@@ -15,7 +15,8 @@ from importlib.metadata import EntryPoint, entry_points
 from typing import Any, Callable
 
 from .errors import PluginError
-from .task import ENTRY_POINT_GROUP, Task, contract_violations
+
+ENTRY_POINT_GROUP = "exotask.tasks"  # the task contract (exotask.task) imports torch; only discover() loads it
 
 #: Comma-separated plugin names to ignore (like ``pytest -p no:NAME``), e.g. a broken third-party plugin.
 DISABLE_ENV = "EXOTASK_DISABLE_PLUGINS"
@@ -39,7 +40,7 @@ class PluginEntry:
         return self.cls is not None and self.error is None
 
     @property
-    def task_class(self) -> type[Task] | None:
+    def task_class(self) -> Any:
         return self.cls
 
 
@@ -132,4 +133,6 @@ def discover_group(group: str, kind: str, check: Callable[[Any, str], list[str]]
 
 def discover(group: str = ENTRY_POINT_GROUP) -> PluginRegistry:
     """The task plugins (entry-point group ``exotask.tasks``)."""
+    from .task import contract_violations
+
     return discover_group(group, "task", contract_violations)

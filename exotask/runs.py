@@ -52,28 +52,44 @@ def load_recordings(data: DataSettings) -> tuple[list[Recording], dict[str, Any]
     """The recordings a data setting names, and a plain description of them for the checkpoint."""
     if data.path is None:
         recs = generate(data.synth)
-        return recs, {"kind": "synthetic", "synth": data.synth.model_dump(mode="json")}
-    from .dataset import read_data
+        desc: dict[str, Any] = {"kind": "synthetic", "synth": data.synth.model_dump(mode="json")}
+    else:
+        from .dataset import read_data
 
-    path = Path(data.path).expanduser()
-    recs, fmt = read_data(path, data.format, data.options)
-    return recs, {"kind": "path", "path": str(path.resolve()), "format": fmt, "options": dict(data.options),
-                  "recordings": len(recs)}
+        path = Path(data.path).expanduser()
+        recs, fmt = read_data(path, data.format, data.options)
+        desc = {"kind": "path", "path": str(path.resolve()), "format": fmt, "options": dict(data.options)}
+    if data.subjects is not None or data.exclude_subjects:
+        keep = [r for r in recs if (data.subjects is None or r.subject in data.subjects)
+                and r.subject not in data.exclude_subjects]
+        if not keep:
+            have = sorted({r.subject for r in recs})
+            raise DataError(f"no recordings left after the subject filter; subjects in the data: {', '.join(have)}")
+        recs = keep
+        desc.update(subjects=data.subjects, exclude_subjects=list(data.exclude_subjects))
+    desc["recordings"] = len(recs)
+    return recs, desc
 
 
 def recordings_from_desc(desc: dict[str, Any]) -> list[Recording]:
     """The recordings a checkpoint's data description names (synthetic settings or a path)."""
+    filters = {"subjects": desc.get("subjects"), "exclude_subjects": desc.get("exclude_subjects", [])}
     if desc["kind"] == "synthetic":
-        return load_recordings(DataSettings(synth=desc["synth"]))[0]
-    return load_recordings(DataSettings(path=desc["path"], format=desc.get("format"), options=desc.get("options", {})))[0]
+        return load_recordings(DataSettings(synth=desc["synth"], **filters))[0]
+    return load_recordings(DataSettings(path=desc["path"], format=desc.get("format"), options=desc.get("options", {}),
+                                        **filters))[0]
 
 
 def describe_data(desc: dict[str, Any]) -> str:
+    who = ""
+    if desc.get("subjects") is not None or desc.get("exclude_subjects"):
+        who = (f", subjects {', '.join(desc['subjects'])}" if desc.get("subjects") is not None
+               else f", without subjects {', '.join(desc['exclude_subjects'])}")
     if desc["kind"] == "synthetic":
         s = desc["synth"]
         return (f"built-in synthetic data ({s['subjects']} subjects × {len(s['terrains'])} terrains × "
-                f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']})")
-    return f"{desc['recordings']} {desc.get('format', 'csv')} recordings from {desc['path']}"
+                f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']}){who}")
+    return f"{desc['recordings']} {desc.get('format', 'csv')} recordings from {desc['path']}{who}"
 
 
 def resolve_tasks(config: ExotaskConfig, names: Sequence[str], registry: TaskRegistry):
@@ -154,7 +170,10 @@ def _json_metrics(results: dict[str, float], prefix: str) -> dict[str, float]:
 
 def split_record(config: ExotaskConfig) -> dict[str, Any]:
     s = config.split
-    return {"kind": s.kind, "seed": config.seed, "test_fraction": s.test_fraction, "val_fraction": s.val_fraction}
+    rec = {"kind": s.kind, "seed": config.seed, "test_fraction": s.test_fraction, "val_fraction": s.val_fraction}
+    if s.folds is not None and s.kind != "random":
+        rec.update(folds=s.folds, fold=s.fold)
+    return rec
 
 
 def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False,
@@ -171,8 +190,10 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         say(f"Data: {describe_data(data_desc)}")
     windows = WindowSet(recordings, tasks, config.pipeline)
     _report_labels(windows, say)
-    split = windows.split(config.split.kind, config.split.test_fraction, config.split.val_fraction, config.seed)
-    say(f"Split '{split.kind}' (seed {config.seed}): {split.train.size} / {split.val.size} / {split.test.size}"
+    split = windows.split(config.split.kind, config.split.test_fraction, config.split.val_fraction, config.seed,
+                          config.split.folds if config.split.kind != "random" else None, config.split.fold)
+    fold = f", fold {config.split.fold + 1}/{config.split.folds}" if split.kind != "random" and config.split.folds else ""
+    say(f"Split '{split.kind}' (seed {config.seed}{fold}): {split.train.size} / {split.val.size} / {split.test.size}"
         f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
@@ -193,7 +214,9 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
             "split": split_record(config),
             "data": data_desc,
             "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
+            "test_subjects": sorted(set(windows.subjects_of_ends[split.test].tolist())),
             "test": _json_metrics(results, "test/"),
+            "test_by_terrain": metrics_by_label(module, windows, split.test),
             "matrices": _test_matrices(module),
         }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
@@ -204,6 +227,35 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return RunResult(out, metrics, time.perf_counter() - start)
+
+
+def metrics_by_label(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray, label: str = "terrain",
+                     batch_size: int = 512) -> dict[str, dict[str, float]]:
+    """Each task's scalar test metrics per value of a recording label (e.g. per terrain), on the given ends."""
+    groups = windows.label_at_ends(label, end_positions)
+    out: dict[str, dict[str, float]] = {}
+    module.eval()
+    for g in sorted(set(groups) - {""}):
+        idx = windows.windows_of(np.asarray(end_positions)[groups == g])
+        metrics = {n: dict(windows.tasks[n].metrics()) for n in windows.tasks}
+        with torch.no_grad():
+            for i in range(0, idx.size, batch_size):
+                b = windows.batch(idx[i : i + batch_size])
+                outputs = module(b["x"], list(windows.tasks))
+                for n, ms in metrics.items():
+                    v = b["valid"][n]
+                    if v.any():
+                        for m in ms.values():
+                            m.update(outputs[n][v], b["target"][n][v])
+        row: dict[str, float] = {"windows": int(idx.size)}
+        for n, ms in metrics.items():
+            for k, m in ms.items():
+                if getattr(m, "_update_count", 0):
+                    value = m.compute()
+                    if value.numel() == 1:
+                        row[f"{n}/{k}"] = float(value)
+        out[str(g)] = row
+    return out
 
 
 def _test_matrices(module: MultiTaskModule) -> dict[str, list]:
@@ -268,7 +320,8 @@ def _test_ends(windows: WindowSet, split: dict[str, Any], task: Task | None, nam
         from .fewshot import fewshot_split
 
         return fewshot_split(windows, name, list(task.class_names() or []), split)[0].test
-    return windows.split(split["kind"], split["test_fraction"], split["val_fraction"], split["seed"]).test
+    return windows.split(split["kind"], split["test_fraction"], split["val_fraction"], split["seed"],
+                         split.get("folds"), split.get("fold", 0)).test
 
 
 def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print,
@@ -315,7 +368,7 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
         out = trainer.test(module, loader, verbose=False)[0]
         results.update(_json_metrics({k: v for k, v in out.items() if k.split("/")[1] in names}, "test/"))
         parts.append({"tasks": names, "data": desc, "split": split, "windows": int(ends.size * windows.n_copies),
-                      "matrices": _test_matrices(module)})
+                      "matrices": _test_matrices(module), "test_by_terrain": metrics_by_label(module, windows, ends)})
     if not parts:
         raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
                         + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))

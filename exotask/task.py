@@ -13,13 +13,14 @@ from typing import Any, ClassVar, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel
 from torch import nn
 from torchmetrics import Metric
 
+from .options import NoOptions  # noqa: F401  (re-exported: part of the plugin API)
 from .recording import Recording
 
-ENTRY_POINT_GROUP = "exotask.tasks"
+from .registry import ENTRY_POINT_GROUP  # noqa: E402,F401  (one definition, in the registry)
 
 
 class TaskLabels(NamedTuple):
@@ -32,12 +33,6 @@ class TaskLabels(NamedTuple):
 
     target: np.ndarray
     valid: np.ndarray
-
-
-class NoOptions(BaseModel):
-    """Options of a task that has none."""
-
-    model_config = ConfigDict(extra="forbid")
 
 
 class Task(ABC):

@@ -47,7 +47,7 @@ def test_rate_from_header_without_time_column(tmp_path):
     (lambda L: L[:4] + [L[2]] + L[5:], "line 5, column 'time': time must increase"),
     (lambda L: L[:7] + [L[7] + ",1"] + L[8:], "line 8: expected 9 cells"),
     (lambda L: L[:1], "no data rows"),
-    (lambda L: L[:21] + rows(20, start=1.0), "line 22, column 'time': sampling is not uniform"),
+    (lambda L: L[:21] + rows(20, start=0.41), "line 22, column 'time': sampling is not uniform"),
 ])
 def test_malformed_csv_gives_one_line_error_naming_file_line_and_column(tmp_path, mutate, message):
     lines = mutate([HEADER] + rows(100))
@@ -76,3 +76,24 @@ def test_task_without_its_required_input_is_reported(tmp_path):
     rec = read_recording(write(tmp_path, lines))
     with pytest.raises(DataError, match="task 'gait_phase' has no labelled samples.*no recording provides contact"):
         WindowSet([rec], {"gait_phase": GaitPhaseTask()}, PipelineSettings())
+
+
+def test_lost_samples_are_filled_or_masked_and_reported(tmp_path):
+    lines = [HEADER + ",label_terrain"] + [r + ",level_walking" for r in rows(100)]
+    short = lines[:41] + lines[44:]  # 3 samples (60 ms) lost: interpolated
+    rec = read_recording(write(tmp_path, short, "short.csv"))
+    assert rec.n_samples == 100 and rec.input_valid.all()
+    np.testing.assert_allclose(rec.imu[40:43, 2], 9.8, atol=1e-5)
+    assert "3 lost samples" in rec.notes[0] and "0 gap(s) longer" in rec.notes[0]
+    long = lines[:31] + lines[61:]  # 30 samples (0.6 s) lost: masked, time axis kept
+    rec = read_recording(write(tmp_path, long, "long.csv"))
+    assert rec.n_samples == 100
+    assert not rec.input_valid[30:60].any() and rec.input_valid[:30].all() and rec.input_valid[60:].all()
+    assert "1 gap(s) longer than the fill limit masked" in rec.notes[0]
+    assert rec.labels["terrain"][45] == "level_walking"
+    longer = [HEADER] + rows(400)
+    rec = read_recording(write(tmp_path, longer[:201] + longer[231:], "longer.csv"))
+    ws = WindowSet([rec], {"gait_phase": GaitPhaseTask()}, PipelineSettings(window_seconds=[0.3]))
+    span = int(ws.spans.max())
+    assert ws.ends.size > 0
+    assert not ((ws.ends >= 200) & (ws.ends - span + 1 < 230)).any()  # no window touches the masked gap

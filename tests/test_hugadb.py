@@ -233,3 +233,30 @@ def test_real_hugadb_files_units_faults_and_events():
     stance = (cycles.end - cycles.strike) / (cycles.end - cycles.start)
     assert len(cycles) > 10 and 0.55 < np.median(stance) < 0.68
     assert any("listed as corrupted" in why for why in reader.excluded.values())
+
+
+@needs_shared
+def test_evaluate_a_checkpoint_on_any_folder_of_hugadb_files(tmp_path):
+    import json
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from exotask.cli import app
+
+    from .conftest import tiny_config
+
+    run = CliRunner().invoke(app, ["fit", "--tasks", "gait_phase", "--config", str(tiny_config(tmp_path)),
+                                   "--epochs", "1", "--out", str(tmp_path / "run")])
+    assert run.exit_code == 0, run.output
+    folder = tmp_path / "some-hugadb"
+    folder.mkdir()
+    for name in ("HuGaDB_v1_walking_01_00.txt.xz", "HuGaDB_v1_walking_02_01.txt.xz"):
+        shutil.copy(SHARED / name, folder / name)
+    res = CliRunner().invoke(app, ["evaluate", "--ckpt", str(tmp_path / "run" / "model.ckpt"), "--data", str(folder),
+                                   "--out", str(tmp_path / "eval.json")])
+    assert res.exit_code == 0, res.output
+    out = json.loads((tmp_path / "eval.json").read_text())
+    assert out["parts"][0]["data"]["format"] == "auto" and out["parts"][0]["windows"] > 1000
+    assert 0 < out["test"]["gait_phase/rmse"] < 50
+    assert "level_walking" in out["parts"][0]["test_by_terrain"]

@@ -73,3 +73,51 @@ def test_synthetic_set_is_deterministic_and_physical():
         assert 0.55 < np.median(stance) < 0.7, rec.recording_id
         cadence = 120 * rec.rate / np.median(cyc.end - cyc.start)
         assert abs(cadence - float(rec.recording_id.rsplit("_", 1)[1])) < 5
+
+
+def test_leave_subjects_out_folds_partition_the_subjects():
+    recs = generate(SynthSettings(subjects=5, terrains=["level_walking"], cadences=[100], seconds=6, seed=2))
+    ws = WindowSet(recs, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=6))
+    subjects = ws.subjects_of_ends
+    tested = []
+    for fold in range(3):
+        s = ws.split("subject", 0.1, 0.1, seed=fold, folds=3, fold=fold)
+        test_subj = set(subjects[s.test])
+        assert not test_subj & set(subjects[s.train]) and not test_subj & set(subjects[s.val])
+        tested += sorted(test_subj)
+    assert sorted(tested) == sorted(set(subjects))  # every subject is tested exactly once over the folds
+    with pytest.raises(DataError, match="6 folds"):
+        ws.split("subject", 0.1, 0.1, seed=0, folds=6, fold=0)
+
+
+def test_gait_phase_experiment_end_to_end(tmp_path):
+    from exotask.config import parse_config
+    from exotask.experiments import gait_phase
+
+    cfg = parse_config({"data": {"synth": {"subjects": 4, "terrains": ["level_walking", "stair_ascent"],
+                                           "cadences": [100], "seconds": 6, "seed": 1}},
+                        "pipeline": {"stride": 6}, "train": {"epochs": 1, "lr": 1e-3, "batch_size": 64}})
+    res = gait_phase(cfg, tmp_path / "gp", ["random", "subject"], [0, 1], folds=2, say=lambda m: None)
+    assert set(res["summary"]) == {"random", "subject"}
+    assert res["summary"]["subject"]["runs"] == 2
+    subj = [r["test_subjects"] for r in res["runs"] if r["split"] == "subject"]
+    assert not set(subj[0]) & set(subj[1])  # two folds, two disjoint groups of test subjects
+    assert set(res["summary"]["random"]["by_terrain"]) == {"level_walking", "stair_ascent"}
+    md = (tmp_path / "gp" / "results.md").read_text()
+    assert "| subject |" in md and "±" in md
+    again = gait_phase(cfg, tmp_path / "gp", ["random", "subject"], [0, 1], folds=2, say=lambda m: None)
+    assert again["runs"] == res["runs"]  # resumed from the run folders
+
+
+def test_subject_filters_on_data_settings():
+    from exotask.config import DataSettings
+    from exotask.runs import load_recordings, recordings_from_desc
+
+    synth = {"subjects": 3, "cadences": [100], "seconds": 4, "seed": 1}
+    recs, desc = load_recordings(DataSettings(synth=synth, subjects=["S01", "S03"]))
+    assert {r.subject for r in recs} == {"S01", "S03"} and desc["recordings"] == len(recs)
+    assert {r.subject for r in recordings_from_desc(desc)} == {"S01", "S03"}  # the filter travels with the checkpoint
+    recs, _ = load_recordings(DataSettings(synth=synth, exclude_subjects=["S02"]))
+    assert "S02" not in {r.subject for r in recs}
+    with pytest.raises(DataError, match="no recordings left after the subject filter; subjects in the data: S01, S02, S03"):
+        load_recordings(DataSettings(synth=synth, subjects=["P9"]))

@@ -1,0 +1,26 @@
+# The gait-phase experiment on HuGaDB: `exotask experiment gait-phase --data ../shared/data/hugadb`
+# 5 runs × 3 splits (random 9:1 over windows; by recording; leave-subjects-out, 5 folds) must fit in 30 min
+# on a 2-core CPU, so each run is cheaper than configs/hugadb_gpr.yaml: a window every 16th sample (0.27 s),
+# 6 epochs, and a higher learning rate (3e-4 instead of the paper's 1e-4) to make up for the fewer steps.
+seed: 0
+tasks:
+  gait_phase:
+    attach: block9
+data:
+  path: ../shared/data/hugadb
+  format: hugadb
+  options: {side: left, rate_hz: 58.8, activities: [walking, various]}
+pipeline:
+  window_seconds: [1.5, 1.6, 1.7]
+  length: 200
+  smoothing: 5
+  stride: 16
+split:
+  kind: random
+  test_fraction: 0.1
+  val_fraction: 0.1
+train:
+  optimizer: adam
+  lr: 3.0e-4
+  batch_size: 128
+  epochs: 6
