@@ -251,7 +251,7 @@ def test_evaluate_a_checkpoint_on_any_folder_of_hugadb_files(tmp_path):
     assert run.exit_code == 0, run.output
     folder = tmp_path / "some-hugadb"
     folder.mkdir()
-    for name in ("HuGaDB_v1_walking_01_00.txt.xz", "HuGaDB_v1_walking_02_01.txt.xz"):
+    for name in ("HuGaDB_v1_walking_01_00.txt.xz", "HuGaDB_v1_walking_01_01.txt.xz"):
         shutil.copy(SHARED / name, folder / name)
     res = CliRunner().invoke(app, ["evaluate", "--ckpt", str(tmp_path / "run" / "model.ckpt"), "--data", str(folder),
                                    "--out", str(tmp_path / "eval.json")])
