@@ -26,6 +26,10 @@ app = typer.Typer(
 data_app = typer.Typer(help="Make and inspect recording sets.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
 
+#: the `--format` option every data-reading command shares
+FORMAT_OPTION = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default: chosen from the"
+                             " files (see `exotask data formats`)")
+
 out_console = Console(width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True)
 
@@ -190,8 +194,7 @@ def fit_cmd(
     tasks: str = typer.Option(..., "--tasks", help="comma-separated task names, trained jointly (see `exotask tasks`)"),
     config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml); defaults otherwise"),
     data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
-                                              " chosen from the files (see `exotask data formats`)"),
+    data_format: Optional[str] = FORMAT_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
@@ -234,8 +237,7 @@ def transfer_cmd(
                                           " task's options, training and transfer settings"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
                                        " checkpoint's own data"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
-                                              " chosen from the files (see `exotask data formats`)"),
+    data_format: Optional[str] = FORMAT_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
     train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
                                                " (default 5; needs foot contact)"),
@@ -293,8 +295,7 @@ def evaluate_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
     data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
                                        " the checkpoint's own test split"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
-                                              " chosen from the files (see `exotask data formats`)"),
+    data_format: Optional[str] = FORMAT_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
 ) -> None:
     """Report every task's test metrics of a checkpoint."""
@@ -333,8 +334,7 @@ def data_efficiency_cmd(
     config: Path = typer.Option(Path("configs/paper_tc.yaml"), "--config", help="experiment config"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
                                        " default: the config's (the built-in synthetic set)"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default:"
-                                              " chosen from the files (see `exotask data formats`)"),
+    data_format: Optional[str] = FORMAT_OPTION,
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
