@@ -43,6 +43,18 @@ def _say(message: str) -> None:
     out_console.print(message, highlight=False, soft_wrap=True, markup=False)
 
 
+def _raw_config(config: Path | None, data: str | None, data_format: str | None) -> dict:
+    """A config file's settings as plain data, with ``--data`` / ``--format`` applied."""
+    from .config import load_config
+
+    raw = load_config(config).model_dump(mode="json")
+    if data is not None:
+        raw["data"]["path"] = data
+    if data_format is not None:
+        raw["data"]["format"] = data_format
+    return raw
+
+
 def _report_run(result, protocol: str) -> None:
     """The last lines of a training command: test metrics with the split named, and the run folder."""
     test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
@@ -202,17 +214,12 @@ def fit_cmd(
 ) -> None:
     """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
     logs/metrics.csv and PNG plots."""
-    from .config import load_config, parse_config
+    from .config import parse_config
     from .runs import fit
 
     try:
         names = _split_tasks(tasks)
-        cfg = load_config(config)
-        raw = cfg.model_dump(mode="json")
-        if data is not None:
-            raw["data"]["path"] = data
-        if data_format is not None:
-            raw["data"]["format"] = data_format
+        raw = _raw_config(config, data, data_format)
         if epochs is not None:
             raw["train"]["epochs"] = epochs
         if seed is not None:
@@ -346,15 +353,11 @@ def data_efficiency_cmd(
 ) -> None:
     """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
     terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
-    from .config import load_config, parse_config
+    from .config import parse_config
     from .experiments import data_efficiency
 
     try:
-        raw = load_config(config).model_dump(mode="json")
-        if data is not None:
-            raw["data"]["path"] = data
-        if data_format is not None:
-            raw["data"]["format"] = data_format
+        raw = _raw_config(config, data, data_format)
         for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
             if value is not None:
                 raw["experiment"][key] = value
@@ -363,7 +366,7 @@ def data_efficiency_cmd(
         if epochs is not None:
             raw["transfer"]["epochs"] = epochs
         cfg = parse_config(raw, "command-line options")
-        results = data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
+        data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
     except ExotaskError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -376,7 +379,7 @@ def data_efficiency_cmd(
 def gait_phase_cmd(
     config: Path = typer.Option(Path("configs/hugadb_gpr_experiment.yaml"), "--config", help="fit config of each run"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings; default: the config's"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader; default: the config's or from the files"),
+    data_format: Optional[str] = FORMAT_OPTION,
     splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
     seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
     folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests fold i mod N)"),
@@ -384,20 +387,16 @@ def gait_phase_cmd(
 ) -> None:
     """Gait-phase RMSE, mean ± std over runs, per split (random 9:1 over windows, by recording, by subject) and
     per terrain: results.json and results.md."""
-    from .config import load_config, parse_config
+    from .config import parse_config
     from .experiments import gait_phase
 
     try:
-        raw = load_config(config).model_dump(mode="json")
-        if data is not None:
-            raw["data"]["path"] = data
-        if data_format is not None:
-            raw["data"]["format"] = data_format
+        raw = _raw_config(config, data, data_format)
         kinds = [k.strip() for k in splits.split(",") if k.strip()]
         bad = [k for k in kinds if k not in ("random", "recording", "subject")]
         if bad:
             _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
-        results = gait_phase(parse_config(raw, "command-line options"), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
+        gait_phase(parse_config(raw, "command-line options"), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
     except ExotaskError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:

@@ -108,7 +108,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                 bar.advance(job)
                 say(f"[seed {seed}] gait-phase backbone: {ckpt}")
             for k in exp.cycles:
-                record = fewshot_record(k, None, ts.piece_seconds, seed, ts.keep_overlap, _contact(task, config))
+                record = fewshot_record(k, None, ts.piece_seconds, seed, ts.keep_overlap, _contact(config))
                 split, _ = fewshot_split(windows, TASK, names, record)
                 train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
                 rng = np.random.default_rng(seed)
@@ -139,7 +139,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                     bar.advance(job)
                     say(f"[seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
                         f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
-    protocol = fewshot_record(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, _contact(task, config))
+    protocol = fewshot_record(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, _contact(config))
     summary = _summarise(runs, exp.cycles, exp.models)
     results = {
         "data": data_desc,
@@ -156,7 +156,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     return results
 
 
-def _contact(task, config: ExotaskConfig):
+def _contact(config: ExotaskConfig):
     from .events import ContactSettings
 
     gp = config.tasks.get("gait_phase")

@@ -57,8 +57,6 @@ def plot_recording(path: str, recording: str, out: Path, fmt: str | None = None,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .csvformat import atomic_write_text  # noqa: F401  (same atomic pattern below)
-
     recs, _ = open_data(path, fmt, options)
     match = [r for r in recs if r.recording_id == recording]
     if not match:

@@ -274,10 +274,10 @@ def _report_labels(windows: WindowSet, say: Say) -> None:
 
 
 def _plots(root: Path, module: MultiTaskModule, windows: WindowSet, split, tasks: dict[str, Task],
-           class_names_matrix: dict[str, list] | None = None, seconds: float = 10.0) -> None:
+           matrices: dict[str, list] | None = None, seconds: float = 10.0) -> None:
     log = plots.read_epoch_log(root / "logs" / "metrics.csv")
     plots.loss_curves(log, root / "loss.png", "loss per epoch")
-    for key, matrix in (class_names_matrix or {}).items():
+    for key, matrix in (matrices or {}).items():
         name = key.split("/")[0]
         names = tasks[name].class_names() if name in tasks else None
         if names is not None and key.endswith("confusion"):

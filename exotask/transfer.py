@@ -12,7 +12,6 @@ import json
 import shutil
 import time
 from pathlib import Path
-from typing import Any
 
 import lightning as L
 from lightning.pytorch.callbacks import Callback
@@ -20,7 +19,7 @@ from torch import nn
 
 from .backbone import Backbone
 from .checkpoint import instantiate_task, load_model, task_record
-from .config import ExotaskConfig, dump_config
+from .config import DataSettings, ExotaskConfig, dump_config
 from .data import WindowSet, batch_loader
 from .errors import CheckpointError, ConfigError
 from .fewshot import describe_protocol, fewshot_record, fewshot_split
@@ -28,7 +27,6 @@ from .module import MultiTaskModule
 from .registry import discover
 from .runs import (RunResult, Say, _atomic_run_dir, _finish_run_dir, _json_metrics, _plots, _report_labels,
                    describe_data, load_recordings, make_trainer, quiet_lightning, recordings_from_desc)
-from .config import DataSettings
 
 
 def parse_freeze(spec: str, backbone: Backbone) -> list[str]:
@@ -166,7 +164,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         (tmp / "config.yaml").write_text(dump_config(user))
-        _plots(tmp, module, windows, split, {task_name: task}, class_names_matrix=metrics["matrices"])
+        _plots(tmp, module, windows, split, {task_name: task}, matrices=metrics["matrices"])
         _finish_run_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from exotask.cli import app
 
-from .conftest import PLUGINS, tiny_config
+from .conftest import tiny_config
 
 runner = CliRunner()
 

@@ -6,7 +6,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-import yaml
 
 from exotask.checkpoint import load_model
 from exotask.config import ExotaskConfig, parse_config
