@@ -3,8 +3,8 @@
     python bench/bench_gait_events.py [--data ../shared/data/gait-events] [--write docs/gait-events-bench.md]
 
 Scored inside each trial's walk boundaries, excluding the U-turn; an annotated event counts as found when a
-detected event of the same kind lies within ±``--tolerance`` s of it (each detection matched once); other
-detections are false events. Timing errors (detected − annotated) in ms: median and 95th percentile of
+detected event of the same kind lies within ±``--tolerance`` s of it (each detection matched once); unmatched
+detections inside the scored stretch are false events. Timing errors (detected − annotated) in ms: median and 95th percentile of
 |error|, and the bias (median signed error). At 100 Hz (as recorded) and resampled to 50 Hz.
 """
 
@@ -24,9 +24,15 @@ from gait_events_data import data_root, trials  # noqa: E402
 from exotask.foot_events import detect  # noqa: E402
 
 
-def match(true: np.ndarray, found: np.ndarray, tol: float):
-    """Greedy nearest matching; returns errors of matched events, #missed, #false."""
-    found = np.sort(found)
+def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):
+    """Greedy nearest matching; returns errors of matched events, #missed, #false.
+
+    ``scored`` marks the detections that lie in the scored stretch: only those can be false. A detection just
+    outside it (an event at the walk's first or last sample detected a few ms earlier or later) may still match.
+    """
+    order = np.argsort(found)
+    found = np.asarray(found)[order]
+    scored = np.ones(found.size, dtype=bool) if scored is None else np.asarray(scored)[order]
     used = np.zeros(found.size, dtype=bool)
     errors = []
     missed = 0
@@ -42,28 +48,29 @@ def match(true: np.ndarray, found: np.ndarray, tol: float):
             errors.append(found[k] - t)
         else:
             missed += 1
-    return errors, missed, int((~used).sum())
+    return errors, missed, int((~used & scored).sum())
 
 
-def score(feet, factor: int, tol_s: float):
+def score(feet, factor: int, tol_s: float, settings=None):
     out = {"foot_off": [[], 0, 0, 0], "foot_strike": [[], 0, 0, 0]}
     for f in feet:
         rate = f.rate / factor
         acc, gyro = f.acc, f.gyro
         if factor > 1:
             acc, gyro = resample_poly(acc, 1, factor, axis=0), resample_poly(gyro, 1, factor, axis=0)
-        ev = detect(acc, gyro, rate)
+        ev = detect(acc, gyro, rate, settings)
         to_counter = lambda x: x * factor + f.first  # noqa: E731  (detected sample → PacketCounter units)
         lo, hi = f.walk
         u0, u1 = f.uturn
 
-        def keep(x):
-            return x[(x >= lo) & (x <= hi) & ~((x >= u0 - 20) & (x <= u1 + 20))]
+        def inside(x):
+            return (x >= lo) & (x <= hi) & ~((x >= u0 - 20) & (x <= u1 + 20))
 
         for k, (col, found) in enumerate((("foot_off", ev.foot_off), ("foot_strike", ev.foot_strike))):
-            true = keep(f.events[:, k].astype(float))
-            det = keep(to_counter(np.asarray(found)))
-            errors, missed, false = match(true, det, tol_s * f.rate)
+            true = f.events[:, k].astype(float)
+            true = true[inside(true)]
+            det = to_counter(np.asarray(found, dtype=float))
+            errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
             o = out[col]
             o[0] += [e * 1000 / f.rate for e in errors]
             o[1] += missed

@@ -14,7 +14,12 @@ algorithm evaluation", IEEE TBME):
 3. foot-off: before each mid-swing peak the push-off trough (the minimum of the sagittal rate); foot-off is
    where the rate has recovered to ``fo_fraction`` of that trough (interpolated between samples);
 4. foot-strike: after the mid-swing peak the rate falls through zero into the loading trough; foot-strike is
-   where it crosses ``fs_fraction`` of that trough on the way down.
+   where it crosses ``fs_fraction`` of that trough on the way down. The last step of a walk often lands flat
+   with no trough; there foot-strike is where the rate has fallen to ``fs_end_fraction`` of the peak.
+
+Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
+initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
+so shuffles while standing rarely make one (measured in docs/data-hugadb.md).
 
 The fractions were chosen on the hand-annotated walks of ``shared/data/gait-events`` (subjects 1–9); the
 accuracy reached there is measured by ``bench/bench_gait_events.py`` (docs/data-hugadb.md). All durations
@@ -39,13 +44,15 @@ class FootEventSettings(BaseModel):
     still_gyro: float = Field(default=0.6, gt=0, description="rad/s: below this (and acc ≈ 1 g) the foot is still")
     still_acc: float = Field(default=1.5, gt=0, description="m/s²: |‖acc‖ − g| below this counts as still")
     still_s: float = Field(default=0.08, gt=0, description="stillness must last this long")
-    lowpass_hz: float = Field(default=12.0, gt=0, description="zero-phase low-pass of the sagittal rate")
+    lowpass_hz: float = Field(default=10.0, gt=0, description="zero-phase low-pass of the sagittal rate")
     peak_fraction: float = Field(default=0.2, gt=0, lt=1, description="mid-swing peaks above this × the 99th percentile")
-    min_peak: float = Field(default=1.5, ge=0, description="rad/s: mid-swing peaks are at least this (walking: 4-8)")
+    min_peak: float = Field(default=1.0, ge=0, description="rad/s: mid-swing peaks are at least this (walking: 4-8)")
     min_stride_s: float = Field(default=0.5, gt=0, description="mid-swing peaks at least this far apart")
     search_s: float = Field(default=0.5, gt=0, description="how far from mid-swing to look for the troughs")
     fo_fraction: float = Field(default=0.7, gt=0, lt=1)
-    fs_fraction: float = Field(default=0.6, gt=0, lt=1)
+    fs_fraction: float = Field(default=0.7, gt=0, lt=1)
+    fs_min_trough: float = Field(default=0.5, ge=0, description="rad/s: a shallower loading trough means a flat landing")
+    fs_end_fraction: float = Field(default=0.1, gt=0, lt=1, description="flat landing: foot-strike at this × the peak")
 
 
 @dataclass(frozen=True)
@@ -107,6 +114,26 @@ def _crossing(x: np.ndarray, start: int, stop: int, level: float, rising: bool) 
     return start + k + ((level - a) / (b - a) if b != a else 0.0)
 
 
+def _foot_strike(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSettings) -> float | None:
+    """Foot-strike after the mid-swing peak at ``p``.
+
+    A normal step falls through zero into the loading trough (heel contact rolls the foot forward): foot-strike
+    is where the rate crosses ``fs_fraction`` of that trough. The last step of a walk often lands flat and stops,
+    with no trough (shallower than ``fs_min_trough``): there foot-strike is where the rate has fallen to
+    ``fs_end_fraction`` of the peak.
+    """
+    stop = min(p + reach, wf.size)
+    z = _crossing(wf, p, stop, 0.0, rising=False)
+    if z is not None:
+        k = int(np.ceil(z))
+        end = min(k + max(int(round(0.15 * rate)), 2), wf.size)
+        if end - k >= 1:
+            m = k + int(np.argmin(wf[k:end]))
+            if wf[m] < -s.fs_min_trough:
+                return _crossing(wf, p, m + 1, s.fs_fraction * wf[m], rising=False)
+    return _crossing(wf, p, stop, s.fs_end_fraction * wf[p], rising=False)
+
+
 def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSettings | None = None) -> FootEvents:
     """Foot-off and foot-strike times of a foot IMU (acc m/s², gyro rad/s, any orientation)."""
     s = settings or FootEventSettings()
@@ -130,16 +157,9 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
                 x = _crossing(w, t, p + 1, s.fo_fraction * w[t], rising=True)
                 if x is not None:
                     fo.append(x)
-        z = _crossing(wf, p, min(p + reach, wf.size), 0.0, rising=False)
-        if z is not None:
-            k = int(np.ceil(z))
-            stop = min(k + max(int(round(0.15 * rate)), 2), wf.size)
-            if stop - k >= 1:
-                m = k + int(np.argmin(wf[k:stop]))
-                if wf[m] < 0:
-                    x = _crossing(wf, p, m + 1, s.fs_fraction * wf[m], rising=False)
-                    if x is not None:
-                        fs.append(x)
+        x = _foot_strike(wf, p, reach, rate, s)
+        if x is not None:
+            fs.append(x)
     return FootEvents(np.array(fo), np.array(fs), w, axis)
 
 

@@ -11,7 +11,7 @@ import pytest
 from exotask.dataset import choose_format, discover_readers, open_data, read_data
 from exotask.errors import DataError, PluginError
 from exotask.events import ContactSettings, recording_cycles
-from exotask.foot_events import detect
+from exotask.foot_events import FootEventSettings, detect
 from exotask_plugins.datasets import hugadb
 from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
 
@@ -176,24 +176,36 @@ def test_folder_without_readable_recordings(tmp_path):
         read_data(f.parent, "hugadb")
 
 
-def synthetic_foot(rate: float, seed: int = 0):
+def synthetic_foot(rate: float, seed: int = 0, first_peak: float = 6.0):
     """A foot IMU walking at ~1.1 s strides with known events, in a random mounting orientation.
 
     The sagittal rate per stride: still stance (0) → push-off trough (−6 rad/s) → mid-swing peak (+6) →
-    strike trough (−3) → still. Foot-off is where the rate recovers to 70 % of the push-off trough and
-    foot-strike where it falls to 60 % of the strike trough: the events are known by construction.
+    strike trough (−3) → still. Foot-off is where the rate recovers to ``fo_fraction`` of the push-off trough
+    and foot-strike where it falls to ``fs_fraction`` of the strike trough: the events are known by
+    construction. The first step (gait initiation) swings with ``first_peak``; the last one lands flat (no strike
+    trough), so its foot-strike is where the rate falls to ``fs_end_fraction`` of the peak.
     """
+    s = FootEventSettings()
     rng = np.random.default_rng(seed)
     fo_true, fs_true, knots_t, knots_v = [], [], [], []
     t = 0.5
-    for _ in range(12):
+    steps = 12
+    for i in range(steps):
         stride = 1.1 * (1 + 0.03 * rng.standard_normal())
+        peak = first_peak if i == 0 else 6.0
+        trough = -min(6.0, 2 * peak)
         tr = t + 0.6 * stride  # push-off trough
-        fo = tr + 0.1 * (0.3 * 6) / 12  # 70 % recovery on the rising line −6 → +6 over 0.1 s
+        # rising line trough → +peak over 0.1 s: where it reaches fo_fraction × trough
+        fo = tr + 0.1 * (1 - s.fo_fraction) * -trough / (peak - trough)
         pk, st = tr + 0.2, tr + 0.38
-        fs = st - 0.06 + 0.06 * 0.6  # falling line 0 → −3 over 0.06 s: its 60 % point
-        knots_t += [tr - 0.12, tr, tr + 0.1, pk, st - 0.06, st, st + 0.1]
-        knots_v += [0, -6, 6, 6, 0, -3, 0]
+        if i < steps - 1:
+            fs = st - 0.06 + 0.06 * s.fs_fraction  # falling line 0 → −3 over 0.06 s
+            knots_t += [tr - 0.12, tr, tr + 0.1, pk, st - 0.06, st, st + 0.1]
+            knots_v += [0, -6 if i else trough, peak, peak, 0, -3, 0]
+        else:  # flat landing: peak → 0 over 0.06 s and still
+            fs = st - 0.06 + 0.06 * (1 - s.fs_end_fraction)
+            knots_t += [tr - 0.12, tr, tr + 0.1, st - 0.06, st, st + 0.1]
+            knots_v += [0, trough, peak, peak, 0, 0]
         fo_true.append(fo), fs_true.append(fs)
         t += stride
     n = int((t + 0.5) * rate)
@@ -214,6 +226,15 @@ def test_foot_imu_events_at_known_times_any_orientation(rate):
     np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # within 30 ms (the strike is low-passed)
     mirrored = detect(acc, -gyro, rate)  # the sign comes from the swing, not the mounting
     np.testing.assert_allclose(mirrored.foot_off, ev.foot_off)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_gait_initiation_step_with_a_small_swing_is_found(rate):
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=3, first_peak=1.3)  # a hesitant first step
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_off.size == fo.size and ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_off[0], fo[0], atol=0.03 * rate)
+    np.testing.assert_allclose(ev.foot_strike[-1], fs[-1], atol=0.03 * rate)  # the flat last landing
 
 
 @needs_shared
