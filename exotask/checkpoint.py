@@ -118,7 +118,7 @@ def build_module(meta: dict[str, Any], registry: TaskRegistry | None = None, sou
     optim = meta["config"]["train"]
     return MultiTaskModule(
         BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
-        optim={k: optim[k] for k in ("optimizer", "lr", "weight_decay")}, description=meta,
+        optim={k: optim[k] for k in ("optimizer", "lr", "weight_decay", "schedule") if k in optim}, description=meta,
     )
 
 

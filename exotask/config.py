@@ -54,9 +54,15 @@ class TrainSettings(_Strict):
     weight_decay: float = Field(default=0.0, ge=0)
     batch_size: int = Field(default=128, ge=1)
     epochs: int = Field(default=20, ge=1)
+    schedule: Literal["constant", "cosine"] = Field(
+        default="constant", description="learning rate: constant (the paper), or cosine decay to 0 over the run")
     checkpoint: Literal["best", "last"] = Field(default="best", description="keep the best-val-loss or the last epoch")
     accelerator: str = Field(default="cpu", description="Lightning accelerator: cpu, gpu, auto")
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
+
+    def optim(self) -> dict:
+        """What the module's ``configure_optimizers`` needs."""
+        return self.model_dump(include={"optimizer", "lr", "weight_decay", "schedule"})
 
 
 class TransferSettings(_Strict):

@@ -32,7 +32,7 @@ from .errors import ConfigError
 from .fewshot import describe_protocol, fewshot_record, fewshot_split
 from .module import MultiTaskModule
 from .registry import discover
-from .runs import Say, describe_data, fit, load_recordings, quiet_lightning
+from .runs import Say, describe_data, fit, load_recordings, metrics_by_group, quiet_lightning
 from .transfer import KeepFrozenInEval, freeze, train_and_test
 
 TASK = "terrain"
@@ -57,7 +57,7 @@ class CurveRecorder(Callback):
 
 
 def _build(model: str, config: ExotaskConfig, pretrained: Path | None, task, attach: str):
-    optim = config.train.model_dump(include={"optimizer", "lr", "weight_decay"})
+    optim = config.train.optim()
     if model in ("pretrained", "pretrained_bn", "finetuned"):
         loaded = load_model(pretrained)
         module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
@@ -113,6 +113,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                 train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
                 rng = np.random.default_rng(seed)
                 curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
+                spans = _span_kind(windows, split.test)
                 counts = np.bincount(windows.targets[TASK][windows.ends[split.test]], minlength=len(names))
                 majority = float(counts.max() / counts.sum())
                 for model in exp.models:
@@ -133,6 +134,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                         "macro_f1": res[f"test/{TASK}/macro_f1"], "cross_entropy": res[f"test/{TASK}/loss"],
                         "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
                         "curve": curve.epochs, "confusion": module.matrices.get(f"test/{TASK}/confusion"),
+                        "by_window_span": metrics_by_group(module, windows, split.test, {"span": spans})["span"],
                     }
                     atomic_write_text(path, json.dumps(run, indent=1) + "\n")
                     runs.append(run)
@@ -154,6 +156,18 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     atomic_write_text(out / "results.md", _markdown(results, exp.models, exp.cycles))
     _figures(out, runs, exp.models, exp.cycles, names)
     return results
+
+
+def _span_kind(windows: WindowSet, end_positions: np.ndarray) -> np.ndarray:
+    """Per test end: ``one terrain`` when its whole (longest) window lies in one class, else ``terrain change``
+    (the window starts in another class or in an unlabelled activity)."""
+    target, valid = windows.targets[TASK], windows.valid[TASK]
+    ends = windows.ends[np.asarray(end_positions, dtype=np.int64)]
+    starts = ends - windows.spans.max(axis=1)[windows.end_recording[end_positions]] + 1
+    changes = np.concatenate(([0], np.cumsum((np.diff(target) != 0) | (np.diff(valid.astype(np.int8)) != 0))))
+    unlabelled = np.concatenate(([0], np.cumsum(~valid)))
+    pure = (changes[ends] == changes[starts]) & (unlabelled[ends + 1] == unlabelled[starts])
+    return np.where(pure, "one terrain", "terrain change")
 
 
 def _contact(config: ExotaskConfig):
@@ -196,6 +210,13 @@ def _summarise(runs, cycles, models) -> dict[str, Any]:
             for key in ("accuracy", "balanced_accuracy", "macro_f1", "cross_entropy", "majority_baseline"):
                 mean, std = _mean_std([r[key] for r in sel])
                 entry[key] = {"mean": mean, "std": std}
+            spans = sorted({g for r in sel for g in r.get("by_window_span", {})})
+            for g in spans:
+                vals = [r["by_window_span"][g] for r in sel if g in r.get("by_window_span", {})]
+                entry.setdefault("by_window_span", {})[g] = {
+                    "windows": float(np.mean([v["windows"] for v in vals])),
+                    **{key: dict(zip(("mean", "std"), _mean_std([v[f"{TASK}/{key}"] for v in vals])))
+                       for key in ("accuracy", "balanced_accuracy")}}
             out.setdefault(str(k), {})[m] = entry
     return out
 
@@ -220,6 +241,18 @@ def _markdown(results, models, cycles) -> str:
         if block:
             base = next(iter(block.values()))["majority_baseline"]
             lines += ["", f"Always answering the most frequent test class: {100 * base['mean']:.2f} % accuracy.", ""]
+            spans = sorted({g for e in block.values() for g in e.get("by_window_span", {})})
+            if spans:
+                lines += ["By test window: whole window in one terrain, or spanning a change of terrain or activity"
+                          " (balanced accuracy %, mean windows per seed):", "",
+                          "| model | " + " | ".join(spans) + " |", "|---|" + "---|" * len(spans)]
+                for m in models:
+                    if m in block and "by_window_span" in block[m]:
+                        w = block[m]["by_window_span"]
+                        lines.append(f"| {MODEL_TITLES[m]} | " + " | ".join(
+                            f"{100 * w[g]['balanced_accuracy']['mean']:.2f} ± {100 * w[g]['balanced_accuracy']['std']:.2f}"
+                            f" ({w[g]['windows']:.0f})" if g in w else "-" for g in spans) + " |")
+                lines.append("")
     lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles and, for "
                  "Model 1, pretrains its own gait-phase backbone.")
     return "\n".join(lines) + "\n"
@@ -304,20 +337,23 @@ def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[
             m = json.loads((run_dir / "metrics.json").read_text())
             row = {"split": kind, "seed": seed, "rmse": m["test"]["gait_phase/rmse"],
                    "by_terrain": {t: v.get("gait_phase/rmse") for t, v in m.get("test_by_terrain", {}).items()},
+                   "by_side": {t: v.get("gait_phase/rmse") for t, v in m.get("test_by_side", {}).items()},
                    "test_subjects": m.get("test_subjects", []), "test_windows": m["windows"]["test"]}
             runs.append(row)
             say(f"[{kind}, seed {seed}] test RMSE {row['rmse']:.3f} % (test subjects {', '.join(row['test_subjects'])})")
     terrains = sorted({t for r in runs for t in r["by_terrain"]})
+    sides = sorted({t for r in runs for t in r.get("by_side", {})})
     summary: dict[str, Any] = {}
     for kind in splits:
         sel = [r for r in runs if r["split"] == kind]
         mean, std = _mean_std([r["rmse"] for r in sel])
-        entry = {"rmse": {"mean": mean, "std": std}, "runs": len(sel), "by_terrain": {}}
-        for t in terrains:
-            vals = [r["by_terrain"][t] for r in sel if r["by_terrain"].get(t) is not None]
-            if vals:
-                tm, ts = _mean_std(vals)
-                entry["by_terrain"][t] = {"mean": tm, "std": ts}
+        entry = {"rmse": {"mean": mean, "std": std}, "runs": len(sel), "by_terrain": {}, "by_side": {}}
+        for group, values in (("by_terrain", terrains), ("by_side", sides)):
+            for t in values:
+                vals = [r[group][t] for r in sel if r.get(group, {}).get(t) is not None]
+                if vals:
+                    tm, ts = _mean_std(vals)
+                    entry[group][t] = {"mean": tm, "std": ts}
         summary[kind] = entry
     results = {"summary": summary, "runs": runs, "folds": folds, "seeds": seeds,
                "pipeline": config.pipeline.model_dump(mode="json"), "epochs": config.train.epochs}
@@ -326,10 +362,11 @@ def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[
              f"{len(seeds)} runs per split (seeds {', '.join(map(str, seeds))}); {config.train.epochs} epochs; a window"
              f" every {config.pipeline.stride} samples; subject and recording splits test fold (run mod {folds}) of"
              f" {folds}.", "",
-             "| split | all terrains | " + " | ".join(terrains) + " |", "|---|---|" + "---|" * len(terrains)]
+             "| split | all terrains | " + " | ".join(terrains + [f"{s} leg" for s in sides]) + " |",
+             "|---|---|" + "---|" * (len(terrains) + len(sides))]
     for kind, e in summary.items():
-        cells = [f"{e['by_terrain'][t]['mean']:.2f} ± {e['by_terrain'][t]['std']:.2f}" if t in e["by_terrain"] else "-"
-                 for t in terrains]
+        cells = [f"{e[g][t]['mean']:.2f} ± {e[g][t]['std']:.2f}" if t in e[g] else "-"
+                 for g, values in (("by_terrain", terrains), ("by_side", sides)) for t in values]
         lines.append(f"| {kind} | {e['rmse']['mean']:.2f} ± {e['rmse']['std']:.2f} | " + " | ".join(cells) + " |")
     atomic_write_text(out / "results.md", "\n".join(lines) + "\n")
     return results

@@ -25,7 +25,8 @@ class MultiTaskModule(L.LightningModule):
         tasks: task instances by name.
         attach: attach block per task name.
         loss_weights: weight per task name (missing = 1).
-        optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float}``.
+        optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float,
+            "schedule": "constant"|"cosine"}`` (cosine: decay to 0 over the run's steps).
         description: the self-description stored in every checkpoint under ``"exotask"``.
     """
 
@@ -121,10 +122,16 @@ class MultiTaskModule(L.LightningModule):
         params = [p for p in self.parameters() if p.requires_grad]
         kind, lr, wd = self.optim["optimizer"], self.optim["lr"], self.optim.get("weight_decay", 0.0)
         if kind == "adam":
-            return torch.optim.Adam(params, lr=lr, weight_decay=wd)
-        if kind == "adamw":
-            return torch.optim.AdamW(params, lr=lr, weight_decay=wd)
-        return torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
+            optimizer = torch.optim.Adam(params, lr=lr, weight_decay=wd)
+        elif kind == "adamw":
+            optimizer = torch.optim.AdamW(params, lr=lr, weight_decay=wd)
+        else:
+            optimizer = torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
+        if self.optim.get("schedule", "constant") == "constant":
+            return optimizer
+        steps = max(int(self.trainer.estimated_stepping_batches), 1)
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=steps)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["exotask"] = self.description

@@ -15,12 +15,12 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import Callback, ModelCheckpoint, RichProgressBar
+from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelCheckpoint, RichProgressBar
 from lightning.pytorch.loggers import CSVLogger
 
 from . import plots
@@ -130,7 +130,7 @@ def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: boo
         ckpt = ModelCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
                                mode="min", save_top_k=1, save_last=False, enable_version_counter=False,
                                auto_insert_metric_name=False)
-        callbacks.append(ckpt)
+        callbacks += [ckpt, LearningRateMonitor(logging_interval="epoch")]
     if progress:
         callbacks.append(RichProgressBar(leave=False))
     trainer = L.Trainer(
@@ -200,7 +200,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     task_meta = {n: task_record(n, tasks[n], attach[n], weights[n], registry) for n in tasks}
     meta = describe(config, task_meta, data_desc, split_record(config))
     module = MultiTaskModule(config.backbone, tasks, attach, weights,
-                             optim=config.train.model_dump(include={"optimizer", "lr", "weight_decay"}),
+                             optim=config.train.optim(),
                              description=meta)
     dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers)
     tmp = _atomic_run_dir(out)
@@ -216,7 +216,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
             "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
             "test_subjects": sorted(set(windows.subjects_of_ends[split.test].tolist())),
             "test": _json_metrics(results, "test/"),
-            "test_by_terrain": metrics_by_label(module, windows, split.test),
+            **grouped_test_metrics(module, windows, split.test),
             "matrices": _test_matrices(module),
         }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
@@ -229,33 +229,51 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     return RunResult(out, metrics, time.perf_counter() - start)
 
 
-def metrics_by_label(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray, label: str = "terrain",
-                     batch_size: int = 512) -> dict[str, dict[str, float]]:
-    """Each task's scalar test metrics per value of a recording label (e.g. per terrain), on the given ends."""
-    groups = windows.label_at_ends(label, end_positions)
-    out: dict[str, dict[str, float]] = {}
+def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray,
+                     groupings: Mapping[str, np.ndarray], batch_size: int = 512) -> dict[str, dict[str, dict[str, float]]]:
+    """Each task's scalar test metrics per group, for several groupings of the same ends at once (one prediction
+    pass): ``groupings`` maps a name (e.g. ``terrain``) to one group value per end ("" = in no group)."""
+    end_positions = np.asarray(end_positions, dtype=np.int64)
+    idx = windows.windows_of(end_positions)
+    per_window = {name: np.repeat(np.asarray(g), windows.n_copies) for name, g in groupings.items()}
+    metrics = {name: {str(v): {n: dict(windows.tasks[n].metrics()) for n in windows.tasks} for v in sorted(set(g) - {""})}
+               for name, g in per_window.items()}
     module.eval()
-    for g in sorted(set(groups) - {""}):
-        idx = windows.windows_of(np.asarray(end_positions)[groups == g])
-        metrics = {n: dict(windows.tasks[n].metrics()) for n in windows.tasks}
-        with torch.no_grad():
-            for i in range(0, idx.size, batch_size):
-                b = windows.batch(idx[i : i + batch_size])
-                outputs = module(b["x"], list(windows.tasks))
-                for n, ms in metrics.items():
-                    v = b["valid"][n]
-                    if v.any():
-                        for m in ms.values():
-                            m.update(outputs[n][v], b["target"][n][v])
-        row: dict[str, float] = {"windows": int(idx.size)}
-        for n, ms in metrics.items():
-            for k, m in ms.items():
-                if getattr(m, "_update_count", 0):
-                    value = m.compute()
-                    if value.numel() == 1:
-                        row[f"{n}/{k}"] = float(value)
-        out[str(g)] = row
+    with torch.no_grad():
+        for i in range(0, idx.size, batch_size):
+            b = windows.batch(idx[i : i + batch_size])
+            outputs = module(b["x"], list(windows.tasks))
+            for name, groups in metrics.items():
+                g = per_window[name][i : i + batch_size]
+                for value, by_task in groups.items():
+                    sel = torch.from_numpy(g == value)
+                    for n, ms in by_task.items():
+                        v = b["valid"][n] & sel
+                        if v.any():
+                            for m in ms.values():
+                                m.update(outputs[n][v], b["target"][n][v])
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for name, groups in metrics.items():
+        out[name] = {}
+        for value, by_task in groups.items():
+            row: dict[str, float] = {"windows": int((per_window[name] == value).sum())}
+            for n, ms in by_task.items():
+                for k, m in ms.items():
+                    if getattr(m, "_update_count", 0):
+                        result = m.compute()
+                        if result.numel() == 1:
+                            row[f"{n}/{k}"] = float(result)
+            out[name][value] = row
     return out
+
+
+def grouped_test_metrics(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray) -> dict[str, Any]:
+    """``test_by_terrain`` (always) and ``test_by_side`` (when the recordings come from more than one leg)."""
+    groupings = {"terrain": windows.label_at_ends("terrain", end_positions)}
+    sides = np.array([r.side or "" for r in windows.recordings])[windows.end_recording[np.asarray(end_positions, dtype=np.int64)]]
+    if len(set(sides) - {""}) > 1:
+        groupings["side"] = sides
+    return {f"test_by_{k}": v for k, v in metrics_by_group(module, windows, end_positions, groupings).items()}
 
 
 def _test_matrices(module: MultiTaskModule) -> dict[str, list]:
@@ -368,7 +386,7 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
         out = trainer.test(module, loader, verbose=False)[0]
         results.update(_json_metrics({k: v for k, v in out.items() if k.split("/")[1] in names}, "test/"))
         parts.append({"tasks": names, "data": desc, "split": split, "windows": int(ends.size * windows.n_copies),
-                      "matrices": _test_matrices(module), "test_by_terrain": metrics_by_label(module, windows, ends)})
+                      "matrices": _test_matrices(module), **grouped_test_metrics(module, windows, ends)})
     if not parts:
         raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
                         + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))

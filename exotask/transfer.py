@@ -138,7 +138,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         say("Warning: BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
     keep_eval = freeze(module, frozen, ts.bn_fixed, old)
     module.add_task(task_name, task, attach, settings.loss_weight if settings else 1.0)
-    module.optim = user.train.model_dump(include={"optimizer", "lr", "weight_decay"})
+    module.optim = user.train.optim()
     meta["tasks"][task_name] = task_record(task_name, task, attach, settings.loss_weight if settings else 1.0, registry)
     meta["tasks"][task_name].update({"data": data_desc, "split": record})
     meta.setdefault("history", []).append({

@@ -73,10 +73,14 @@ def test_synth_then_fit_by_subject_on_csv_then_evaluate_new_data(tmp_path):
     data = tmp_path / "data"
     run_ok("data", "synth", "--out", data, "--subjects", "3", "--seconds", "6", "--seed", "4")
     assert len(list(data.glob("*.csv"))) == 3 * 12
-    cfg = tiny_config(tmp_path, train={"epochs": 1, "batch_size": 64})
+    cfg = tiny_config(tmp_path, train={"epochs": 2, "batch_size": 64, "lr": 1e-3, "schedule": "cosine"})
     run_ok("fit", "--tasks", "gait_phase", "--config", cfg, "--data", data, "--split", "subject", "--out", tmp_path / "r")
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert metrics["split"]["kind"] == "subject" and metrics["data"]["kind"] == "path"
+    import csv
+
+    lrs = [float(row["lr-Adam"]) for row in csv.DictReader(open(tmp_path / "r" / "logs" / "metrics.csv")) if row.get("lr-Adam")]
+    assert lrs[0] == pytest.approx(1e-3, rel=0.05) and lrs[-1] < 0.6e-3  # cosine: half-way down after epoch 1 of 2
     res = run_ok("evaluate", "--ckpt", tmp_path / "r" / "model.ckpt", "--data", data)
     assert "gait_phase/rmse" in res.output
 
