@@ -59,6 +59,10 @@ def _report_run(result, protocol: str) -> None:
     """The last lines of a training command: test metrics with the split named, and the run folder."""
     test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
     _say(f"Test ({protocol}): {test}")
+    for key, groups in result.metrics.items():
+        if key.startswith("test_by_") and groups:
+            cells = ["  ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "windows") for row in groups.values()]
+            _say(f"  by {key.removeprefix('test_by_')}: " + "; ".join(f"{g}: {c}" for g, c in zip(groups, cells)))
     _say(f"Run folder: {result.out} ({result.seconds:.0f} s)")
 
 

@@ -140,7 +140,9 @@ class WindowSet:
 
     def split(self, kind: str, test_fraction: float, val_fraction: float, seed: int,
               folds: int | None = None, fold: int = 0) -> Split:
-        return make_split(kind, self.ends.size, self.end_recording, self.subjects_of_ends,
+        first: dict[str, int] = {}  # a session's group number: the order of its first recording
+        sessions = np.array([first.setdefault(r.session_id, len(first)) for r in self.recordings])
+        return make_split(kind, self.ends.size, sessions[self.end_recording], self.subjects_of_ends,
                           test_fraction, val_fraction, seed, folds, fold)
 
     def batch(self, windows: np.ndarray) -> dict:

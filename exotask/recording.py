@@ -39,6 +39,9 @@ class Recording:
         input_valid: optional ``(n,)`` bool, False where the model input (thigh IMU) is faulty; windows
             touching such samples are not used.
         notes: one-line notes of what the reader found and did (faults, gaps), for reports.
+        session: recordings of one session share it (e.g. the left and the right leg of one walk, read as two
+            recordings); a split by recording keeps a session on one side. Default: the recording id.
+        side: which leg the IMUs are on ("left", "right"), when the reader knows; for reports.
     """
 
     rate: float
@@ -53,6 +56,8 @@ class Recording:
     input_valid: np.ndarray | None = None
     contact_valid: np.ndarray | None = None
     notes: tuple[str, ...] = ()
+    session: str | None = None
+    side: str | None = None
 
     def __post_init__(self) -> None:
         where = self.source
@@ -85,6 +90,10 @@ class Recording:
         for name, values in self.labels.items():
             if values.shape != (n,):
                 raise DataError(f"{where}: label '{name}' must have shape ({n},), got {values.shape}")
+
+    @property
+    def session_id(self) -> str:
+        return self.session if self.session is not None else self.recording_id
 
     @property
     def n_samples(self) -> int:

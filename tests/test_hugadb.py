@@ -12,6 +12,7 @@ from exotask.dataset import choose_format, discover_readers, open_data, read_dat
 from exotask.errors import DataError, PluginError
 from exotask.events import ContactSettings, recording_cycles
 from exotask.foot_events import FootEventSettings, detect
+from exotask.recording import Recording
 from exotask_plugins.datasets import hugadb
 from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
 
@@ -62,6 +63,43 @@ def test_header_columns_units_side_and_activity_mapping(tmp_path):
     (right,) = HugadbReader({"side": "right", "rate_hz": 100}).read(tmp_path)
     np.testing.assert_allclose(right.imu[:, 0], -9.80665, atol=0.02)
     assert right.rate == 100
+
+
+def test_both_sides_give_two_recordings_with_the_right_side_mirrored(tmp_path):
+    wave = np.random.default_rng(2).integers(-3000, 3000, (300, 6)) + [16384, 0, 0, 0, 0, 0]  # acc x: ~1 g
+    left_raw = {f"{k}_lt_{a}": wave[:, i] for i, (k, a) in enumerate((k, a) for k in ("acc", "gyro") for a in "xyz")}
+    right_raw = {name.replace("_lt_", "_rt_"): v * (-1 if name in ("acc_lt_y", "gyro_lt_x", "gyro_lt_z") else 1)
+                 for name, v in left_raw.items()}  # the mirror image of the left thigh
+    rows = rows_with(**left_raw, **right_raw)
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_05_00.txt", rows)
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_05_01.txt", rows)
+    recs = HugadbReader({"side": "both"}).read(tmp_path)
+    assert [r.recording_id for r in recs] == ["HuGaDB_v1_walking_05_00:left", "HuGaDB_v1_walking_05_00:right",
+                                              "HuGaDB_v1_walking_05_01:left", "HuGaDB_v1_walking_05_01:right"]
+    left, right = recs[:2]
+    assert left.session == right.session == "HuGaDB_v1_walking_05_00" and (left.side, right.side) == ("left", "right")
+    np.testing.assert_allclose(right.imu, left.imu, atol=1e-6)  # reflected into the left side's frame
+    (plain,) = HugadbReader({"side": "right", "mirror_right": False}).read(tmp_path / "HuGaDB_v1_walking_05_00.txt")
+    np.testing.assert_allclose(plain.imu[:, [1, 3, 5]], -left.imu[:, [1, 3, 5]], atol=1e-6)
+    np.testing.assert_allclose(plain.imu[:, [0, 2, 4]], left.imu[:, [0, 2, 4]], atol=1e-6)
+
+
+def test_recording_split_keeps_both_sides_of_a_walk_together():
+    from exotask.data import WindowSet
+    from exotask.windows import PipelineSettings
+    from exotask_plugins.gait_phase import GaitPhaseTask
+
+    acc, gyro, _, _ = synthetic_foot(58.8, seed=1)
+    foot = np.concatenate([acc, gyro], axis=1).astype(np.float32)
+    recs = [Recording(rate=58.8, imu=foot.copy(), foot_imu=foot, subject=f"{i // 4:02d}", recording_id=f"w{i // 2}:{side}",
+                      session=f"w{i // 2}", side=side) for i, side in zip(range(12), ["left", "right"] * 6)]
+    ws = WindowSet(recs, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=8))
+    split = ws.split("recording", 0.2, 0.2, seed=0)
+    session_of_end = np.array([r.session for r in recs])[ws.end_recording]
+    parts = [set(session_of_end[split.part(p)]) for p in ("train", "val", "test")]
+    assert all(parts) and not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+    side_of_end = np.array([r.side for r in recs])[ws.end_recording]
+    assert set(side_of_end[split.part("test")]) == {"left", "right"}
 
 
 @pytest.mark.parametrize("suffix, opener", [(".txt.xz", lzma.open), (".txt.gz", gzip.open)])

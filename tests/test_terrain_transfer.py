@@ -224,6 +224,25 @@ def test_shipped_configs_parse():
         parse_config({"transfer": {"freze": "all"}})
 
 
+def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
+    import dataclasses
+
+    from exotask.experiments import _span_kind
+
+    rec = recordings[0]
+    half = rec.n_samples // 2
+    terrain = np.where(np.arange(rec.n_samples) < half, "level_walking", "stair_ascent")
+    terrain[half + 300 : half + 310] = ""  # a short unlabelled activity
+    rec = dataclasses.replace(rec, labels={"terrain": terrain})
+    ws = WindowSet([rec], {"terrain": TerrainTask()}, PipelineSettings(stride=1))
+    kind = _span_kind(ws, np.arange(ws.ends.size))
+    span = int(ws.spans.max())
+    start = ws.ends - span + 1
+    crosses = (start < half) & (ws.ends >= half) | ((start < half + 310) & (ws.ends >= half + 300))
+    labelled = np.isin(ws.ends, np.flatnonzero(terrain != ""))
+    np.testing.assert_array_equal(kind[labelled] == "terrain change", crosses[labelled])
+
+
 def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
     from exotask.experiments import data_efficiency
 
@@ -236,6 +255,7 @@ def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
         assert set(res["summary"][k]) == {"pretrained", "scratch", "mlp"}
         assert res["summary"][k]["scratch"]["seeds"] == 2
     assert len(res["runs"]) == 2 * 2 * 3 and all(len(r["curve"]) == 2 for r in res["runs"])
+    assert all(sum(g["windows"] for g in r["by_window_span"].values()) == r["test_windows"] for r in res["runs"])
     md = (out / "results.md").read_text()
     assert "Model 1" in md and "±" in md and "most frequent test class" in md
     for png in ("curves_cycles2.png", "confusion_model1_cycles2.png", "data_efficiency.png"):

@@ -6,7 +6,10 @@ also ``.txt.xz`` / ``.txt.gz``.
   then EMG_r, EMG_l, act.
 - Units: acc raw/16384 g → m/s²; gyro raw/16.384 °/s → rad/s. No timestamps are stored: ``rate_hz``
   (default 58.8 Hz, the data set's own average: 2,111,962 samples in 35,903 s) is a reader option.
-- ``side``: that side's thigh IMU is the model input and that side's foot IMU gives the gait events.
+- ``side``: that side's thigh IMU is the model input and that side's foot IMU gives the gait events; ``both``
+  reads each file as two recordings (ids ``…:left`` / ``…:right``, one session, so a split by recording keeps
+  them together). Right-side IMUs are mirrored into the left side's frame (``mirror_right``) so one model
+  serves both legs.
 - Per-sample activity ids → terrain: 1 walking → level_walking, 3 → stair_ascent, 4 → stair_descent; other
   activities are masked for terrain (``label_terrain`` = "") and kept as ``label_activity``.
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
@@ -48,12 +51,20 @@ NAME = re.compile(r"^HuGaDB_v1_(?P<activity>[a-z_]+?)_(?P<subject>\d+)_(?P<count
 LIST_COLUMNS = {"right_foot": "rf", "left_foot": "lf", "right_shin": "rs", "left_shin": "ls",
                 "right_thigh": "rt", "left_thigh": "lt"}
 PARSER_VERSION = 1
+# Right → left reflection across the sensors' x-z plane (y is medio-lateral in HuGaDB's mounting): acc y flips;
+# angular rate is a pseudo-vector, so gyro x and z flip and gyro y (flexion/extension) keeps its sign. Measured:
+# in walking, the lagged correlation of each left channel with its right counterpart is negative for exactly
+# these axes, on the thighs, shins and feet alike (docs/data-hugadb.md).
+MIRROR = np.array([1, -1, 1, -1, 1, -1], dtype=np.float64)
 
 
 class HugadbOptions(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    side: Literal["left", "right"] = Field(default="left", description="thigh IMU input and foot IMU events of this side")
+    side: Literal["left", "right", "both"] = Field(
+        default="left", description="thigh IMU input and foot IMU events of this side; both: each file gives two recordings")
+    mirror_right: bool = Field(
+        default=True, description="reflect right-side IMUs into the left side's frame (acc y, gyro x, gyro z negated)")
     rate_hz: float = Field(default=58.8, gt=0, description="sampling rate (HuGaDB stores no time)")
     corrupted_list: str | None = Field(default=None, description="corrupted_gyro.csv path; default: next to the data")
     use_corrupted_list: bool = True
@@ -182,23 +193,28 @@ class HugadbReader(DatasetReader):
 
     def read(self, path: Path) -> list[Recording]:
         listed, _ = self._corrupted(path)
+        sides = ("left", "right") if self.options.side == "both" else (self.options.side,)
         recs = []
         for f in self.files(path):
-            rec = self.read_file(f, listed.get(base_name(f)))
-            if rec is not None:
-                recs.append(rec)
+            for side in sides:
+                rec = self.read_file(f, listed.get(base_name(f)), side)
+                if rec is not None:
+                    recs.append(rec)
         return recs
 
-    def read_file(self, f: Path, listed: dict[str, bool] | None = None) -> Recording | None:
-        """One recording of the chosen side, or None when it is excluded (the reason is in ``self.excluded``)."""
+    def read_file(self, f: Path, listed: dict[str, bool] | None = None, side: str | None = None) -> Recording | None:
+        """One recording of one side (default: the ``side`` option; with ``both``, ids get a ``:left`` /
+        ``:right`` suffix and share the file as their session), or None when it is excluded (the reason is in
+        ``self.excluded``)."""
         m = NAME.match(f.name)
         if m is None:
             raise DataError(f"{f}: not a HuGaDB v1 file name (HuGaDB_v1_<activity>_<subject>_<nn>.txt[.xz|.gz])")
+        side = side or ("left" if self.options.side == "both" else self.options.side)
         parsed = cached("hugadb", f, PARSER_VERSION, lambda: parse_file(f))
         data = parsed["data"]
-        side = self.options.side[0]
-        thigh, foot = f"{side}t", f"{side}f"
-        rid = base_name(f).removesuffix(".txt")
+        thigh, foot = f"{side[0]}t", f"{side[0]}f"
+        session = base_name(f).removesuffix(".txt")
+        rid = f"{session}:{side}" if self.options.side == "both" else session
         if listed and (listed.get(thigh) or listed.get(foot)):
             which = " and ".join(s for s in (thigh, foot) if listed.get(s))
             self.excluded[rid] = f"excluded: {which} gyroscope listed as corrupted in corrupted_gyro.csv"
@@ -214,16 +230,17 @@ class HugadbReader(DatasetReader):
             raise DataError(f"{f} line {row + 5}, column 'act': unknown activity id {unknown[0]} (expected 1-12)")
         terrain = np.array([TERRAIN_OF_ACTIVITY.get(int(a), "") for a in range(13)])[act]
         activity = np.array([ACTIVITIES.get(a, "") for a in range(13)])[act]
+        flip = MIRROR if side == "right" and self.options.mirror_right else np.ones(6)
 
         def si(raw: np.ndarray) -> np.ndarray:
-            return np.concatenate([raw[:, :3] * ACC_SCALE, raw[:, 3:] * GYRO_SCALE], axis=1).astype(np.float32)
+            return (np.concatenate([raw[:, :3] * ACC_SCALE, raw[:, 3:] * GYRO_SCALE], axis=1) * flip).astype(np.float32)
 
         rec = Recording(
             rate=self.options.rate_hz, imu=si(raw_thigh), foot_imu=si(raw_foot),
             labels={"terrain": terrain, "activity": activity}, subject=m["subject"], recording_id=rid, source=str(f),
+            session=session, side=side,
         )
         out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"})
         if out is None:
             self.excluded[rid] = "; ".join(faults.exclude)
         return out
-

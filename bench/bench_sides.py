@@ -1,0 +1,84 @@
+"""Do HuGaDB's left and right IMUs share axes? The evidence behind the reader's ``mirror_right``.
+
+    python bench/bench_sides.py [--data ../shared/data/hugadb] [--write docs/hugadb-sides.md]
+
+In walking the two legs make the same movement half a cycle apart. For each walking or various file whose left and right
+thigh and foot sensors are both usable, each left channel is correlated with the same right channel at the lag
+(within ±1.2 s) of the largest |correlation|, keeping its sign. A channel whose axis points the same way
+relative to the leg on both sides correlates positively, a mirrored one negatively: under a reflection across
+the sagittal plane the medio-lateral acceleration flips, and the angular rate, a pseudo-vector, flips about the
+two other axes while keeping its sign about the medio-lateral one. The table
+gives the median over files, read as published (``mirror_right: false``) and as exotask reads them by default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exotask.dataset import open_data
+from exotask.recording import IMU_CHANNELS
+
+DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hugadb"
+
+
+def lagged_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> float:
+    """Signed correlation of ``a`` and ``b`` at the lag of the largest |correlation| (|lag| ≤ ``max_lag``)."""
+    a = (a - a.mean()) / (a.std() + 1e-12)
+    b = (b - b.mean()) / (b.std() + 1e-12)
+    n = a.size - 2 * max_lag
+    cc = np.array([np.dot(a[max_lag : max_lag + n], b[max_lag + k : max_lag + k + n]) / n
+                   for k in range(-max_lag, max_lag + 1)])
+    return float(cc[np.argmax(np.abs(cc))])
+
+
+def correlations(root: Path, mirror: bool) -> dict[str, np.ndarray]:
+    recs, _ = open_data(root, "hugadb", {"side": "both", "mirror_right": mirror, "activities": ["walking", "various"]})
+    by_session: dict[str, dict] = {}
+    for r in recs:
+        ok = r.input_valid is None or r.input_valid.all()
+        ok &= r.contact_valid is None or r.contact_valid.all()
+        if ok:
+            by_session.setdefault(r.session_id, {})[r.side] = r
+    out: dict[str, list] = {"thigh": [], "foot": []}
+    for pair in by_session.values():
+        if len(pair) != 2:
+            continue
+        left, right = pair["left"], pair["right"]
+        lag = int(1.2 * left.rate)
+        if left.n_samples < 4 * lag:
+            continue
+        for part, attr in (("thigh", "imu"), ("foot", "foot_imu")):
+            a, b = getattr(left, attr), getattr(right, attr)
+            out[part].append([lagged_correlation(a[:, c], b[:, c], lag) for c in range(6)])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT)
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    if not args.data.is_dir():
+        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
+    t = time.perf_counter()
+    raw, mirrored = correlations(args.data, False), correlations(args.data, True)
+    lines = [f"Measured with `python bench/bench_sides.py {' '.join(sys.argv[1:])}`".rstrip() + " on the walking and various files"
+             f" whose four sensors are all usable ({len(raw['thigh'])} files).", "",
+             "| sensor | read as | " + " | ".join(IMU_CHANNELS) + " |", "|---|---|" + "---|" * 6]
+    for part in ("thigh", "foot"):
+        for label, c in (("published", raw[part]), ("mirrored (default)", mirrored[part])):
+            lines.append(f"| {part} | {label} | " + " | ".join(f"{v:+.2f}" for v in np.median(c, axis=0)) + " |")
+    lines += ["", f"({time.perf_counter() - t:.0f} s)"]
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if args.write:
+        args.write.write_text(report)
+
+
+if __name__ == "__main__":
+    main()
