@@ -14,6 +14,8 @@ from pathlib import Path
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit  # noqa: E402
 from exotask.faults import FaultSettings, find_faults  # noqa: E402
 from exotask_plugins.datasets.hugadb import COLUMNS, LIST_COLUMNS, SENSORS, HugadbReader, base_name, parse_file, read_corrupted_list  # noqa: E402
 from exotask.cache import cached  # noqa: E402
@@ -52,17 +54,14 @@ def main() -> None:
             key = ("TP" if detected[s] else "FN") if flags[s] else ("FP" if detected[s] else "TN")
             table[s][key] += 1
     names = {v: k for k, v in LIST_COLUMNS.items()}
-    lines = [f"Measured with `python bench/bench_faults.py {' '.join(sys.argv[1:])}`".strip() + ":", "",
+    lines = [f"Measured with `{command()}`" + ":", "",
              "| sensor | listed corrupted, detected | listed corrupted, not detected | listed OK, detected | listed OK, not detected | agreement % | unlisted files with a detected fault |",
              "|---|---|---|---|---|---|---|"]
     for s in SENSORS:
         t = table[s]
         n = sum(t.values())
         lines.append(f"| {names[s]} | {t['TP']} | {t['FN']} | {t['FP']} | {t['TN']} | {100 * (t['TP'] + t['TN']) / max(n, 1):.1f} | {unlisted[s]} of {unlisted_files} |")
-    report = "\n".join(lines) + "\n"
-    print(report)
-    if args.write:
-        args.write.write_text(report)
+    emit(lines, args.write)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from scipy.signal import resample_poly
 
 sys.path.insert(0, str(Path(__file__).parent))
 from gait_events_data import data_root, trials  # noqa: E402
+from report import command, emit  # noqa: E402
 
 from exotask.foot_events import detect  # noqa: E402
 
@@ -92,7 +93,7 @@ def main() -> None:
     args = ap.parse_args()
     t = time.perf_counter()
     feet = list(trials(data_root(args.data)))
-    lines = [f"Measured with `python bench/bench_gait_events.py {' '.join(sys.argv[1:])}`".strip() + f" on {len(feet)} foot"
+    lines = [f"Measured with `{command()}`" + f" on {len(feet)} foot"
              f" recordings ({len({f.trial for f in feet})} trials, subjects 1–9 of the gait-events set; U-turns excluded;"
              f" match tolerance ±{1000 * args.tolerance:.0f} ms).", "",
              "| rate | event | annotated | found % | false per 100 | median abs error ms | p95 abs error ms | bias ms |",
@@ -102,10 +103,7 @@ def main() -> None:
             lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
                          f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
     lines += ["", f"({time.perf_counter() - t:.0f} s)"]
-    report = "\n".join(lines) + "\n"
-    print(report)
-    if args.write:
-        args.write.write_text(report)
+    emit(lines, args.write)
 
 
 if __name__ == "__main__":

@@ -20,8 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from exotask.dataset import open_data
-from exotask.recording import IMU_CHANNELS
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit  # noqa: E402
+
+from exotask.dataset import open_data  # noqa: E402
+from exotask.recording import IMU_CHANNELS  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hugadb"
 
@@ -67,17 +70,14 @@ def main() -> None:
         raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
     t = time.perf_counter()
     raw, mirrored = correlations(args.data, False), correlations(args.data, True)
-    lines = [f"Measured with `python bench/bench_sides.py {' '.join(sys.argv[1:])}`".rstrip() + " on the walking and various files"
+    lines = [f"Measured with `{command()}`" + " on the walking and various files"
              f" whose four sensors are all usable ({len(raw['thigh'])} files).", "",
              "| sensor | read as | " + " | ".join(IMU_CHANNELS) + " |", "|---|---|" + "---|" * 6]
     for part in ("thigh", "foot"):
         for label, c in (("published", raw[part]), ("mirrored (default)", mirrored[part])):
             lines.append(f"| {part} | {label} | " + " | ".join(f"{v:+.2f}" for v in np.median(c, axis=0)) + " |")
     lines += ["", f"({time.perf_counter() - t:.0f} s)"]
-    report = "\n".join(lines) + "\n"
-    print(report)
-    if args.write:
-        args.write.write_text(report)
+    emit(lines, args.write)
 
 
 if __name__ == "__main__":
