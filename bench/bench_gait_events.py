@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
+from exotask.events import ContactSettings, GaitCycles, gait_cycles, phase_labels, plausible  # noqa: E402
 from exotask.foot_events import detect  # noqa: E402
 
 
@@ -52,14 +53,48 @@ def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | 
     return errors, missed, int((~used & scored).sum())
 
 
+def detect_at(f, factor: int, settings=None):
+    """Events of one foot recording resampled to 1/``factor`` of its rate, and the signal length there."""
+    acc, gyro = f.acc, f.gyro
+    if factor > 1:
+        acc, gyro = resample_poly(acc, 1, factor, axis=0), resample_poly(gyro, 1, factor, axis=0)
+    return detect(acc, gyro, f.rate / factor, settings), acc.shape[0]
+
+
+def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
+    """Gait-phase labels (FLP 0 %, FSP 40 %) from detected events against labels from the annotated ones, on
+    the scored stretch: circular RMSE in % of the cycle where both label a sample, and the share of
+    annotation-labelled samples that the detected events label too (their cycles pass the plausibility mask)."""
+    errors, annotated = [], 0
+    contact = ContactSettings()
+    for f in feet:
+        rate = f.rate / factor
+        ev, n = detect_at(f, factor, settings)
+        flp, fsp = ev.indices()
+        detected = gait_cycles(flp, fsp, rate, contact.max_cycle_s)
+        detected = GaitCycles(*(a[plausible(detected, contact)] for a in (detected.start, detected.strike, detected.end)))
+        ann = np.round((f.events - f.first) / factor).astype(np.int64)
+        truth = gait_cycles(ann[:, 0], ann[:, 1], rate, contact.max_cycle_s)
+        p_det, v_det = phase_labels(n, detected)
+        p_ann, v_ann = phase_labels(n, truth)
+        counter = np.arange(n) * factor + f.first
+        lo, hi = f.walk
+        u0, u1 = f.uturn
+        scored = (counter >= lo) & (counter <= hi) & ~((counter >= u0 - 20) & (counter <= u1 + 20)) & v_ann
+        m = scored & v_det
+        errors.append((p_det[m] - p_ann[m] + 50.0) % 100.0 - 50.0)
+        annotated += int(scored.sum())
+    e = np.concatenate(errors)
+    gross = np.abs(e) > 10.0
+    return {"rmse": float(np.sqrt(np.mean(e ** 2))), "median": float(np.median(np.abs(e))),
+            "gross": 100.0 * float(gross.mean()), "rmse_rest": float(np.sqrt(np.mean(e[~gross] ** 2))),
+            "coverage": 100.0 * e.size / max(annotated, 1)}
+
+
 def score(feet, factor: int, tol_s: float, settings=None):
     out = {"foot_off": [[], 0, 0, 0], "foot_strike": [[], 0, 0, 0]}
     for f in feet:
-        rate = f.rate / factor
-        acc, gyro = f.acc, f.gyro
-        if factor > 1:
-            acc, gyro = resample_poly(acc, 1, factor, axis=0), resample_poly(gyro, 1, factor, axis=0)
-        ev = detect(acc, gyro, rate, settings)
+        ev, _ = detect_at(f, factor, settings)
         to_counter = lambda x: x * factor + f.first  # noqa: E731  (detected sample → PacketCounter units)
         lo, hi = f.walk
         u0, u1 = f.uturn
@@ -102,6 +137,14 @@ def main() -> None:
         for col, r in score(feet, factor, args.tolerance).items():
             lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
                          f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
+    lines += ["", "Gait-phase labels (FLP 0 %, FSP 40 %) from the detected events against labels from the annotated"
+              " events, where both label a sample: the label noise a model trained on foot-IMU labels inherits.", "",
+              "| rate | RMSE, % of the cycle | median abs error % | samples off by > 10 % | RMSE of the rest % |"
+              " annotation-labelled samples also labelled % |", "|---|---|---|---|---|---|"]
+    for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
+        a = label_agreement(feet, factor)
+        lines.append(f"| {label} | {a['rmse']:.2f} | {a['median']:.2f} | {a['gross']:.2f} % | {a['rmse_rest']:.2f} |"
+                     f" {a['coverage']:.1f} |")
     lines += ["", f"({time.perf_counter() - t:.0f} s)"]
     emit(lines, args.write)
 
