@@ -16,7 +16,6 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
 
 from .errors import DataError
-from .orientation import gravity_rotation, rotate
 from .recording import Recording
 from .splits import Split, make_split
 from .task import Task
@@ -91,7 +90,7 @@ class WindowSet:
         labels, self.reports = label_recordings(self.recordings, self.tasks)
         lengths = np.array([r.n_samples for r in self.recordings])
         self.offsets = np.concatenate(([0], np.cumsum(lengths)))
-        self.signal = np.concatenate([self._input(r) for r in self.recordings]).astype(np.float32)
+        self.signal = np.concatenate([r.imu for r in self.recordings]).astype(np.float32)
         self.spans = np.stack([pipeline.source_samples(r.rate) for r in self.recordings])  # (R, n_copies)
         self.valid = {n: np.concatenate([v for _, v in labels[n]]) for n in self.tasks}
         self.targets = {n: self._concat_targets(labels[n]) for n in self.tasks}
@@ -114,12 +113,6 @@ class WindowSet:
         self.end_recording = np.concatenate(recs) if recs else np.zeros(0, dtype=np.int32)
         if self.ends.size == 0:
             raise DataError("no window ends with a label for any task; check the recordings' labels")
-
-    def _input(self, r: Recording) -> np.ndarray:
-        """A recording's model input: its IMU, rotated onto gravity when the pipeline asks for it."""
-        if not self.pipeline.align_gravity:
-            return r.imu
-        return rotate(r.imu, gravity_rotation(r.imu, r.rate, r.input_valid))
 
     @staticmethod
     def _concat_targets(parts: list[tuple[np.ndarray | None, np.ndarray]]) -> np.ndarray:

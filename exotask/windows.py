@@ -25,9 +25,6 @@ class PipelineSettings(BaseModel):
     length: int = Field(default=200, ge=8, description="records per window after resampling")
     smoothing: int = Field(default=5, ge=1, description="moving-average width in records (1 = no smoothing)")
     stride: int = Field(default=1, ge=1, description="samples between consecutive window ends")
-    align_gravity: bool = Field(
-        default=False, description="rotate each recording's IMU so its mean gravity lies along -x (a mounting"
-        " correction from the whole recording, exotask.orientation); off: the sensor frame as recorded")
 
     @field_validator("window_seconds")
     @classmethod
