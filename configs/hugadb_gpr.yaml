@@ -1,6 +1,7 @@
 # Gait phase on HuGaDB v1: left thigh IMU input, gait events from the left foot IMU (no insole in HuGaDB).
 # Run: exotask fit --tasks gait_phase --data ../shared/data/hugadb --config configs/hugadb_gpr.yaml
-# Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 15 epochs (the paper: every sample, 20).
+# Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 24 epochs (the paper: every sample, 20),
+# with a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
 seed: 0
 tasks:
   gait_phase:
@@ -23,6 +24,7 @@ split:
   val_fraction: 0.1
 train:
   optimizer: adam
-  lr: 1.0e-4
+  lr: 1.0e-3
+  schedule: cosine
   batch_size: 128
-  epochs: 15
+  epochs: 24

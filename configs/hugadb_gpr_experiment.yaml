@@ -1,7 +1,7 @@
 # The gait-phase experiment on HuGaDB: `exotask experiment gait-phase --data ../shared/data/hugadb`
 # 5 runs × 3 splits (random 9:1 over windows; by recording; leave-subjects-out, 5 folds) must fit in 30 min
 # on a 2-core CPU, so each run is cheaper than configs/hugadb_gpr.yaml: a window every 16th sample (0.27 s),
-# 6 epochs, and a higher learning rate (3e-4 instead of the paper's 1e-4) to make up for the fewer steps.
+# 6 epochs, and a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4) to make up for the fewer steps.
 seed: 0
 tasks:
   gait_phase:
@@ -21,6 +21,7 @@ split:
   val_fraction: 0.1
 train:
   optimizer: adam
-  lr: 3.0e-4
+  lr: 1.0e-3
+  schedule: cosine
   batch_size: 128
   epochs: 6

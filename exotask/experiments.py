@@ -253,8 +253,10 @@ def _markdown(results, models, cycles) -> str:
                             f"{100 * w[g]['balanced_accuracy']['mean']:.2f} ± {100 * w[g]['balanced_accuracy']['std']:.2f}"
                             f" ({w[g]['windows']:.0f})" if g in w else "-" for g in spans) + " |")
                 lines.append("")
-    lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles and, for "
-                 "Model 1, pretrains its own gait-phase backbone.")
+    own = results["pretrained_from"].startswith("one gait-phase model per seed")
+    lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles"
+                 + (" and, for Model 1, pretrains its own gait-phase backbone." if own else
+                    "; Model 1 reuses the one backbone named above."))
     return "\n".join(lines) + "\n"
 
 

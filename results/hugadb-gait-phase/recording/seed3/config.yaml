@@ -37,6 +37,7 @@ pipeline:
   length: 200
   smoothing: 5
   stride: 16
+  align_gravity: false
 backbone:
   in_channels: 6
   in_length: 200
@@ -76,10 +77,11 @@ split:
   fold: 3
 train:
   optimizer: adam
-  lr: 0.0003
+  lr: 0.001
   weight_decay: 0.0
   batch_size: 128
   epochs: 6
+  schedule: cosine
   checkpoint: best
   accelerator: cpu
   num_workers: 0
