@@ -25,6 +25,7 @@ split:
 train:
   optimizer: adam
   lr: 1.0e-4
+  schedule: constant        # the paper; cosine decays the rate to 0 over the run
   batch_size: 128
   epochs: 20
   checkpoint: best
