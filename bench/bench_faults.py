@@ -8,28 +8,19 @@ the int16 rails, exotask.faults). Also counts what the detector finds in files t
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, hugadb_arguments  # noqa: E402
 from exotask.faults import FaultSettings, find_faults  # noqa: E402
 from exotask_plugins.datasets.hugadb import COLUMNS, LIST_COLUMNS, SENSORS, HugadbReader, base_name, parse_file, read_corrupted_list  # noqa: E402
 from exotask.cache import cached  # noqa: E402
 
-DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hugadb"
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT)
-    ap.add_argument("--write", type=Path, default=None)
-    args = ap.parse_args()
-    if not args.data.is_dir():
-        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
+    args = hugadb_arguments(__doc__)
     listed = read_corrupted_list(args.data / "corrupted_gyro.csv")
     reader = HugadbReader()
     table = {s: {"TP": 0, "FN": 0, "FP": 0, "TN": 0} for s in SENSORS}

@@ -11,7 +11,6 @@ other subjects. Per subject: the median over its recordings and the range.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections import defaultdict
@@ -20,12 +19,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, hugadb_arguments  # noqa: E402
 
 from exotask.dataset import open_data  # noqa: E402
-
-DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hugadb"
-
 
 def mounting(imu: np.ndarray) -> tuple[float, float] | None:
     acc, gyro = imu[:, :3].astype(np.float64), imu[:, 3:].astype(np.float64)
@@ -40,12 +36,7 @@ def mounting(imu: np.ndarray) -> tuple[float, float] | None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT)
-    ap.add_argument("--write", type=Path, default=None)
-    args = ap.parse_args()
-    if not args.data.is_dir():
-        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
+    args = hugadb_arguments(__doc__)
     t = time.perf_counter()
     recs, _ = open_data(args.data, "hugadb", {"activities": ["walking", "various"]})
     by_subject: dict[str, list] = defaultdict(list)

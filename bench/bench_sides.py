@@ -13,7 +13,6 @@ gives the median over files, read as published (``mirror_right: false``) and as 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -21,13 +20,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, hugadb_arguments  # noqa: E402
 
 from exotask.dataset import open_data  # noqa: E402
 from exotask.recording import IMU_CHANNELS  # noqa: E402
-
-DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hugadb"
-
 
 def lagged_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> float:
     """Signed correlation of ``a`` and ``b`` at the lag of the largest |correlation| (|lag| ≤ ``max_lag``)."""
@@ -62,12 +58,7 @@ def correlations(root: Path, mirror: bool) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT)
-    ap.add_argument("--write", type=Path, default=None)
-    args = ap.parse_args()
-    if not args.data.is_dir():
-        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
+    args = hugadb_arguments(__doc__)
     t = time.perf_counter()
     raw, mirrored = correlations(args.data, False), correlations(args.data, True)
     lines = [f"Measured with `{command()}`" + " on the walking and various files"

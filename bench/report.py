@@ -3,6 +3,8 @@ atomically to ``--write`` when given."""
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -20,3 +22,16 @@ def emit(lines: list[str], write: Path | None) -> str:
     if write:
         atomic_write_text(write, report)
     return report
+
+
+def hugadb_arguments(doc: str) -> argparse.Namespace:
+    """``--data`` (default: ``$EXOTASK_SHARED/data/hugadb``, else ``../shared/data/hugadb``) and ``--write``; a
+    missing folder ends the script with a one-line message."""
+    shared = Path(os.environ.get("EXOTASK_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=shared / "data" / "hugadb", help="the HuGaDB folder")
+    ap.add_argument("--write", type=Path, default=None, help="also write the report to this file")
+    args = ap.parse_args()
+    if not args.data.is_dir():
+        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data or set EXOTASK_SHARED")
+    return args
