@@ -22,8 +22,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
-from exotask.events import ContactSettings, GaitCycles, gait_cycles, phase_labels, plausible  # noqa: E402
+from exotask.events import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
 from exotask.foot_events import detect  # noqa: E402
+from exotask.recording import Recording  # noqa: E402
 
 
 def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):
@@ -53,12 +54,11 @@ def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | 
     return errors, missed, int((~used & scored).sum())
 
 
-def detect_at(f, factor: int, settings=None):
-    """Events of one foot recording resampled to 1/``factor`` of its rate, and the signal length there."""
-    acc, gyro = f.acc, f.gyro
-    if factor > 1:
-        acc, gyro = resample_poly(acc, 1, factor, axis=0), resample_poly(gyro, 1, factor, axis=0)
-    return detect(acc, gyro, f.rate / factor, settings), acc.shape[0]
+def resampled(f, factor: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """One foot recording's acc and gyro at 1/``factor`` of its rate, and that rate."""
+    if factor == 1:
+        return f.acc, f.gyro, f.rate
+    return resample_poly(f.acc, 1, factor, axis=0), resample_poly(f.gyro, 1, factor, axis=0), f.rate / factor
 
 
 def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
@@ -66,13 +66,13 @@ def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
     the scored stretch: circular RMSE in % of the cycle where both label a sample, and the share of
     annotation-labelled samples that the detected events label too (their cycles pass the plausibility mask)."""
     errors, annotated = [], 0
-    contact = ContactSettings()
+    contact = ContactSettings() if settings is None else ContactSettings(foot=settings)
     for f in feet:
-        rate = f.rate / factor
-        ev, n = detect_at(f, factor, settings)
-        flp, fsp = ev.indices()
-        detected = gait_cycles(flp, fsp, rate, contact.max_cycle_s)
-        detected = GaitCycles(*(a[plausible(detected, contact)] for a in (detected.start, detected.strike, detected.end)))
+        acc, gyro, rate = resampled(f, factor)
+        n = acc.shape[0]
+        foot = np.concatenate([acc, gyro], axis=1).astype(np.float32)
+        # the training labels' own path: foot-IMU events → contact → plausible cycles
+        detected = recording_cycles(Recording(rate=rate, imu=foot, foot_imu=foot, subject=f.trial, recording_id=f.trial), contact)
         ann = np.round((f.events - f.first) / factor).astype(np.int64)
         truth = gait_cycles(ann[:, 0], ann[:, 1], rate, contact.max_cycle_s)
         p_det, v_det = phase_labels(n, detected)
@@ -94,7 +94,7 @@ def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
 def score(feet, factor: int, tol_s: float, settings=None):
     out = {"foot_off": [[], 0, 0, 0], "foot_strike": [[], 0, 0, 0]}
     for f in feet:
-        ev, _ = detect_at(f, factor, settings)
+        ev = detect(*resampled(f, factor), settings)
         to_counter = lambda x: x * factor + f.first  # noqa: E731  (detected sample → PacketCounter units)
         lo, hi = f.walk
         u0, u1 = f.uturn
