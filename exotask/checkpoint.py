@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from . import __version__
 from .backbone import BackboneSpec
-from .config import ExotaskConfig, format_validation_error
+from .config import ExotaskConfig, TrainSettings, format_validation_error
 from .errors import CheckpointError, ConfigError, PluginError
 from .module import MultiTaskModule
 from .registry import TaskRegistry, discover
@@ -115,10 +115,9 @@ def build_module(meta: dict[str, Any], registry: TaskRegistry | None = None, sou
             ) from None
         attach[name] = rec["attach"]
         weights[name] = rec["loss_weight"]
-    optim = meta["config"]["train"]
     return MultiTaskModule(
         BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
-        optim={k: optim[k] for k in ("optimizer", "lr", "weight_decay", "schedule") if k in optim}, description=meta,
+        optim=TrainSettings.model_validate(meta["config"]["train"]).optim(), description=meta,
     )
 
 

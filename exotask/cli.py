@@ -149,7 +149,7 @@ def formats_cmd() -> None:
 @data_app.command("inspect")
 def inspect_cmd(
     path: str = typer.Argument(..., help="folder (or file) of recordings"),
-    data_format: Optional[str] = typer.Option(None, "--format", help="dataset reader; default: chosen from the files"),
+    data_format: Optional[str] = FORMAT_OPTION,
     side: Optional[str] = typer.Option(None, "--side", help="hugadb: left, right or both (each file as two recordings)"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
     out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"

@@ -191,10 +191,12 @@ def plausible(cycles: GaitCycles, settings: ContactSettings) -> np.ndarray:
     return (dur <= med * settings.max_cycle_ratio) & (dur >= med / settings.max_cycle_ratio) & (stance >= lo) & (stance <= hi)
 
 
-def recording_cycles(recording: Recording, settings: ContactSettings, report: dict | None = None) -> GaitCycles:
+def recording_cycles(recording: Recording, settings: ContactSettings, report: dict | None = None,
+                     contact: np.ndarray | None = None) -> GaitCycles:
     """The complete, plausible gait cycles of a recording (implausible ones and cycles touching a faulty
-    contact source are dropped; ``report`` receives the counts)."""
-    flp, fsp = contact_events(recording_contact(recording, settings))
+    contact source are dropped; ``report`` receives the counts). ``contact``: the recording's
+    :func:`recording_contact`, when the caller has it already."""
+    flp, fsp = contact_events(recording_contact(recording, settings) if contact is None else contact)
     cycles = gait_cycles(flp, fsp, recording.rate, settings.max_cycle_s)
     keep = plausible(cycles, settings)
     if recording.contact_valid is not None and len(cycles):

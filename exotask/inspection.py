@@ -65,7 +65,8 @@ def plot_recording(path: str, recording: str, out: Path, fmt: str | None = None,
     contact = contact or ContactSettings()
     if CONTACT not in rec.provides():
         raise DataError(f"recording '{recording}' has no foot-contact source to plot")
-    cyc = recording_cycles(rec, contact)
+    on = recording_contact(rec, contact)
+    cyc = recording_cycles(rec, contact, contact=on)
     phase, valid = phase_labels(rec.n_samples, cyc)
     t = np.arange(rec.n_samples) / rec.rate
     # show the stretch with the most labelled cycles
@@ -84,7 +85,6 @@ def plot_recording(path: str, recording: str, out: Path, fmt: str | None = None,
         signal = rec.fsr.sum(axis=1) if rec.fsr is not None else rec.contact.astype(float)
         ax1.plot(t[sl], signal[sl], color="k", lw=1, label="foot contact signal")
         ylabel = "FSR / contact"
-    on = recording_contact(rec, contact)
     ax1.fill_between(t[sl], 0, 1, where=on[sl], transform=ax1.get_xaxis_transform(), color="tab:green", alpha=0.15,
                      label="contact (FSP → FLP)")
     for s_, f_ in zip(cyc.start, cyc.strike):

@@ -73,12 +73,14 @@ def group_split(groups: np.ndarray, kind: str, test_fraction: float, val_fractio
     return Split(kind, pos[~is_test & ~is_val], pos[is_val], pos[is_test])
 
 
-def make_split(kind: str, n_ends: int, recording_of_end: np.ndarray, subject_of_end: np.ndarray,
+def make_split(kind: str, n_ends: int, session_of_end: np.ndarray, subject_of_end: np.ndarray,
                test_fraction: float, val_fraction: float, seed: int, folds: int | None = None, fold: int = 0) -> Split:
+    """The split ``kind`` over window ends; by recording, the groups are sessions (``Recording.session_id``),
+    so recordings of one session stay on one side."""
     if kind == "random":
         return random_split(n_ends, test_fraction, val_fraction, seed)
     if kind == "recording":
-        return group_split(recording_of_end, "recording", test_fraction, val_fraction, seed, folds, fold)
+        return group_split(session_of_end, "recording", test_fraction, val_fraction, seed, folds, fold)
     if kind == "subject":
         return group_split(subject_of_end, "subject", test_fraction, val_fraction, seed, folds, fold)
     raise DataError(f"unknown split '{kind}'; allowed: random, recording, subject")
