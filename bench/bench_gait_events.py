@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
-from exotask.events import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
-from exotask.foot_events import detect  # noqa: E402
-from exotask.recording import Recording  # noqa: E402
+from exotask.gait.contact import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
+from exotask.gait.foot_imu import detect  # noqa: E402
+from exotask.recordings.recording import Recording  # noqa: E402
 
 
 def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):

@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit, hugadb_arguments  # noqa: E402
 
-from exotask.dataset import open_data  # noqa: E402
+from exotask.contracts.reader import open_data  # noqa: E402
 
 def mounting(imu: np.ndarray) -> tuple[float, float] | None:
     acc, gyro = imu[:, :3].astype(np.float64), imu[:, 3:].astype(np.float64)

@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit, hugadb_arguments  # noqa: E402
 
-from exotask.dataset import open_data  # noqa: E402
-from exotask.recording import IMU_CHANNELS  # noqa: E402
+from exotask.contracts.reader import open_data  # noqa: E402
+from exotask.recordings.recording import IMU_CHANNELS  # noqa: E402
 
 def lagged_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> float:
     """Signed correlation of ``a`` and ``b`` at the lag of the largest |correlation| (|lag| ≤ ``max_lag``)."""

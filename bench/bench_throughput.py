@@ -21,12 +21,13 @@ import lightning as L
 import numpy as np
 import torch
 
-from exotask.backbone import Backbone, BackboneSpec
-from exotask.data import WindowSet, batch_loader
-from exotask.module import MultiTaskModule
-from exotask.runs import quiet_lightning
-from exotask.synth import SynthSettings, generate
-from exotask.windows import PipelineSettings
+from exotask.model.backbone import Backbone, BackboneSpec
+from exotask.data.loaders import batch_loader
+from exotask.data.windowset import WindowSet
+from exotask.model.module import MultiTaskModule
+from exotask.workflows.trainer import quiet_lightning
+from exotask.recordings.synth import SynthSettings, generate
+from exotask.data.pipeline import PipelineSettings
 from exotask_plugins.gait_phase import GaitPhaseTask
 
 
@@ -93,7 +94,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2, help="alternating runs of each training path; best is kept")
     ap.add_argument("--write", type=Path, default=None, help="write the markdown report here")
     args = ap.parse_args()
-    quiet_lightning()
+    with quiet_lightning():
+        run(args)
+
+
+def run(args) -> None:
 
     t = time.perf_counter()
     recs = generate(SynthSettings())

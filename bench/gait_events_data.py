@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exotask.gaps import GapReport, regrid
+from exotask.recordings.gaps import GapReport, regrid
 
 DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "gait-events"
 

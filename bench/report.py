@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from exotask.csvformat import atomic_write_text
+from exotask.fileio import atomic_write_text
 
 
 def command() -> str:

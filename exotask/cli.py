@@ -1,20 +1,32 @@
-"""The ``exotask`` command line (typer). Every user error is one line on stderr and a non-zero exit."""
+"""The ``exotask`` command line (typer). Every user error is one line on stderr and a non-zero exit.
+
+The CLI is the program's entry point, so it is the one place that decides how errors look: every command is
+wrapped by :func:`_user_errors`, and :func:`main` turns usage errors (a bad option value, a missing option) into
+one line too.
+"""
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
 from pathlib import Path
-from typing import Optional
+from typing import Any, Callable, List, Optional
 
 import typer
-from pydantic import ValidationError
+import yaml
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import ExotaskError
+from .errors import ConfigError, ExotaskError
+
+try:  # typer ≥ 0.24 carries its own copy of click
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError
+except ImportError:  # pragma: no cover - older typer on click
+    from click.exceptions import ClickException
+    NoArgsIsHelpError = getattr(__import__("click.exceptions").exceptions, "NoArgsIsHelpError", ())
 
 app = typer.Typer(
     help="Multitask recognition models for lower-limb exoskeletons: gait phase, terrain and more, "
@@ -29,6 +41,10 @@ app.add_typer(data_app, name="data")
 #: the `--format` option every data-reading command shares
 FORMAT_OPTION = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default: chosen from the"
                              " files (see `exotask data formats`)")
+#: the `--option key=value` option every data-reading command shares (the reader's own options)
+READER_OPTION = typer.Option(None, "--option", "-o", metavar="KEY=VALUE",
+                             help="a reader option (repeatable), e.g. -o side=both -o rate_hz=100 -o faults.flat_s=0.5;"
+                             " values are read as YAML (numbers, true/false, [lists]); see `exotask data formats`")
 
 out_console = Console(width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True)
@@ -43,8 +59,57 @@ def _say(message: str) -> None:
     out_console.print(message, highlight=False, soft_wrap=True, markup=False)
 
 
-def _raw_config(config: Path | None, data: str | None, data_format: str | None) -> dict:
-    """A config file's settings as plain data, with ``--data`` / ``--format`` applied."""
+def _user_errors(interrupted: str = "interrupted; nothing was written") -> Callable:
+    """Wrap a command: an :class:`ExotaskError` is one line on stderr and exit 2; Ctrl-C is one line (saying what
+    was kept) and exit 130."""
+
+    def wrap(command: Callable) -> Callable:
+        @functools.wraps(command)
+        def run(*args, **kwargs):
+            try:
+                return command(*args, **kwargs)
+            except ExotaskError as exc:
+                _fail(str(exc))
+            except KeyboardInterrupt:
+                _fail(interrupted.format(**kwargs), 130)
+
+        return run
+
+    return wrap
+
+
+def reader_options(pairs: list[str] | None) -> dict[str, Any]:
+    """``["side=both", "faults.flat_s=0.5"]`` → ``{"side": "both", "faults": {"flat_s": 0.5}}`` (YAML values)."""
+    options: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--option {pair!r}: expected KEY=VALUE, e.g. --option side=both")
+        try:
+            value = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            value = text
+        *parents, leaf = [k.strip() for k in key.split(".")]
+        node = options
+        for k in parents:
+            node = node.setdefault(k, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--option {pair!r}: '{k}' is given both as a value and as a group")
+        node[leaf] = value
+    return options
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _raw_config(config: Path | None, data: str | None, data_format: str | None,
+                options: list[str] | None = None) -> tuple[dict, str]:
+    """A config file's settings as plain data with ``--data`` / ``--format`` / ``--option`` applied, and the
+    source that errors name (the file, or ``command-line options``)."""
     from .config import load_config
 
     raw = load_config(config).model_dump(mode="json")
@@ -52,7 +117,9 @@ def _raw_config(config: Path | None, data: str | None, data_format: str | None) 
         raw["data"]["path"] = data
     if data_format is not None:
         raw["data"]["format"] = data_format
-    return raw
+    if options:
+        raw["data"]["options"] = _merge(raw["data"]["options"], reader_options(options))
+    return raw, str(config) if config is not None else "command-line options"
 
 
 def _report_run(result, protocol: str) -> None:
@@ -73,13 +140,13 @@ def _progress() -> bool:
 @app.command("tasks")
 def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-readable JSON")) -> None:
     """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones."""
-    from .registry import discover
+    from .contracts.registry import discover_tasks
 
-    reg = discover()
+    reg = discover_tasks()
     rows = []
     for name in reg.names():
         e = reg.entries[name]
-        cls = e.task_class
+        cls = e.cls
         t = cls()
         rows.append({"name": name, "distribution": e.distribution, "version": e.version, "attach": cls.attach,
                      "outputs": cls.outputs, "metrics": sorted(t.metrics()), "requires": sorted(cls.requires),
@@ -106,6 +173,7 @@ def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-
 
 
 @data_app.command("synth")
+@_user_errors()
 def synth_cmd(
     out: Path = typer.Option(..., "--out", help="folder to write the CSV recordings into (must not exist)"),
     subjects: Optional[int] = typer.Option(None, help="number of simulated subjects"),
@@ -114,64 +182,63 @@ def synth_cmd(
     seed: Optional[int] = typer.Option(None, help="random seed (same seed, same data)"),
 ) -> None:
     """Write the built-in synthetic data set (thigh IMU + heel/toe FSR, 3 terrains × 4 cadences per subject)."""
-    from .csvformat import write_folder
-    from .synth import SynthSettings, generate
+    from pydantic import ValidationError
 
+    from .errors import format_validation_error
+    from .recordings.csvformat import write_folder
+    from .recordings.synth import SynthSettings, generate
+
+    given = {k: v for k, v in dict(subjects=subjects, seconds=seconds, rate=rate, seed=seed).items() if v is not None}
     try:
-        given = {k: v for k, v in dict(subjects=subjects, seconds=seconds, rate=rate, seed=seed).items() if v is not None}
-        try:
-            settings = SynthSettings(**given)
-        except ValidationError as exc:
-            from .config import format_validation_error
-
-            _fail(format_validation_error(exc, "options", SynthSettings))
-        recs = generate(settings)
-        write_folder(recs, out)
-        _say(f"Wrote {len(recs)} recordings ({settings.subjects} subjects, {settings.seconds:g} s each at"
-             f" {settings.rate:g} Hz, seed {settings.seed}) to {out}")
-    except ExotaskError as exc:
-        _fail(str(exc))
+        settings = SynthSettings(**given)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, "options", SynthSettings)) from None
+    recs = generate(settings)
+    write_folder(recs, out)
+    _say(f"Wrote {len(recs)} recordings ({settings.subjects} subjects, {settings.seconds:g} s each at"
+         f" {settings.rate:g} Hz, seed {settings.seed}) to {out}")
 
 
 @data_app.command("formats")
 def formats_cmd() -> None:
     """List the dataset readers found in the `exotask.datasets` entry-point group."""
-    from .dataset import discover_readers
+    from .contracts.registry import discover_readers
 
     reg = discover_readers()
     for name in reg.names():
         e = reg.entries[name]
         _say(f"{name} ({e.distribution} {e.version}): {e.cls.description}; files {', '.join(e.cls.patterns)}")
+        for field, info in e.cls.Options.model_fields.items():
+            default = info.get_default(call_default_factory=True)
+            shown = default.model_dump(mode="json") if hasattr(default, "model_dump") else default
+            _say(f"    --option {field}=...  (default {shown!r}){': ' + info.description if info.description else ''}")
     for e in reg.broken:
         _say(f"{e.name} ({e.distribution} {e.version}): broken: {e.error}")
 
 
 @data_app.command("inspect")
+@_user_errors()
 def inspect_cmd(
     path: str = typer.Argument(..., help="folder (or file) of recordings"),
     data_format: Optional[str] = FORMAT_OPTION,
-    side: Optional[str] = typer.Option(None, "--side", help="hugadb: left, right or both (each file as two recordings)"),
+    option: Optional[List[str]] = READER_OPTION,
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
     out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
                                        " --plot: write the whole report as JSON here"),
 ) -> None:
     """Per subject and recording: duration, rate, samples per terrain and activity, gait cycles per terrain,
     stance fraction, and every sensor fault found with the action taken."""
-    from .inspection import inspect, plot_recording
+    from .fileio import atomic_write_text
+    from .workflows.inspect import inspect, plot_recording
 
-    options = {"side": side} if side else {}
-    try:
-        if plot is not None:
-            written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
-            _say(f"Wrote {written}")
-            return
-        report = inspect(path, data_format, options)
-        if out is not None:
-            from .csvformat import atomic_write_text
-
-            atomic_write_text(out, json.dumps(report, indent=1) + "\n")
-    except ExotaskError as exc:
-        _fail(str(exc))
+    options = reader_options(option)
+    if plot is not None:
+        written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
+        _say(f"Wrote {written}")
+        return
+    report = inspect(path, data_format, options)
+    if out is not None:
+        atomic_write_text(out, json.dumps(report, indent=1) + "\n")
     by_subject: dict[str, list[dict]] = {}
     for r in report["recordings"]:
         by_subject.setdefault(r["subject"], []).append(r)
@@ -206,11 +273,13 @@ def _split_tasks(tasks: str) -> list[str]:
 
 
 @app.command("fit")
+@_user_errors()
 def fit_cmd(
     tasks: str = typer.Option(..., "--tasks", help="comma-separated task names, trained jointly (see `exotask tasks`)"),
     config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml); defaults otherwise"),
     data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
     data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
@@ -219,28 +288,24 @@ def fit_cmd(
     """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
     logs/metrics.csv and PNG plots."""
     from .config import parse_config
-    from .runs import fit
+    from .workflows.fit import fit
 
-    try:
-        names = _split_tasks(tasks)
-        raw = _raw_config(config, data, data_format)
-        if epochs is not None:
-            raw["train"]["epochs"] = epochs
-        if seed is not None:
-            raw["seed"] = seed
-        if split is not None:
-            raw["split"]["kind"] = split
-        cfg = parse_config(raw, "command-line options")
-        out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
-        result = fit(cfg, names, out, progress=_progress(), say=_say)
-    except ExotaskError as exc:
-        _fail(str(exc))
-    except KeyboardInterrupt:
-        _fail("interrupted; nothing was written", 130)
+    names = _split_tasks(tasks)
+    raw, source = _raw_config(config, data, data_format, option)
+    if epochs is not None:
+        raw["train"]["epochs"] = epochs
+    if seed is not None:
+        raw["seed"] = seed
+    if split is not None:
+        raw["split"]["kind"] = split
+    cfg = parse_config(raw, source)
+    out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = fit(cfg, names, out, progress=_progress(), say=_say)
     _report_run(result, f"{result.metrics['split']['kind']} split")
 
 
 @app.command("transfer")
+@_user_errors()
 def transfer_cmd(
     from_ckpt: Path = typer.Option(..., "--from", help="checkpoint written by `exotask fit` (any task set)"),
     task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
@@ -249,6 +314,7 @@ def transfer_cmd(
     data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
                                        " checkpoint's own data"),
     data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
     train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
                                                " (default 5; needs foot contact)"),
@@ -266,60 +332,54 @@ def transfer_cmd(
 ) -> None:
     """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
     The new checkpoint serves every task it now has; the old heads are left untouched."""
-    from .config import load_config, parse_config
-    from .transfer import transfer
+    from .config import parse_config
+    from .workflows.transfer import transfer
 
-    try:
-        cfg = load_config(config) if config is not None else None
-        raw = (cfg or parse_config({})).model_dump(mode="json")
-        t = raw["transfer"]
+    # the settings: the config file's, with the command line's on top
+    raw, source = _raw_config(config, None, None, option)
+    t = raw["transfer"]
+    if train_seconds is not None:
+        t["train_seconds"], t["train_cycles"] = train_seconds, None
+    if train_cycles is not None:
         if train_seconds is not None:
-            t["train_seconds"], t["train_cycles"] = train_seconds, None
-        if train_cycles is not None:
-            if train_seconds is not None:
-                _fail("give --train-cycles or --train-seconds, not both")
-            t["train_cycles"], t["train_seconds"] = train_cycles, None
-        for key, value in (("freeze", freeze), ("epochs", epochs)):
-            if value is not None:
-                t[key] = value
-        if update_bn_stats:
-            t["bn_fixed"] = False
-        if keep_overlap:
-            t["keep_overlap"] = True
-        if seed is not None:
-            raw["seed"] = seed
-        given = cfg is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
-            or update_bn_stats or keep_overlap
-        cfg = parse_config(raw, "command-line options") if given else None
-        out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
-        result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,
-                          data_format=data_format)
-    except ExotaskError as exc:
-        _fail(str(exc))
-    except KeyboardInterrupt:
-        _fail("interrupted; nothing was written", 130)
+            _fail("give --train-cycles or --train-seconds, not both")
+        t["train_cycles"], t["train_seconds"] = train_cycles, None
+    for key, value in (("freeze", freeze), ("epochs", epochs)):
+        if value is not None:
+            t[key] = value
+    if update_bn_stats:
+        t["bn_fixed"] = False
+    if keep_overlap:
+        t["keep_overlap"] = True
+    if seed is not None:
+        raw["seed"] = seed
+    given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
+        or update_bn_stats or keep_overlap or bool(option)
+    cfg = parse_config(raw, source) if given else None
+    out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,
+                      data_format=data_format)
     _report_run(result, result.metrics["protocol"]["description"])
 
 
 @app.command("evaluate")
+@_user_errors()
 def evaluate_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
     data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
                                        " the checkpoint's own test split"),
     data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
 ) -> None:
     """Report every task's test metrics of a checkpoint."""
-    from .runs import evaluate
+    from .fileio import atomic_write_text
+    from .workflows.evaluate import evaluate
 
-    try:
-        result = evaluate(ckpt, data, progress=_progress(), say=_say, data_format=data_format)
-        if out is not None:
-            from .csvformat import atomic_write_text
-
-            atomic_write_text(out, json.dumps(result, indent=2) + "\n")
-    except ExotaskError as exc:
-        _fail(str(exc))
+    result = evaluate(ckpt, data, progress=_progress(), say=_say, data_format=data_format,
+                      data_options=reader_options(option))
+    if out is not None:
+        atomic_write_text(out, json.dumps(result, indent=2) + "\n")
     for k, v in result["test"].items():
         _say(f"{k}: {v:.6g}")
 
@@ -341,11 +401,13 @@ def _int_list(text: str | None, option: str) -> list[int] | None:
 
 
 @experiment_app.command("data-efficiency")
+@_user_errors("interrupted; finished runs are kept in {out}, rerun the same command to resume")
 def data_efficiency_cmd(
     config: Path = typer.Option(Path("configs/paper_tc.yaml"), "--config", help="experiment config"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
                                        " default: the config's (the built-in synthetic set)"),
     data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
@@ -358,32 +420,28 @@ def data_efficiency_cmd(
     """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
     terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
     from .config import parse_config
-    from .experiments import data_efficiency
+    from .experiments.data_efficiency import data_efficiency
 
-    try:
-        raw = _raw_config(config, data, data_format)
-        for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
-            if value is not None:
-                raw["experiment"][key] = value
-        if models is not None:
-            raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
-        if epochs is not None:
-            raw["transfer"]["epochs"] = epochs
-        cfg = parse_config(raw, "command-line options")
-        data_efficiency(cfg, out, from_ckpt, progress=_progress(), say=_say)
-    except ExotaskError as exc:
-        _fail(str(exc))
-    except KeyboardInterrupt:
-        _fail(f"interrupted; finished runs are kept in {out}, rerun the same command to resume", 130)
+    raw, source = _raw_config(config, data, data_format, option)
+    for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
+        if value is not None:
+            raw["experiment"][key] = value
+    if models is not None:
+        raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
+    if epochs is not None:
+        raw["transfer"]["epochs"] = epochs
+    data_efficiency(parse_config(raw, source), out, from_ckpt, progress=_progress(), say=_say)
     _say((out / "results.md").read_text())
     _say(f"Results: {out}/results.json, results.md and PNG figures")
 
 
 @experiment_app.command("gait-phase")
+@_user_errors("interrupted; finished runs are kept in {out}, rerun the same command to resume")
 def gait_phase_cmd(
     config: Path = typer.Option(Path("configs/hugadb_gpr_experiment.yaml"), "--config", help="fit config of each run"),
     data: Optional[str] = typer.Option(None, "--data", help="recordings; default: the config's"),
     data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
     splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
     seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
     folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests fold i mod N)"),
@@ -392,24 +450,35 @@ def gait_phase_cmd(
     """Gait-phase RMSE, mean ± std over runs, per split (random 9:1 over windows, by recording, by subject) and
     per terrain: results.json and results.md."""
     from .config import parse_config
-    from .experiments import gait_phase
+    from .experiments.gait_phase import gait_phase
 
-    try:
-        raw = _raw_config(config, data, data_format)
-        kinds = [k.strip() for k in splits.split(",") if k.strip()]
-        bad = [k for k in kinds if k not in ("random", "recording", "subject")]
-        if bad:
-            _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
-        gait_phase(parse_config(raw, "command-line options"), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
-    except ExotaskError as exc:
-        _fail(str(exc))
-    except KeyboardInterrupt:
-        _fail(f"interrupted; finished runs are kept in {out}, rerun the same command to resume", 130)
+    raw, source = _raw_config(config, data, data_format, option)
+    kinds = [k.strip() for k in splits.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in ("random", "recording", "subject")]
+    if bad:
+        _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
+    gait_phase(parse_config(raw, source), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
     _say((out / "results.md").read_text())
 
 
 def main() -> None:
-    app()
+    """The console entry point: usage errors (an option out of range, a missing option, an unknown command)
+    are one line on stderr with exit 2, like every other user error."""
+    try:
+        code = app(standalone_mode=False)
+    except NoArgsIsHelpError as exc:  # `exotask` alone, `exotask data`: the help, not an error
+        exc.show()
+        sys.exit(exc.exit_code)
+    except ClickException as exc:
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        message = " ".join(exc.format_message().split())
+        err_console.print(f"[bold red]error:[/] {escape(message)}{hint}", highlight=False, soft_wrap=True)
+        sys.exit(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err_console.print("[bold red]error:[/] interrupted", highlight=False)
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

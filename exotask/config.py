@@ -1,6 +1,8 @@
 """Validated run configuration (pydantic); YAML files in ``configs/``.
 
-Unknown or invalid fields are errors that name the field and what is allowed (:func:`format_validation_error`).
+The settings layer: it gathers the settings models of every layer (recordings, data, model) into one
+:class:`ExotaskConfig`. Unknown or invalid fields are errors that name the file, every offending field and what
+is allowed (:func:`exotask.errors.format_validation_error`).
 """
 
 from __future__ import annotations
@@ -10,12 +12,14 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
-from .backbone import BackboneSpec
-from .errors import ConfigError
-from .synth import SynthSettings
-from .windows import PipelineSettings
+from .data.pipeline import PipelineSettings
+from .data.specs import GroupSplit, RandomSplit
+from .errors import ConfigError, format_validation_error
+from .gait.contact import ContactSettings
+from .model.backbone import BackboneSpec
+from .recordings.synth import SynthSettings
 
 
 class _Strict(BaseModel):
@@ -47,6 +51,15 @@ class SplitSettings(_Strict):
                               " this many folds and test on fold `fold` (leave-groups-out cross-validation)")
     fold: int = Field(default=0, ge=0)
 
+    def spec(self, seed: int) -> RandomSplit | GroupSplit:
+        """The typed split this setting asks for (what checkpoints and metrics record)."""
+        common = dict(seed=seed, test_fraction=self.test_fraction, val_fraction=self.val_fraction)
+        if self.kind == "random":
+            return RandomSplit(**common)
+        if self.folds is None:
+            return GroupSplit(kind=self.kind, **common)
+        return GroupSplit(kind=self.kind, folds=self.folds, fold=self.fold, **common)
+
 
 class TrainSettings(_Strict):
     optimizer: Literal["adam", "adamw", "sgd"] = "adam"
@@ -75,10 +88,15 @@ class TransferSettings(_Strict):
     train_seconds: float | None = Field(default=None, gt=0, description="seconds per class that train, instead of cycles")
     piece_seconds: float = Field(default=1.0, gt=0, description="length of each contiguous stretch with train_seconds")
     keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval (paper)")
+    contact: ContactSettings = Field(default_factory=ContactSettings, description="how the gait cycles that"
+                                     " train_cycles draws are found (transfer and the data-efficiency experiment)")
 
 
 class ExperimentSettings(_Strict):
     """The data-efficiency experiment (``exotask experiment data-efficiency``)."""
+
+    task: str = Field(default="terrain", description="the task learnt from K cycles per class (a task plugin)")
+    pretrain_task: str = Field(default="gait_phase", description="the task Model 1's backbone is pretrained on")
 
     seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
     cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
@@ -92,6 +110,13 @@ class ExperimentSettings(_Strict):
         description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are diagnostics")
 
 
+class ReportSettings(_Strict):
+    """What run reports break the test metrics down by."""
+
+    group_by: list[str] = Field(default_factory=lambda: ["terrain"], description="per-sample label columns"
+                                " (Recording.labels) to report test metrics per value of (test_by_<label>)")
+
+
 class ExotaskConfig(_Strict):
     seed: int = 0
     tasks: dict[str, TaskSettings] = Field(default_factory=lambda: {"gait_phase": TaskSettings()})
@@ -102,46 +127,27 @@ class ExotaskConfig(_Strict):
     train: TrainSettings = Field(default_factory=TrainSettings)
     transfer: TransferSettings = Field(default_factory=TransferSettings)
     experiment: ExperimentSettings = Field(default_factory=ExperimentSettings)
+    report: ReportSettings = Field(default_factory=ReportSettings)
 
+    #: where the settings came from (a file path, ``command-line options``), for error messages
+    _source: str = PrivateAttr(default="config")
 
-def _allowed(model: type[BaseModel] | None, loc: tuple) -> list[str]:
-    """Field names allowed at the parent of ``loc`` (walking nested models), for 'unknown field' errors."""
-    parts = list(loc[:-1])
-    while parts and model is not None:
-        field = model.model_fields.get(str(parts.pop(0)))
-        if field is None:
-            return []
-        ann = field.annotation
-        if isinstance(ann, type) and issubclass(ann, BaseModel):
-            model = ann
-            continue
-        inner = [a for a in getattr(ann, "__args__", ()) if isinstance(a, type) and issubclass(a, BaseModel)]
-        model = inner[0] if inner else None
-        if parts:  # dict[str, Model] / list[Model]: the next part is a key or an index
-            parts.pop(0)
-    return sorted(model.model_fields) if model is not None else []
+    @property
+    def source(self) -> str:
+        return self._source
 
-
-def format_validation_error(exc: ValidationError, source: str, model: type[BaseModel], prefix: str = "") -> str:
-    """One line naming the (first) offending field, what was given and what is allowed."""
-    err = exc.errors()[0]
-    loc = tuple(err["loc"])
-    where = prefix + ".".join(str(p) for p in loc)
-    more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
-    if err["type"] == "extra_forbidden":
-        allowed = _allowed(model, loc)
-        hint = f"; allowed: {', '.join(allowed)}" if allowed else ""
-        return f"{source}: unknown field '{where}'{hint}{more}"
-    given = err.get("input")
-    given_s = f" (got {given!r})" if not isinstance(given, (dict, list)) else ""
-    return f"{source}: {where}: {err['msg']}{given_s}{more}"
+    def __eq__(self, other: object) -> bool:  # the same settings, wherever they were read from
+        return isinstance(other, ExotaskConfig) and self.model_dump() == other.model_dump()
 
 
 def parse_config(data: dict[str, Any] | None, source: str = "config") -> ExotaskConfig:
+    """Validate plain settings; errors name ``source`` (a file, ``command-line options``) and every bad field."""
     try:
-        return ExotaskConfig.model_validate(data or {})
+        config = ExotaskConfig.model_validate(data or {})
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source, ExotaskConfig)) from None
+    config._source = source
+    return config
 
 
 def load_config(path: str | os.PathLike | None) -> ExotaskConfig:

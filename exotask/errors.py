@@ -1,4 +1,9 @@
-"""Errors that exotask reports to users as one line (the CLI prints them without a traceback)."""
+"""Errors that exotask reports to users as one line (the CLI prints them without a traceback), and the one
+formatter that turns a pydantic ``ValidationError`` into such a line."""
+
+from __future__ import annotations
+
+from typing import Any
 
 
 class ExotaskError(Exception):
@@ -19,3 +24,41 @@ class PluginError(ExotaskError):
 
 class CheckpointError(ExotaskError):
     """A checkpoint cannot be read or does not fit what was asked of it."""
+
+
+def _allowed(model: Any, loc: tuple) -> list[str]:
+    """Field names allowed at the parent of ``loc`` (walking nested models), for 'unknown field' errors."""
+    from pydantic import BaseModel
+
+    parts = list(loc[:-1])
+    while parts and model is not None:
+        field = model.model_fields.get(str(parts.pop(0)))
+        if field is None:
+            return []
+        ann = field.annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            model = ann
+            continue
+        inner = [a for a in getattr(ann, "__args__", ()) if isinstance(a, type) and issubclass(a, BaseModel)]
+        model = inner[0] if inner else None
+        if parts:  # dict[str, Model] / list[Model]: the next part is a key or an index
+            parts.pop(0)
+    return sorted(model.model_fields) if model is not None else []
+
+
+def _problem(err: dict, model: Any, prefix: str) -> str:
+    loc = tuple(err["loc"])
+    where = prefix + ".".join(str(p) for p in loc)
+    if err["type"] == "extra_forbidden":
+        allowed = _allowed(model, loc)
+        hint = f"; allowed: {', '.join(allowed)}" if allowed else ""
+        return f"unknown field '{where}'{hint}"
+    given = err.get("input")
+    given_s = f" (got {given!r})" if not isinstance(given, (dict, list)) else ""
+    return f"{where}: {err['msg']}{given_s}" if where else f"{err['msg']}{given_s}"
+
+
+def format_validation_error(exc: Any, source: str, model: Any, prefix: str = "") -> str:
+    """One line naming every offending field of a pydantic ``ValidationError``, what was given and what is
+    allowed: ``source: problem; problem``."""
+    return f"{source}: " + "; ".join(_problem(err, model, prefix) for err in exc.errors())

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from exotask.synth import SynthSettings, generate
+from exotask.recordings.synth import SynthSettings, generate
 
 FIXTURES = Path(__file__).parent / "fixtures"
 PLUGINS = FIXTURES / "plugins"

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from exotask.backbone import TABLE1, Backbone, BackboneSpec
+from exotask.model.backbone import TABLE1, Backbone, BackboneSpec
 from exotask.errors import PluginError
 
 # Table 1 of Kim et al.: output (channels × length) of every block for a 6 × 200 input

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from exotask.events import (
+from exotask.gait.contact import (
     ContactSettings, contact_events, contact_from_fsr, debounce, gait_cycles, hysteresis, phase_labels,
     recording_cycles,
 )
-from exotask.synth import SynthSettings, generate_with_truth
+from exotask.recordings.synth import SynthSettings, generate_with_truth
 
 
 def test_hysteresis_holds_state_between_thresholds():

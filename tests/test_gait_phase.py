@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from exotask.metrics import CircularRMSE, circular_difference, circular_rmse
-from exotask.recording import Recording
+from exotask.model.metrics import CircularRMSE, circular_difference, circular_rmse
+from exotask.recordings.recording import Recording
 from exotask_plugins.gait_phase import GaitPhaseTask, PhaseRMSE, phase_to_vector, vector_to_phase
 
 

@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exotask.dataset import choose_format, discover_readers, open_data, read_data
+from exotask.contracts.reader import choose_format, open_data, read_data
+from exotask.contracts.registry import discover_readers
 from exotask.errors import DataError, PluginError
-from exotask.events import ContactSettings, recording_cycles
-from exotask.foot_events import FootEventSettings, detect
-from exotask.recording import Recording
+from exotask.gait.contact import ContactSettings, recording_cycles
+from exotask.gait.foot_imu import FootEventSettings, detect
+from exotask.recordings.recording import Recording
 from exotask_plugins.datasets import hugadb
 from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
 
@@ -85,8 +86,8 @@ def test_both_sides_give_two_recordings_with_the_right_side_mirrored(tmp_path):
 
 
 def test_recording_split_keeps_both_sides_of_a_walk_together():
-    from exotask.data import WindowSet
-    from exotask.windows import PipelineSettings
+    from exotask.data.windowset import WindowSet
+    from exotask.data.pipeline import PipelineSettings
     from exotask_plugins.gait_phase import GaitPhaseTask
 
     acc, gyro, _, _ = synthetic_foot(58.8, seed=1)

@@ -4,8 +4,8 @@ import sys
 import pytest
 
 from exotask.errors import PluginError
-from exotask.registry import DISABLE_TASKS_ENV as DISABLE_ENV, discover
-from exotask.task import Task
+from exotask.contracts.registry import discover_tasks as discover
+from exotask.contracts.task import Task
 
 from .conftest import PLUGINS
 
@@ -15,7 +15,7 @@ def test_builtin_gait_phase_is_found_through_entry_points():
     entry = reg.get("gait_phase")
     assert entry.distribution == "exotask"
     assert entry.target == "exotask_plugins.gait_phase:GaitPhaseTask"
-    assert issubclass(entry.task_class, Task)
+    assert issubclass(entry.cls, Task)
 
 
 def test_third_party_plugin_from_package_metadata(plugin_path):
@@ -23,7 +23,7 @@ def test_third_party_plugin_from_package_metadata(plugin_path):
     reg = discover()
     entry = reg.get("stance")
     assert (entry.distribution, entry.version) == ("exotask-demo-stance", "0.1.0")
-    assert entry.task_class.attach == "block3"
+    assert entry.cls.attach == "block3"
     assert "gait_phase" in reg.names()
 
 
@@ -32,7 +32,7 @@ def test_broken_plugin_is_listed_and_the_rest_keep_working(plugin_path):
     reg = discover()
     broken = {e.name: e for e in reg.broken}
     assert "import failed: ModuleNotFoundError" in broken["broken_task"].error
-    assert "subclass of exotask.task.Task" in broken["not_a_task"].error
+    assert "subclass of exotask.api.Task" in broken["not_a_task"].error
     assert {"gait_phase", "stance"} <= set(reg.names())
     with pytest.raises(PluginError, match="task 'broken_task' from exotask-broken 0.3.0 is broken"):
         reg.get("broken_task")
@@ -55,7 +55,7 @@ def test_unknown_task_suggests_close_names():
 
 def test_disable_env_hides_a_task(plugin_path, monkeypatch):
     plugin_path("demo", "broken")
-    monkeypatch.setenv(DISABLE_ENV, "broken_task,not_a_task")
+    monkeypatch.setenv("EXOTASK_DISABLE_TASKS", "broken_task,not_a_task")
     assert discover().broken == []
 
 

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from exotask.data import WindowSet
+from exotask.data.windowset import WindowSet
 from exotask.errors import DataError
-from exotask.events import ContactSettings, recording_cycles
-from exotask.synth import SynthSettings, generate
-from exotask.windows import PipelineSettings
+from exotask.gait.contact import ContactSettings, recording_cycles
+from exotask.recordings.synth import SynthSettings, generate
+from exotask.data.pipeline import PipelineSettings
 from exotask_plugins.gait_phase import GaitPhaseTask
 
 
@@ -92,7 +92,7 @@ def test_leave_subjects_out_folds_partition_the_subjects():
 
 def test_gait_phase_experiment_end_to_end(tmp_path):
     from exotask.config import parse_config
-    from exotask.experiments import gait_phase
+    from exotask.experiments.gait_phase import gait_phase
 
     cfg = parse_config({"data": {"synth": {"subjects": 4, "terrains": ["level_walking", "stair_ascent"],
                                            "cadences": [100], "seconds": 6, "seed": 1}},
@@ -111,7 +111,7 @@ def test_gait_phase_experiment_end_to_end(tmp_path):
 
 def test_subject_filters_on_data_settings():
     from exotask.config import DataSettings
-    from exotask.runs import load_recordings, recordings_from_desc
+    from exotask.workflows.recordings import load_recordings, recordings_from_desc
 
     synth = {"subjects": 3, "cadences": [100], "seconds": 4, "seed": 1}
     recs, desc = load_recordings(DataSettings(synth=synth, subjects=["S01", "S03"]))

@@ -7,17 +7,19 @@ import numpy as np
 import pytest
 import torch
 
-from exotask.checkpoint import load_model
+from exotask.model.checkpoint import load_model
 from exotask.config import ExotaskConfig, parse_config
-from exotask.data import WindowSet
+from exotask.data.windowset import WindowSet
 from exotask.errors import CheckpointError, ConfigError, DataError, PluginError
-from exotask.events import ContactSettings
-from exotask.fewshot import cycle_intervals, fewshot_record, fewshot_split, piece_intervals
-from exotask.recording import Recording
-from exotask.runs import evaluate, fit
-from exotask.synth import SynthSettings, generate
-from exotask.transfer import transfer
-from exotask.windows import PipelineSettings
+from exotask.gait.contact import ContactSettings
+from exotask.data.fewshot import cycle_intervals, fewshot_split, piece_intervals
+from exotask.data.specs import FewShotSplit
+from exotask.recordings.recording import Recording
+from exotask.workflows.evaluate import evaluate
+from exotask.workflows.fit import fit
+from exotask.recordings.synth import SynthSettings, generate
+from exotask.workflows.transfer import transfer
+from exotask.data.pipeline import PipelineSettings
 from exotask_plugins.terrain import TerrainTask
 
 SYNTH3 = dict(subjects=2, cadences=[100], seconds=10.0, seed=5)  # 3 terrains, ~7 cycles per recording
@@ -72,15 +74,15 @@ def windows(recordings):
 
 
 def _record(k, seed, keep=False):
-    return fewshot_record(k, None, 1.0, seed, keep, ContactSettings())
+    return FewShotSplit.of(k, None, 1.0, seed, keep, ContactSettings())
 
 
 def test_k_cycles_exactly_k_per_class_and_seeded(windows):
     names = TerrainTask().class_names()
     cand = cycle_intervals(windows, "terrain", ContactSettings())
-    split_a, _ = fewshot_split(windows, "terrain", names, _record(3, seed=1))
-    split_b, _ = fewshot_split(windows, "terrain", names, _record(3, seed=1))
-    split_c, _ = fewshot_split(windows, "terrain", names, _record(3, seed=2))
+    split_a, _ = fewshot_split(windows, "terrain", _record(3, seed=1))
+    split_b, _ = fewshot_split(windows, "terrain", _record(3, seed=1))
+    split_c, _ = fewshot_split(windows, "terrain", _record(3, seed=2))
     np.testing.assert_array_equal(split_a.train, split_b.train)
     assert not np.array_equal(split_a.train, split_c.train)
     # which cycles hold the training ends: exactly 3 per class
@@ -94,8 +96,8 @@ def test_k_cycles_exactly_k_per_class_and_seeded(windows):
 
 def test_overlapping_test_windows_are_excluded_unless_kept(windows):
     names = TerrainTask().class_names()
-    strict, excluded = fewshot_split(windows, "terrain", names, _record(3, seed=4))
-    kept, excluded_kept = fewshot_split(windows, "terrain", names, _record(3, seed=4, keep=True))
+    strict, excluded = fewshot_split(windows, "terrain", _record(3, seed=4))
+    kept, excluded_kept = fewshot_split(windows, "terrain", _record(3, seed=4, keep=True))
     assert excluded > 0 and excluded == excluded_kept
     assert kept.test.size == strict.test.size + excluded
     cand = cycle_intervals(windows, "terrain", ContactSettings())
@@ -112,8 +114,8 @@ def test_seconds_per_class_without_contact(recordings):
     ws = WindowSet(no_contact, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
     with pytest.raises(DataError, match="use --train-seconds"):
         cycle_intervals(ws, "terrain", ContactSettings())
-    rec = fewshot_record(None, 3.0, 1.0, 0, False, ContactSettings())
-    split, _ = fewshot_split(ws, "terrain", TerrainTask().class_names(), rec)
+    rec = FewShotSplit.of(None, 3.0, 1.0, 0, False, ContactSettings())
+    split, _ = fewshot_split(ws, "terrain", rec)
     pieces = piece_intervals(ws, "terrain", 1.0)
     ends = ws.ends[split.train]
     k = np.unique(np.searchsorted(pieces.start, ends, side="right") - 1)
@@ -176,7 +178,7 @@ def test_transfer_errors(gpr, tmp_path, recordings):
     torch.save(ckpt, tmp_path / "alien.ckpt")
     with pytest.raises(CheckpointError, match="not an exotask checkpoint"):
         transfer(tmp_path / "alien.ckpt", "terrain", config(), None, tmp_path / "e4", say=quiet)
-    from exotask.csvformat import write_folder
+    from exotask.recordings.csvformat import write_folder
 
     unlabelled = [Recording(rate=r.rate, imu=r.imu, fsr=r.fsr, subject=r.subject, recording_id=r.recording_id)
                   for r in recordings]
@@ -199,7 +201,7 @@ def test_joint_training_with_samples_labelled_for_one_task_only(tmp_path, record
     b = ws.batch(np.arange(len(ws)))
     both = b["valid"]["gait_phase"] & b["valid"]["terrain"]
     assert not both.any() and (b["valid"]["gait_phase"] | b["valid"]["terrain"]).all()
-    from exotask.csvformat import write_folder
+    from exotask.recordings.csvformat import write_folder
 
     write_folder(mixed, tmp_path / "mixed")
     cfg = config(data={"path": str(tmp_path / "mixed")}, train={"epochs": 2},
@@ -227,7 +229,7 @@ def test_shipped_configs_parse():
 def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
     import dataclasses
 
-    from exotask.experiments import _span_kind
+    from exotask.experiments.data_efficiency import _span_kind
 
     rec = recordings[0]
     half = rec.n_samples // 2
@@ -235,7 +237,7 @@ def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
     terrain[half + 300 : half + 310] = ""  # a short unlabelled activity
     rec = dataclasses.replace(rec, labels={"terrain": terrain})
     ws = WindowSet([rec], {"terrain": TerrainTask()}, PipelineSettings(stride=1))
-    kind = _span_kind(ws, np.arange(ws.ends.size))
+    kind = _span_kind(ws, "terrain", np.arange(ws.ends.size))
     span = int(ws.spans.max())
     start = ws.ends - span + 1
     crosses = (start < half) & (ws.ends >= half) | ((start < half + 310) & (ws.ends >= half + 300))
@@ -244,7 +246,7 @@ def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
 
 
 def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
-    from exotask.experiments import data_efficiency
+    from exotask.experiments.data_efficiency import data_efficiency
 
     cfg = config(experiment={"seeds": [0, 1], "cycles": [2, 3], "pretrain_epochs": 1, "pretrain_stride": 8,
                              "curve_windows": 200}, transfer={"epochs": 2}, pipeline={"stride": 4})

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from exotask.windows import PipelineSettings, build_windows, minmax, resample_windows
+from exotask.data.pipeline import PipelineSettings, build_windows, minmax, resample_windows
 
 
 def ramp_signal(n=400, channels=6):

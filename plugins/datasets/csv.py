@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from exotask.csvformat import read_folder
-from exotask.dataset import DatasetReader
-from exotask.recording import IMU_CHANNELS, Recording
+from exotask.api import IMU_CHANNELS, DatasetReader, Recording, read_csv_folder
 
 
 class CsvReader(DatasetReader):
@@ -28,4 +26,4 @@ class CsvReader(DatasetReader):
         return False
 
     def read(self, path: Path) -> list[Recording]:
-        return read_folder(path, self.files(path))
+        return read_csv_folder(path, self.files(path))

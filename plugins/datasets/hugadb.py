@@ -32,11 +32,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from exotask.cache import cached
-from exotask.dataset import DatasetReader
-from exotask.errors import DataError
-from exotask.faults import FaultSettings, apply_faults, find_faults
-from exotask.recording import Recording
+from exotask.api import GRAVITY, DataError, DatasetReader, FaultSettings, Recording, apply_faults, cached, find_faults
 
 SENSORS = ("rf", "rs", "rt", "lf", "ls", "lt")
 COLUMNS = [f"{kind}_{s}_{ax}" for s in SENSORS for kind in ("acc", "gyro") for ax in "xyz"] + ["EMG_r", "EMG_l", "act"]
@@ -44,8 +40,7 @@ ACTIVITIES = {1: "walking", 2: "running", 3: "going_up", 4: "going_down", 5: "si
               7: "standing_up", 8: "standing", 9: "bicycling", 10: "up_by_elevator", 11: "down_by_elevator",
               12: "sitting_in_car"}
 TERRAIN_OF_ACTIVITY = {1: "level_walking", 3: "stair_ascent", 4: "stair_descent"}
-G = 9.80665
-ACC_SCALE = G / 16384.0
+ACC_SCALE = GRAVITY / 16384.0
 GYRO_SCALE = np.deg2rad(1.0 / 16.384)
 NAME = re.compile(r"^HuGaDB_v1_(?P<activity>[a-z_]+?)_(?P<subject>\d+)_(?P<counter>\d+)\.txt(\.xz|\.gz)?$")
 LIST_COLUMNS = {"right_foot": "rf", "left_foot": "lf", "right_shin": "rs", "left_shin": "ls",

@@ -15,10 +15,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field
 from torch import nn
 
-from exotask.events import ContactSettings, phase_labels, recording_cycles
-from exotask.metrics import CircularRMSE
-from exotask.recording import CONTACT, Recording
-from exotask.task import Task, TaskLabels, mlp_head
+from exotask.api import CONTACT, CircularRMSE, ContactSettings, Recording, Task, TaskLabels, mlp_head, phase_labels, recording_cycles
 
 
 def phase_to_vector(phase: np.ndarray | torch.Tensor):

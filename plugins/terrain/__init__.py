@@ -13,8 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from torch import nn
 from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score
 
-from exotask.recording import Recording, label_capability
-from exotask.task import Task, TaskLabels, mlp_head
+from exotask.api import Recording, Task, TaskLabels, label_capability, mlp_head
 
 DEFAULT_CLASSES = ["level_walking", "stair_ascent", "stair_descent"]
 

@@ -1,0 +1,90 @@
+"""exotask's public plugin API: everything a task plugin or a dataset reader imports, in one place.
+
+``from exotask.api import Task, TaskLabels, mlp_head, Recording, CONTACT`` is all a plugin needs
+(docs/plugins.md). The names here are stable across releases; the modules behind them may move. Names are
+loaded on first use, so a dataset reader that imports ``DatasetReader`` does not pull in torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: public name → the module that defines it
+_HOME = {
+    # the task contract
+    "Task": "exotask.contracts.task",
+    "TaskLabels": "exotask.contracts.task",
+    "mlp_head": "exotask.contracts.task",
+    "contract_violations": "exotask.contracts.task",
+    "NoOptions": "exotask.contracts.options",
+    # the dataset-reader contract
+    "DatasetReader": "exotask.contracts.reader",
+    "reader_violations": "exotask.contracts.reader",
+    # recordings and what they provide
+    "Recording": "exotask.recordings.recording",
+    "IMU_CHANNELS": "exotask.recordings.recording",
+    "GRAVITY": "exotask.recordings.recording",
+    "IMU": "exotask.recordings.recording",
+    "CONTACT": "exotask.recordings.recording",
+    "label_capability": "exotask.recordings.recording",
+    # helpers for readers
+    "read_csv_folder": "exotask.recordings.csvformat",
+    "regrid": "exotask.recordings.gaps",
+    "GapReport": "exotask.recordings.gaps",
+    "FaultSettings": "exotask.recordings.faults",
+    "find_faults": "exotask.recordings.faults",
+    "apply_faults": "exotask.recordings.faults",
+    "cached": "exotask.recordings.cache",
+    "SynthSettings": "exotask.recordings.synth",
+    "generate": "exotask.recordings.synth",
+    # gait events, for contact-based tasks
+    "ContactSettings": "exotask.gait.contact",
+    "GaitCycles": "exotask.gait.contact",
+    "recording_contact": "exotask.gait.contact",
+    "recording_cycles": "exotask.gait.contact",
+    "phase_labels": "exotask.gait.contact",
+    "FootEventSettings": "exotask.gait.foot_imu",
+    # metrics
+    "CircularRMSE": "exotask.model.metrics",
+    "circular_rmse": "exotask.model.metrics",
+    "circular_difference": "exotask.model.metrics",
+    # errors a plugin raises
+    "ExotaskError": "exotask.errors",
+    "DataError": "exotask.errors",
+    "ConfigError": "exotask.errors",
+    "PluginError": "exotask.errors",
+}
+#: names whose attribute in the home module differs
+_ATTR = {"read_csv_folder": "read_folder"}
+
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'exotask.api' has no attribute {name!r}; the plugin API is: {', '.join(__all__)}")
+    value = getattr(importlib.import_module(home), _ATTR.get(name, name))
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
+    from .contracts.options import NoOptions
+    from .contracts.reader import DatasetReader, reader_violations
+    from .contracts.task import Task, TaskLabels, contract_violations, mlp_head
+    from .errors import ConfigError, DataError, ExotaskError, PluginError
+    from .gait.contact import ContactSettings, GaitCycles, phase_labels, recording_contact, recording_cycles
+    from .gait.foot_imu import FootEventSettings
+    from .model.metrics import CircularRMSE, circular_difference, circular_rmse
+    from .recordings.cache import cached
+    from .recordings.csvformat import read_folder as read_csv_folder
+    from .recordings.faults import FaultSettings, apply_faults, find_faults
+    from .recordings.gaps import GapReport, regrid
+    from .recordings.recording import CONTACT, GRAVITY, IMU, IMU_CHANNELS, Recording, label_capability
+    from .recordings.synth import SynthSettings, generate

@@ -1,0 +1,130 @@
+"""The task plugin contract: everything a task declares so that exotask can train, evaluate and serve it.
+
+A task plugin is a subclass of :class:`Task`, published under the entry-point group ``exotask.tasks``
+(name = :attr:`Task.name`). The core never imports a plugin; it finds them through package metadata
+(:mod:`exotask.contracts.registry`). See ``docs/plugins.md`` for a complete, runnable example.
+"""
+
+from __future__ import annotations
+
+import inspect
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Mapping, NamedTuple, Sequence
+
+import numpy as np
+import torch
+from pydantic import BaseModel
+from torch import nn
+from torchmetrics import Metric
+
+from ..recordings.recording import Recording
+from .options import NoOptions
+
+
+class TaskLabels(NamedTuple):
+    """Per-sample targets of one recording for one task.
+
+    ``target[i]`` is what a window *ending* at sample ``i`` should predict: shape ``(n, ...)``, float32 for
+    regression or int64 class indices. ``valid[i]`` is False where the sample has no label (it is masked out
+    of loss and metrics, never guessed).
+    """
+
+    target: np.ndarray
+    valid: np.ndarray
+
+
+class Task(ABC):
+    """Base class of every task plugin.
+
+    Class attributes (read without instantiating, e.g. by ``exotask tasks``):
+
+    - ``name``: unique, CLI-facing name (``--tasks NAME``); must equal the entry-point name.
+    - ``description``: one line.
+    - ``requires``: capabilities a recording must provide for this task to label it, from
+      :meth:`Recording.provides` (``"contact"``, ``"label:terrain"``, …). Recordings lacking one are reported
+      and contribute no labels for this task.
+    - ``requires_hint``: one line telling users how to provide what is required.
+    - ``attach``: default backbone block the head reads (``"block2"``, ``"block9"``; overridable in config).
+    - ``outputs``: one line describing what :meth:`decode` returns.
+    - ``Options``: a pydantic model of the task's settings (config key ``tasks.<name>.options``).
+
+    Instances are built with validated options: ``Task(options)`` → ``self.options``.
+    """
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    requires: ClassVar[frozenset[str]] = frozenset()
+    requires_hint: ClassVar[str] = ""
+    attach: ClassVar[str]
+    outputs: ClassVar[str]
+    Options: ClassVar[type[BaseModel]] = NoOptions
+
+    def __init__(self, options: BaseModel | Mapping[str, Any] | None = None):
+        if isinstance(options, BaseModel):
+            options = options.model_dump()
+        self.options = self.Options.model_validate(dict(options or {}))
+
+    @abstractmethod
+    def labels(self, recording: Recording) -> TaskLabels:
+        """Per-sample targets and validity mask for one recording (which provides everything in ``requires``)."""
+
+    @abstractmethod
+    def build_head(self, in_shape: tuple[int, int]) -> nn.Module:
+        """The head module; its input is the attached block's output ``(batch, channels, length)``."""
+
+    @abstractmethod
+    def loss(self, output: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Per-sample loss, shape ``(batch,)`` (the core masks, averages and weights it)."""
+
+    @abstractmethod
+    def metrics(self) -> Mapping[str, Metric]:
+        """Fresh torchmetrics metrics by name, updated with ``(output, target)`` of valid samples only.
+
+        They are logged as ``<task>/<name>``.
+        """
+
+    def decode(self, output: torch.Tensor) -> np.ndarray:
+        """Turn raw head outputs ``(batch, ...)`` into what a user wants (default: the raw values)."""
+        return output.detach().cpu().numpy()
+
+    def decode_target(self, target: torch.Tensor) -> np.ndarray:
+        """Turn targets (as made by :meth:`labels`) into the same form as :meth:`decode` (default: decode them)."""
+        return self.decode(target)
+
+    def class_names(self) -> Sequence[str] | None:
+        """For classification tasks: the name of each class index (None for regression)."""
+        return None
+
+
+def mlp_head(in_shape: tuple[int, int], hidden: Sequence[int], out_features: int, dropout: float = 0.0) -> nn.Module:
+    """Flatten → (Linear → ReLU [→ Dropout])* → Linear: the paper's head, with a linear output layer."""
+    layers: list[nn.Module] = [nn.Flatten()]
+    width = in_shape[0] * in_shape[1]
+    for h in hidden:
+        layers += [nn.Linear(width, h), nn.ReLU()]
+        if dropout > 0:
+            layers.append(nn.Dropout(dropout))
+        width = h
+    layers.append(nn.Linear(width, out_features))
+    return nn.Sequential(*layers)
+
+
+def contract_violations(obj: object, entry_name: str) -> list[str]:
+    """What is wrong with an object published as task ``entry_name`` (empty list: it honours the contract)."""
+    if not (inspect.isclass(obj) and issubclass(obj, Task)):
+        return [f"entry point must name a subclass of exotask.api.Task, got {obj!r}"]
+    problems = []
+    for attr in ("name", "description", "attach", "outputs"):
+        value = getattr(obj, attr, None)
+        if not isinstance(value, str) or not value:
+            problems.append(f"class attribute '{attr}' must be a non-empty string")
+    if isinstance(getattr(obj, "name", None), str) and obj.name != entry_name:
+        problems.append(f"Task.name '{obj.name}' differs from its entry-point name '{entry_name}'")
+    if not (inspect.isclass(obj.Options) and issubclass(obj.Options, BaseModel)):
+        problems.append("Options must be a pydantic BaseModel subclass")
+    if not isinstance(obj.requires, (set, frozenset, tuple, list)):
+        problems.append("requires must be a set of capability strings")
+    if inspect.isabstract(obj):
+        missing = sorted(getattr(obj, "__abstractmethods__", ()))
+        problems.append(f"does not implement {', '.join(missing)}")
+    return problems

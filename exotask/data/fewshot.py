@@ -1,0 +1,154 @@
+"""Few-shot training sets (the paper's TC protocol): K gait cycles per class, or S seconds per class.
+
+Candidates are intervals of samples that lie wholly in one class: gait cycles (FLP → next FLP, from the
+recording's foot contact) or, for recordings without a foot sensor, consecutive pieces of a fixed length cut
+from each stretch of one class. K intervals per class are drawn at random (seeded); window ends inside them
+train, the rest test. A task without classes (regression: ``class_names()`` is None) draws K intervals in
+all, from every stretch that is labelled throughout. Test windows that overlap a training interval are excluded by default (they share
+samples with training windows); ``keep_overlap`` keeps them, as the paper did.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import DataError
+from ..gait.contact import ContactSettings, recording_cycles
+from ..recordings.recording import CONTACT
+from .splits import Split
+
+
+@dataclass(frozen=True)
+class Intervals:
+    """Sample intervals ``[start, end)`` in the window set's global sample index, with the class of each."""
+
+    start: np.ndarray
+    end: np.ndarray
+    cls: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.start.size)
+
+    def take(self, idx: np.ndarray) -> "Intervals":
+        order = np.argsort(self.start[idx], kind="stable")
+        idx = np.asarray(idx)[order]
+        return Intervals(self.start[idx], self.end[idx], self.cls[idx])
+
+
+def _classes(windows, task: str) -> bool:
+    return windows.tasks[task].class_names() is not None
+
+
+def _single_class(target: np.ndarray, valid: np.ndarray, s: int, e: int, by_class: bool = True) -> int:
+    """The class of ``[s, e)`` if every sample is labelled with the same class, else -1. Without classes
+    (``by_class`` False, regression targets of any shape) every fully labelled interval is class 0."""
+    if e <= s or not valid[s:e].all():
+        return -1
+    if not by_class:
+        return 0
+    t = target[s:e]
+    return int(t[0]) if (t == t[0]).all() else -1
+
+
+def cycle_intervals(windows, task: str, contact: ContactSettings) -> Intervals:
+    """Every complete gait cycle lying wholly in one class of ``task`` (without classes: labelled throughout),
+    where full windows can end."""
+    starts, ends, classes = [], [], []
+    target, valid = windows.targets[task], windows.valid[task]
+    by_class = _classes(windows, task)
+    with_contact = 0
+    for i, rec in enumerate(windows.recordings):
+        if CONTACT not in rec.provides():
+            continue
+        with_contact += 1
+        cyc = recording_cycles(rec, contact)
+        off = windows.offsets[i]
+        usable = cyc.start >= windows.pipeline.first_end(rec.rate)  # every sample can end a full window
+        for s, e in zip(cyc.start[usable] + off, cyc.end[usable] + off):
+            c = _single_class(target, valid, s, e, by_class)
+            if c >= 0:
+                starts.append(s), ends.append(e), classes.append(c)
+    if with_contact == 0:
+        raise DataError("no recording has foot-contact events (fsr_heel/fsr_toe or contact) to draw gait cycles from;"
+                        " use --train-seconds S instead of --train-cycles K")
+    return Intervals(np.array(starts, dtype=np.int64), np.array(ends, dtype=np.int64), np.array(classes, dtype=np.int64))
+
+
+def piece_intervals(windows, task: str, piece_seconds: float) -> Intervals:
+    """Consecutive, non-overlapping pieces of ``piece_seconds`` cut from every stretch of one class (without
+    classes: from every labelled stretch)."""
+    starts, ends, classes = [], [], []
+    target, valid = windows.targets[task], windows.valid[task]
+    by_class = _classes(windows, task)
+    for i, rec in enumerate(windows.recordings):
+        lo, hi = windows.offsets[i], windows.offsets[i + 1]
+        n = max(int(round(piece_seconds * rec.rate)), 1)
+        lab = np.where(valid[lo:hi], target[lo:hi] if by_class else 0, -1)
+        lab[: windows.pipeline.first_end(rec.rate)] = -1  # no full window ends there
+        change = np.flatnonzero(np.diff(lab)) + 1
+        run_starts = np.concatenate(([0], change))
+        run_ends = np.concatenate((change, [lab.size]))
+        for s, e in zip(run_starts, run_ends):
+            if lab[s] < 0:
+                continue
+            for p in range(s, e - n + 1, n):
+                starts.append(lo + p), ends.append(lo + p + n), classes.append(int(lab[s]))
+    return Intervals(np.array(starts, dtype=np.int64), np.array(ends, dtype=np.int64), np.array(classes, dtype=np.int64))
+
+
+def draw(candidates: Intervals, per_class: int, class_names: list[str] | None, seed: int, unit: str) -> Intervals:
+    """``per_class`` intervals of every class (without classes, ``class_names`` None: that many in all), at
+    random; fewer available than asked is an error."""
+    rng = np.random.default_rng(seed)
+    if class_names is None:
+        if len(candidates) < per_class:
+            raise DataError(f"only {len(candidates)} labelled {unit} in the data; {per_class} were asked for")
+        return candidates.take(rng.choice(len(candidates), size=per_class, replace=False))
+    chosen = []
+    for c, name in enumerate(class_names):
+        pool = np.flatnonzero(candidates.cls == c)
+        if pool.size < per_class:
+            raise DataError(f"only {pool.size} {unit} of class '{name}' in the data; {per_class} per class were asked for")
+        chosen.append(rng.choice(pool, size=per_class, replace=False))
+    return candidates.take(np.concatenate(chosen))
+
+
+def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool) -> tuple[Split, int]:
+    """Train = window ends inside a chosen interval; test = the other labelled ends (minus overlapping ones).
+
+    Returns the split and how many test windows were excluded for overlapping a training interval.
+    """
+    ends = windows.ends
+    k = np.searchsorted(chosen.start, ends, side="right") - 1
+    has = k >= 0
+    kk = np.maximum(k, 0)
+    inside = has & (ends < chosen.end[kk])
+    labelled = windows.valid[task][ends]
+    span = windows.spans.max(axis=1)[windows.end_recording]
+    window_start = ends - span + 1
+    # intervals are disjoint and sorted, so the last one starting at or before the end is the only candidate
+    overlaps = has & (chosen.end[kk] > window_start)
+    test = labelled & ~inside
+    excluded = int((test & overlaps).sum())
+    if not keep_overlap:
+        test &= ~overlaps
+    pos = np.arange(ends.size)
+    train = pos[inside & labelled]
+    if train.size == 0:
+        raise DataError("no window ends inside the chosen training intervals; recordings too short for the windows?")
+    return Split("few-shot", train, np.zeros(0, dtype=np.int64), pos[test]), excluded
+
+
+def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
+    """The split a :class:`~exotask.data.specs.FewShotSplit` describes; deterministic for its seed."""
+    if spec.by == "cycles":
+        candidates = cycle_intervals(windows, task, spec.contact)
+        unit = "gait cycles"
+    else:
+        candidates = piece_intervals(windows, task, spec.piece_seconds)
+        unit = f"{spec.piece_seconds:g}-s pieces"
+    chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
+    return split_by_intervals(windows, task, chosen, spec.keep_overlap)

@@ -1,0 +1,62 @@
+"""Lightning/PyTorch loaders over a :class:`~exotask.data.windowset.WindowSet`: each item is a whole batch, so
+windows are built vectorised, per batch."""
+
+from __future__ import annotations
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
+
+from .splits import Split
+from .windowset import WindowSet
+
+
+class WindowBatches(Dataset):
+    """A map-style dataset whose items are whole batches: it is indexed with a list of positions."""
+
+    def __init__(self, windows: WindowSet, indices: np.ndarray):
+        self.windows = windows
+        self.indices = np.asarray(indices, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return int(self.indices.size)
+
+    def __getitem__(self, positions) -> dict:
+        return self.windows.batch(self.indices[np.asarray(positions, dtype=np.int64)])
+
+
+def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
+                 num_workers: int = 0) -> DataLoader:
+    """A DataLoader that asks the window set for whole batches (vectorised window building)."""
+    ds = WindowBatches(windows, indices)
+    base = RandomSampler(ds, generator=torch.Generator().manual_seed(seed)) if shuffle else SequentialSampler(ds)
+    return DataLoader(ds, sampler=BatchSampler(base, batch_size, drop_last=False), batch_size=None,
+                      num_workers=num_workers, persistent_workers=num_workers > 0)
+
+
+class WindowDataModule(L.LightningDataModule):
+    """Train/val/test loaders over one :class:`WindowSet` and one :class:`Split`."""
+
+    def __init__(self, windows: WindowSet, split: Split, batch_size: int, seed: int, num_workers: int = 0):
+        super().__init__()
+        self.windows = windows
+        self.split = split
+        self.batch_size = batch_size
+        self.seed = seed
+        self.num_workers = num_workers
+
+    def indices(self, part: str) -> np.ndarray:
+        return self.windows.windows_of(self.split.part(part))
+
+    def _loader(self, part: str, shuffle: bool) -> DataLoader:
+        return batch_loader(self.windows, self.indices(part), self.batch_size, shuffle, self.seed, self.num_workers)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False)

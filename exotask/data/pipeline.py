@@ -1,0 +1,82 @@
+"""The input pipeline (Kim et al., four steps): causal windows of the last T seconds, resampled to a fixed
+number of records, smoothed by a moving average, min–max scaled per window and channel.
+
+Everything here works on a batch of window *ends* at once (vectorised gather + interpolation), so a data set
+never materialises all its windows: :class:`exotask.data.windowset.WindowSet` calls :func:`build_windows` per batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+from scipy.ndimage import uniform_filter1d
+
+
+class PipelineSettings(BaseModel):
+    """How a window is cut from a recording and prepared for the backbone."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    window_seconds: list[float] = Field(
+        default=[1.5, 1.6, 1.7],
+        description="window lengths T in seconds; each T gives one (augmented) copy of every window",
+        min_length=1,
+    )
+    length: int = Field(default=200, ge=8, description="records per window after resampling")
+    smoothing: int = Field(default=5, ge=1, description="moving-average width in records (1 = no smoothing)")
+    stride: int = Field(default=1, ge=1, description="samples between consecutive window ends")
+
+    @field_validator("window_seconds")
+    @classmethod
+    def _positive(cls, v: list[float]) -> list[float]:
+        if any(t <= 0 for t in v):
+            raise ValueError(f"every window length must be > 0 s, got {v}")
+        return v
+
+    def source_samples(self, rate: float) -> np.ndarray:
+        """Samples each window copy spans at ``rate`` Hz (at least 2)."""
+        return np.maximum(np.round(np.asarray(self.window_seconds) * rate).astype(np.int64), 2)
+
+    def first_end(self, rate: float) -> int:
+        """The first sample that can end a window of every length (windows are causal)."""
+        return int(self.source_samples(rate).max() - 1)
+
+
+def resample_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, length: int) -> np.ndarray:
+    """Cut ``signal[end - span + 1 : end + 1]`` for each window and resample it linearly to ``length`` records.
+
+    The last record of every window is exactly ``signal[end]`` (causal alignment). Returns ``(B, length, C)``.
+    """
+    ends = np.asarray(ends, dtype=np.int64)[:, None]
+    spans = np.asarray(spans, dtype=np.int64)[:, None]
+    pos = (ends - (spans - 1)) + np.linspace(0.0, 1.0, length)[None, :] * (spans - 1)
+    lo = np.floor(pos).astype(np.int64)
+    np.minimum(lo, ends, out=lo)
+    hi = np.minimum(lo + 1, ends)
+    frac = (pos - lo).astype(signal.dtype)[..., None]
+    a = signal[lo]
+    return a + (signal[hi] - a) * frac
+
+
+def smooth(windows: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average of width ``width`` along the records axis (edges repeat the end values)."""
+    if width <= 1:
+        return windows
+    return uniform_filter1d(windows, size=width, axis=1, mode="nearest")
+
+
+def minmax(windows: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """Scale each window's channels to [0, 1]; a constant channel (range ≤ eps) becomes zeros, never NaN."""
+    lo = windows.min(axis=1, keepdims=True)
+    rng = windows.max(axis=1, keepdims=True) - lo
+    flat = rng <= eps * np.maximum(1.0, np.abs(lo))
+    out = (windows - lo) / np.where(flat, 1.0, rng)
+    out[np.broadcast_to(flat, out.shape)] = 0.0
+    return out
+
+
+def build_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, settings: PipelineSettings) -> np.ndarray:
+    """The whole pipeline for a batch of window ends: returns float32 ``(B, C, length)`` ready for the backbone."""
+    w = resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length)
+    w = minmax(smooth(w, settings.smoothing))
+    return np.ascontiguousarray(w.transpose(0, 2, 1), dtype=np.float32)

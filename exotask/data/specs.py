@@ -1,0 +1,121 @@
+"""Typed split specifications: how a model's test windows were chosen, validated once and dispatched by type.
+
+A split travels in checkpoints and ``metrics.json`` as plain JSON (``{"kind": "random", "seed": 0, ...}``);
+:data:`SplitSpec` is the pydantic discriminated union that reads it back (:func:`parse_split`), and each kind
+knows how to cut its split from a window set (``make``) and how to describe itself (``describe``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from ..errors import CheckpointError, format_validation_error
+from ..gait.contact import ContactSettings
+from .fewshot import fewshot_split
+from .splits import Split
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    def record(self) -> dict[str, Any]:
+        """The plain JSON form stored in checkpoints and results (unset optional fields are left out)."""
+        return self.model_dump(mode="json", exclude_none=True)
+
+
+class RandomSplit(_Spec):
+    """The paper's random split over window ends (copies of one window stay together)."""
+
+    kind: Literal["random"] = "random"
+    seed: int = 0
+    test_fraction: float = 0.1
+    val_fraction: float = 0.1
+
+    def make(self, windows, task: str | None = None) -> tuple[Split, int]:
+        return windows.split("random", self.test_fraction, self.val_fraction, self.seed), 0
+
+    def describe(self) -> str:
+        return "random split"
+
+
+class GroupSplit(_Spec):
+    """Whole recordings (sessions) or subjects per part; with ``folds``, leave-groups-out fold ``fold``."""
+
+    kind: Literal["recording", "subject"]
+    seed: int = 0
+    test_fraction: float = 0.1
+    val_fraction: float = 0.1
+    folds: int | None = None
+    fold: int | None = None
+
+    def make(self, windows, task: str | None = None) -> tuple[Split, int]:
+        return windows.split(self.kind, self.test_fraction, self.val_fraction, self.seed, self.folds,
+                             self.fold or 0), 0
+
+    def describe(self) -> str:
+        fold = f", fold {(self.fold or 0) + 1}/{self.folds}" if self.folds else ""
+        return f"{self.kind} split{fold}"
+
+
+class FewShotSplit(_Spec):
+    """K gait cycles (``by: cycles``) or S seconds in ``piece_seconds`` stretches (``by: seconds``) per class
+    train, for classification tasks; in all, for tasks without classes. The rest tests."""
+
+    kind: Literal["few-shot"] = "few-shot"
+    by: Literal["cycles", "seconds"]
+    seconds: float | None = None
+    piece_seconds: float | None = None
+    per_class: int = Field(ge=1)
+    seed: int = 0
+    keep_overlap: bool = False
+    contact: ContactSettings | None = None
+
+    @classmethod
+    def of(cls, train_cycles: int | None, train_seconds: float | None, piece_seconds: float, seed: int,
+           keep_overlap: bool, contact: ContactSettings) -> "FewShotSplit":
+        """The spec for K cycles (``train_cycles``) or S seconds (``train_seconds``, which wins when given)."""
+        if train_seconds is not None:
+            per_class = max(int(np.ceil(train_seconds / piece_seconds)), 1)
+            return cls(by="seconds", seconds=float(train_seconds), piece_seconds=piece_seconds, per_class=per_class,
+                       seed=seed, keep_overlap=keep_overlap)
+        return cls(by="cycles", per_class=int(train_cycles), seed=seed, keep_overlap=keep_overlap, contact=contact)
+
+    def make(self, windows, task: str | None = None) -> tuple[Split, int]:
+        if task is None:
+            raise ValueError("a few-shot split is drawn for one task")
+        return fewshot_split(windows, task, self)
+
+    def describe(self, classes: bool = True) -> str:
+        each = "per class" if classes else "in all"
+        amount = (f"{self.per_class} gait cycles {each}" if self.by == "cycles"
+                  else f"{self.seconds:g} s {each} in {self.piece_seconds:g}-s stretches")
+        overlap = "kept (the paper's protocol)" if self.keep_overlap else "excluded"
+        return f"{amount} (seed {self.seed}); test windows overlapping a training interval {overlap}"
+
+
+class AllWindows(_Spec):
+    """Every labelled window tests (evaluation on new data)."""
+
+    kind: Literal["all"] = "all"
+
+    def make(self, windows, task: str | None = None) -> tuple[Split, int]:
+        none = np.zeros(0, dtype=np.int64)
+        return Split("all", none, none, np.arange(windows.ends.size)), 0
+
+    def describe(self) -> str:
+        return "every window"
+
+
+SplitSpec = Annotated[Union[RandomSplit, GroupSplit, FewShotSplit, AllWindows], Field(discriminator="kind")]
+_ADAPTER: TypeAdapter = TypeAdapter(SplitSpec)
+
+
+def parse_split(record: dict[str, Any], source: str = "checkpoint") -> RandomSplit | GroupSplit | FewShotSplit | AllWindows:
+    """A split spec from its plain JSON form; an unknown or malformed record is one line naming ``source``."""
+    try:
+        return _ADAPTER.validate_python(record)
+    except ValidationError as exc:
+        raise CheckpointError(format_validation_error(exc, f"{source}: split", None)) from None

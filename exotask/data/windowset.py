@@ -1,0 +1,158 @@
+"""From recordings to batches: per-task labels and the lazy window set.
+
+Data flows one way: recordings → (task labels, window ends) → batches of windows built on demand.
+Only the concatenated raw signal and per-sample targets are kept in memory; a window exists only while its
+batch is being assembled (:func:`exotask.data.pipeline.build_windows`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+import torch
+
+from ..contracts.task import Task
+from ..errors import DataError
+from ..recordings.recording import Recording
+from .pipeline import PipelineSettings, build_windows
+from .splits import Split, make_split
+
+
+@dataclass
+class TaskReport:
+    """How one task's labels came out over a recording set."""
+
+    labelled_recordings: int = 0
+    skipped: dict[str, str] = field(default_factory=dict)  # recording id → what it lacks
+    valid_samples: int = 0
+    total_samples: int = 0
+
+
+def label_recordings(recordings: Sequence[Recording], tasks: Mapping[str, Task]):
+    """Per-task targets and masks for every recording. A recording lacking what a task ``requires`` is masked
+    for that task (and reported); a task that no recording can serve is an error."""
+    labels: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {n: [] for n in tasks}
+    reports = {n: TaskReport() for n in tasks}
+    for rec in recordings:
+        caps = rec.provides()
+        for name, task in tasks.items():
+            rep = reports[name]
+            rep.total_samples += rec.n_samples
+            missing = sorted(set(task.requires) - caps)
+            if missing:
+                rep.skipped[rec.recording_id] = ", ".join(missing)
+                labels[name].append((None, np.zeros(rec.n_samples, dtype=bool)))
+                continue
+            out = task.labels(rec)
+            target, valid = np.asarray(out.target), np.asarray(out.valid, dtype=bool)
+            if target.shape[0] != rec.n_samples or valid.shape != (rec.n_samples,):
+                raise DataError(
+                    f"task '{name}' returned labels of shape {target.shape}/{valid.shape} for {rec.source}"
+                    f" with {rec.n_samples} samples (contract: target (n, ...), valid (n,))"
+                )
+            labels[name].append((target, valid))
+            rep.labelled_recordings += 1
+            rep.valid_samples += int(valid.sum())
+    for name, rep in reports.items():
+        if rep.valid_samples == 0:
+            lack = sorted(set(rep.skipped.values()))
+            why = (f"no recording provides {lack[0]} ({tasks[name].requires_hint})" if len(rep.skipped) == len(recordings)
+                   else "its label function marked every sample invalid")
+            raise DataError(f"task '{name}' has no labelled samples in the data: {why}")
+    return labels, reports
+
+
+class WindowSet:
+    """All window ends of a recording set, with per-task targets at each end; windows are built per batch.
+
+    Window ``i`` is end ``i // n_copies`` with window length ``pipeline.window_seconds[i % n_copies]``.
+    """
+
+    def __init__(self, recordings: Sequence[Recording], tasks: Mapping[str, Task], pipeline: PipelineSettings):
+        if not recordings:
+            raise DataError("no recordings to build windows from")
+        self.recordings = list(recordings)
+        self.tasks = dict(tasks)
+        self.pipeline = pipeline
+        self.n_copies = len(pipeline.window_seconds)
+        too_short = [r for r in self.recordings if r.n_samples <= pipeline.first_end(r.rate)]
+        if len(too_short) == len(self.recordings):
+            r = too_short[0]
+            raise DataError(
+                f"{r.source}: {r.n_samples} samples ({r.duration:.2f} s) is shorter than one window"
+                f" ({max(pipeline.window_seconds)} s)"
+            )
+        self.too_short = [r.recording_id for r in too_short]
+        labels, self.reports = label_recordings(self.recordings, self.tasks)
+        lengths = np.array([r.n_samples for r in self.recordings])
+        self.offsets = np.concatenate(([0], np.cumsum(lengths)))
+        self.signal = np.concatenate([r.imu for r in self.recordings]).astype(np.float32)
+        self.spans = np.stack([pipeline.source_samples(r.rate) for r in self.recordings])  # (R, n_copies)
+        self.valid = {n: np.concatenate([v for _, v in labels[n]]) for n in self.tasks}
+        self.targets = {n: self._concat_targets(labels[n]) for n in self.tasks}
+        ends, recs = [], []
+        for i, r in enumerate(self.recordings):
+            first = pipeline.first_end(r.rate)
+            if r.n_samples <= first:
+                continue
+            local = np.arange(first, r.n_samples, pipeline.stride)
+            g = local + self.offsets[i]
+            keep = np.zeros(g.size, dtype=bool)
+            for v in self.valid.values():
+                keep |= v[g]
+            if r.input_valid is not None:  # no window may touch a faulty input sample
+                bad = np.concatenate(([0], np.cumsum(~r.input_valid)))
+                keep &= (bad[local + 1] - bad[local + 1 - self.spans[i].max()]) == 0
+            ends.append(g[keep])
+            recs.append(np.full(int(keep.sum()), i, dtype=np.int32))
+        self.ends = np.concatenate(ends) if ends else np.zeros(0, dtype=np.int64)
+        self.end_recording = np.concatenate(recs) if recs else np.zeros(0, dtype=np.int32)
+        if self.ends.size == 0:
+            raise DataError("no window ends with a label for any task; check the recordings' labels")
+
+    @staticmethod
+    def _concat_targets(parts: list[tuple[np.ndarray | None, np.ndarray]]) -> np.ndarray:
+        template = next(t for t, _ in parts if t is not None)
+        filled = [t if t is not None else np.zeros((v.size,) + template.shape[1:], template.dtype) for t, v in parts]
+        return np.concatenate(filled)
+
+    def __len__(self) -> int:
+        return int(self.ends.size * self.n_copies)
+
+    @property
+    def subjects_of_ends(self) -> np.ndarray:
+        subj = np.array([r.subject for r in self.recordings])
+        return subj[self.end_recording]
+
+    def label_at_ends(self, label: str, end_positions: np.ndarray) -> np.ndarray:
+        """The recordings' per-sample ``label`` (e.g. terrain; "" where unknown or absent) at the given ends."""
+        column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in self.recordings])
+        return column[self.ends[np.asarray(end_positions, dtype=np.int64)]]
+
+    def windows_of(self, end_positions: np.ndarray) -> np.ndarray:
+        """Window indices of every copy of the given end positions."""
+        end_positions = np.asarray(end_positions, dtype=np.int64)
+        return (end_positions[:, None] * self.n_copies + np.arange(self.n_copies)).ravel()
+
+    def split(self, kind: str, test_fraction: float, val_fraction: float, seed: int,
+              folds: int | None = None, fold: int = 0) -> Split:
+        first: dict[str, int] = {}  # a session's group number: the order of its first recording
+        sessions = np.array([first.setdefault(r.session_id, len(first)) for r in self.recordings])
+        return make_split(kind, self.ends.size, sessions[self.end_recording], self.subjects_of_ends,
+                          test_fraction, val_fraction, seed, folds, fold)
+
+    def batch(self, windows: np.ndarray) -> dict:
+        """Inputs ``x`` (B, 6, length) and per-task ``target``/``valid`` for window indices ``windows``."""
+        windows = np.asarray(windows, dtype=np.int64)
+        e, copy = np.divmod(windows, self.n_copies)
+        ends = self.ends[e]
+        spans = self.spans[self.end_recording[e], copy]
+        x = build_windows(self.signal, ends, spans, self.pipeline)
+        return {
+            "x": torch.from_numpy(x),
+            "target": {n: torch.from_numpy(self.targets[n][ends]) for n in self.tasks},
+            "valid": {n: torch.from_numpy(self.valid[n][ends]) for n in self.tasks},
+            "window": torch.from_numpy(windows),
+        }

@@ -1,0 +1,325 @@
+"""The paper's data-efficiency experiment: a task (terrain by default) from K gait cycles per class, three models.
+
+- Model 1 ``pretrained``: blocks 1–2 of a gait-phase backbone (pretrained once per seed, or a given
+  checkpoint), frozen, + the TC head on block 2;
+- Model 2 ``scratch``: the same structure (blocks 1–2 + TC head), trained from random weights;
+- Model 3 ``mlp``: the TC head alone on the raw 6 × 200 window.
+
+For every seed and K, all models train on the same K-cycle training set and are tested on the same test set.
+Each finished (seed, K, model) is stored as it completes, so an interrupted run resumes where it stopped.
+
+The experiment needs two task plugins, named in its config (``experiment.task``, default ``terrain``, a
+classification task; ``experiment.pretrain_task``, default ``gait_phase``); a missing one is a one-line error
+before anything runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+from lightning.pytorch.callbacks import Callback
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ..config import ExotaskConfig
+from ..contracts.registry import discover_tasks
+from ..data.specs import FewShotSplit
+from ..data.windowset import WindowSet
+from ..errors import ConfigError
+from ..fileio import atomic_write_text
+from ..model.backbone import TABLE1, BackboneSpec
+from ..model.checkpoint import load_model
+from ..model.module import MultiTaskModule
+from ..workflows import plots
+from ..workflows.fit import fit
+from ..workflows.recordings import describe_data, load_recordings
+from ..workflows.reports import metrics_by_group
+from ..workflows.tasks import require_tasks, resolve_task
+from ..workflows.trainer import Say, quiet_lightning
+from ..workflows.transfer import KeepFrozenInEval, freeze, train_and_test
+from .summary import mean_std
+
+MODEL_TITLES = {
+    "pretrained": "Model 1: frozen pretrained blocks 1-2 + TC head",
+    "pretrained_bn": "Model 1, BatchNorm statistics adapting to the TC data",
+    "finetuned": "pretrained blocks 1-2 fine-tuned with the TC head",
+    "scratch": "Model 2: blocks 1-2 + TC head from scratch",
+    "mlp": "Model 3: MLP on the raw input",
+}
+
+
+class CurveRecorder(Callback):
+    """Test-subset accuracy and loss of ``task`` after every epoch (logged as validation)."""
+
+    def __init__(self, task: str):
+        self.task = task
+        self.epochs: list[dict[str, float]] = []
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:  # runs after the epoch's validation
+        m = trainer.callback_metrics
+        keys = {k: f"val/{self.task}/{k}" for k in ("accuracy", "loss")}
+        self.epochs.append({k: float(m[v]) for k, v in keys.items() if v in m})
+
+
+def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str, task, attach: str,
+           backbone: BackboneSpec):
+    optim = config.train.optim()
+    if model in ("pretrained", "pretrained_bn", "finetuned"):
+        loaded = load_model(pretrained)
+        module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
+        blocks = [] if model == "finetuned" else list(module.backbone.names)
+        old = list(module.tasks)
+        keep_eval = freeze(module, blocks, model == "pretrained" and config.transfer.bn_fixed, old)
+        module.add_task(name, task, attach)
+        module.optim = optim
+        return module, [KeepFrozenInEval(keep_eval)]
+    if model == "scratch":  # Model 1's structure up to the attach block, from random weights
+        depth = int(attach.removeprefix("block"))
+        spec = BackboneSpec(blocks=list(backbone.blocks[:depth]))
+        return MultiTaskModule(spec, {name: task}, {name: attach}, optim=optim), []
+    spec = BackboneSpec(blocks=[TABLE1[0]])  # unused by the head, which reads the input itself
+    return MultiTaskModule(spec, {name: task}, {name: "input"}, optim=optim), []
+
+
+def _check_against(config: ExotaskConfig, pretrained: Path) -> BackboneSpec:
+    """Model 1's windows must be built as its backbone's training windows were: the ``--from`` checkpoint's
+    pipeline (all but the stride) must be the config's. Returns the checkpoint's backbone (Model 2 copies it)."""
+    loaded = load_model(pretrained)
+    theirs = loaded.pipeline.model_dump(exclude={"stride"})
+    ours = config.pipeline.model_dump(exclude={"stride"})
+    diff = [f"{k} {ours[k]} (checkpoint: {theirs[k]})" for k in ours if ours[k] != theirs[k]]
+    if diff:
+        raise ConfigError(f"{config.source}: pipeline differs from the one {pretrained} was trained with: "
+                          f"{'; '.join(diff)}; Model 1 needs windows like its backbone's, so set them in the config")
+    return BackboneSpec.model_validate(loaded.meta["backbone"])
+
+
+def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = None, progress: bool = False,
+                    say: Say = print) -> dict[str, Any]:
+    """Run (or resume) the experiment into ``out``; returns the summary written to ``results.json``."""
+    exp, ts = config.experiment, config.transfer
+    registry = discover_tasks()
+    require_tasks([exp.task, exp.pretrain_task], registry, "the data-efficiency experiment")
+    task_name = exp.task
+    resolved = resolve_task(config, task_name, registry)
+    task, attach = resolved.task, resolved.attach
+    if task.class_names() is None:
+        raise ConfigError(f"{config.source}: experiment.task '{task_name}' has no classes; the data-efficiency experiment"
+                          " draws K cycles per class of a classification task")
+    if not attach.startswith("block"):
+        raise ConfigError(f"{config.source}: tasks.{task_name}.attach must be a backbone block for Models 1-2, got '{attach}'")
+    backbone = _check_against(config, pretrained) if pretrained is not None else config.backbone
+    recordings, data_desc = load_recordings(config.data, config.source)
+    say(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class {exp.cycles},"
+        f" models {', '.join(exp.models)}")
+    out.mkdir(parents=True, exist_ok=True)
+    windows = WindowSet(recordings, {task_name: task}, config.pipeline)
+    names = list(task.class_names())
+
+    units = [(s, k, m) for s in exp.seeds for k in exp.cycles for m in exp.models]
+    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned"} & set(exp.models)) and pretrained is None
+    total = len(units) + (len(exp.seeds) if needs_pretrain else 0)
+    runs: list[dict[str, Any]] = []
+    with quiet_lightning(), Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                     TimeElapsedColumn(), disable=not progress, transient=False) as bar:
+        job = bar.add_task("data-efficiency", total=total)
+        quiet = lambda msg: None  # noqa: E731  (per-epoch lines would drown the sweep's own progress)
+        for seed in exp.seeds:
+            ckpt = pretrained
+            if needs_pretrain:
+                ckpt = _pretrain(config, seed, out / "pretrain" / f"seed{seed}", quiet)
+                bar.advance(job)
+                say(f"[seed {seed}] gait-phase backbone: {ckpt}")
+            for k in exp.cycles:
+                spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact)
+                split, _ = spec.make(windows, task_name)
+                train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
+                rng = np.random.default_rng(seed)
+                curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
+                spans = _span_kind(windows, task_name, split.test)
+                counts = np.bincount(windows.targets[task_name][windows.ends[split.test]], minlength=len(names))
+                majority = float(counts.max() / counts.sum())
+                for model in exp.models:
+                    path = out / "runs" / f"seed{seed}" / f"cycles{k}" / f"{model}.json"
+                    if path.is_file():
+                        runs.append(json.loads(path.read_text()))
+                        bar.advance(job)
+                        continue
+                    L.seed_everything(seed, workers=True, verbose=False)
+                    module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone)
+                    curve = CurveRecorder(task_name)
+                    res, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs,
+                                                   config.train.batch_size, seed, None, False, quiet,
+                                                   [*callbacks, curve], curve_idx, config.train.accelerator)
+                    run = {
+                        "seed": seed, "cycles": k, "model": model,
+                        "accuracy": res[f"{task_name}/accuracy"], "balanced_accuracy": res[f"{task_name}/balanced_accuracy"],
+                        "macro_f1": res[f"{task_name}/macro_f1"], "cross_entropy": res[f"{task_name}/loss"],
+                        "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
+                        "curve": curve.epochs, "confusion": matrices.get(f"{task_name}/confusion"),
+                        "by_window_span": metrics_by_group(module, windows, split.test, {"span": spans})["span"],
+                    }
+                    atomic_write_text(path, json.dumps(run, indent=1) + "\n")
+                    runs.append(run)
+                    bar.advance(job)
+                    say(f"[seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
+                        f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
+    protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact)
+    summary = _summarise(runs, exp.cycles, exp.models, task_name)
+    results = {
+        "task": task_name,
+        "data": data_desc,
+        "protocol": {**protocol.record(), "seed": "per run", "description": protocol.describe().replace(
+            f"(seed {exp.seeds[0]})", f"(seeds {', '.join(map(str, exp.seeds))})")},
+        "pretrained_from": str(pretrained) if pretrained else "one gait-phase model per seed (pretrain/seed*/)",
+        "class_names": names,
+        "summary": summary,
+        "runs": runs,
+    }
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
+    atomic_write_text(out / "results.md", _markdown(results, exp.models, exp.cycles))
+    _figures(out, runs, exp.models, exp.cycles, names, task_name)
+    return results
+
+
+def _span_kind(windows: WindowSet, task: str, end_positions: np.ndarray) -> np.ndarray:
+    """Per test end: ``one terrain`` when its whole (longest) window lies in one class, else ``terrain change``
+    (the window starts in another class or in an unlabelled activity)."""
+    target, valid = windows.targets[task], windows.valid[task]
+    ends = windows.ends[np.asarray(end_positions, dtype=np.int64)]
+    starts = ends - windows.spans.max(axis=1)[windows.end_recording[end_positions]] + 1
+    changes = np.concatenate(([0], np.cumsum((np.diff(target) != 0) | (np.diff(valid.astype(np.int8)) != 0))))
+    unlabelled = np.concatenate(([0], np.cumsum(~valid)))
+    pure = (changes[ends] == changes[starts]) & (unlabelled[ends + 1] == unlabelled[starts])
+    return np.where(pure, "one terrain", "terrain change")
+
+
+def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say) -> Path:
+    ckpt = out / "model.ckpt"
+    if ckpt.is_file():
+        return ckpt
+    raw = config.model_dump(mode="json")
+    raw["seed"] = seed
+    pretrain = config.experiment.pretrain_task
+    raw["tasks"] = {pretrain: raw["tasks"].get(pretrain, {})}
+    raw["train"]["epochs"] = config.experiment.pretrain_epochs
+    raw["pipeline"]["stride"] = config.experiment.pretrain_stride
+    raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
+    if config.experiment.pretrain_exclude_subjects:  # pretrain on everyone else, not on the TC subjects
+        raw["data"]["subjects"] = None
+    raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | set(config.experiment.pretrain_exclude_subjects))
+    fit(ExotaskConfig.model_validate(raw), [pretrain], out, progress=False, say=say)
+    return ckpt
+
+
+def _summarise(runs, cycles, models, task: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k in cycles:
+        for m in models:
+            sel = [r for r in runs if r["cycles"] == k and r["model"] == m]
+            if not sel:
+                continue
+            entry = {"seeds": len(sel)}
+            for key in ("accuracy", "balanced_accuracy", "macro_f1", "cross_entropy", "majority_baseline"):
+                mean, std = mean_std([r[key] for r in sel])
+                entry[key] = {"mean": mean, "std": std}
+            spans = sorted({g for r in sel for g in r.get("by_window_span", {})})
+            for g in spans:
+                vals = [r["by_window_span"][g] for r in sel if g in r.get("by_window_span", {})]
+                entry.setdefault("by_window_span", {})[g] = {
+                    "windows": float(np.mean([v["windows"] for v in vals])),
+                    **{key: dict(zip(("mean", "std"), mean_std([v[f"{task}/{key}"] for v in vals])))
+                       for key in ("accuracy", "balanced_accuracy")}}
+            out.setdefault(str(k), {})[m] = entry
+    return out
+
+
+def _markdown(results, models, cycles) -> str:
+    lines = [f"# Data-efficiency experiment ({results['task']})", "",
+             f"Data: {describe_data(results['data'])}.  ",
+             f"Protocol: {results['protocol']['description']}.  ",
+             f"Backbone for Model 1: {results['pretrained_from']}.", ""]
+    for k in cycles:
+        block = results["summary"].get(str(k), {})
+        lines += [f"## {k} gait cycles per class", "",
+                  "| model | accuracy % | balanced accuracy % | macro-F1 % | cross-entropy | seeds |",
+                  "|---|---|---|---|---|---|"]
+        for m in models:
+            if m not in block:
+                continue
+            e = block[m]
+            pct = lambda key: f"{100 * e[key]['mean']:.2f} ± {100 * e[key]['std']:.2f}"  # noqa: E731
+            lines.append(f"| {MODEL_TITLES[m]} | {pct('accuracy')} | {pct('balanced_accuracy')} | {pct('macro_f1')} |"
+                         f" {e['cross_entropy']['mean']:.4f} ± {e['cross_entropy']['std']:.4f} | {e['seeds']} |")
+        if block:
+            base = next(iter(block.values()))["majority_baseline"]
+            lines += ["", f"Always answering the most frequent test class: {100 * base['mean']:.2f} % accuracy.", ""]
+            spans = sorted({g for e in block.values() for g in e.get("by_window_span", {})})
+            if spans:
+                lines += ["By test window: whole window in one terrain, or spanning a change of terrain or activity"
+                          " (balanced accuracy %, mean windows per seed):", "",
+                          "| model | " + " | ".join(spans) + " |", "|---|" + "---|" * len(spans)]
+                for m in models:
+                    if m in block and "by_window_span" in block[m]:
+                        w = block[m]["by_window_span"]
+                        lines.append(f"| {MODEL_TITLES[m]} | " + " | ".join(
+                            f"{100 * w[g]['balanced_accuracy']['mean']:.2f} ± {100 * w[g]['balanced_accuracy']['std']:.2f}"
+                            f" ({w[g]['windows']:.0f})" if g in w else "-" for g in spans) + " |")
+                lines.append("")
+    own = results["pretrained_from"].startswith("one gait-phase model per seed")
+    lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles"
+                 + (" and, for Model 1, pretrains its own gait-phase backbone." if own else
+                    "; Model 1 reuses the one backbone named above."))
+    return "\n".join(lines) + "\n"
+
+
+def _figures(out: Path, runs, models, cycles, names, task: str) -> None:
+    """Test curves per epoch, Model 1's summed confusion matrix and (several K) the data-efficiency curve; every
+    band is ± the sample standard deviation over seeds, as in the tables."""
+    k = 5 if 5 in cycles else cycles[0]
+    fig, axes = plots.new_figure(11, 4, ncols=2)
+    for m in models:
+        sel = [r["curve"] for r in runs if r["cycles"] == k and r["model"] == m and r["curve"]]
+        if not sel:
+            continue
+        n = min(len(c) for c in sel)
+        for ax, key in zip(axes, ("accuracy", "loss")):
+            stats = [mean_std([c[i][key] for c in sel]) for i in range(n)]
+            mean, std = np.array([s[0] for s in stats]), np.array([s[1] for s in stats])
+            ep = np.arange(1, n + 1)
+            ax.plot(ep, mean, marker="o", ms=3, label=MODEL_TITLES[m])
+            ax.fill_between(ep, mean - std, mean + std, alpha=0.2)
+    axes[0].set_ylabel("test accuracy")
+    axes[1].set_ylabel("test cross-entropy")
+    for ax in axes:
+        ax.set_xlabel("epoch")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{task}, {k} gait cycles per class: test curves (mean ± std over seeds)", fontsize=10)
+    plots.save(fig, out / f"curves_cycles{k}.png")
+
+    conf = [np.array(r["confusion"]) for r in runs if r["cycles"] == k and r["model"] == "pretrained" and r["confusion"]]
+    if conf:
+        plots.confusion(sum(conf), names, out / f"confusion_model1_cycles{k}.png",
+                        f"Model 1, {k} cycles per class, all seeds")
+    if len(cycles) > 1:
+        fig, ax = plots.new_figure(7, 4.2)
+        for m in models:
+            stats = [mean_std([r["accuracy"] for r in runs if r["cycles"] == c and r["model"] == m]) if any(
+                r["cycles"] == c and r["model"] == m for r in runs) else (math.nan, math.nan) for c in cycles]
+            means, stds = np.array([s[0] for s in stats]), np.array([s[1] for s in stats])
+            ax.plot(cycles, 100 * means, marker="o", label=MODEL_TITLES[m])
+            ax.fill_between(cycles, 100 * (means - stds), 100 * (means + stds), alpha=0.2)
+        ax.set_xscale("log")
+        ax.set_xticks(cycles, [str(c) for c in cycles])
+        ax.set_xlabel("training gait cycles per class")
+        ax.set_ylabel("test accuracy (%)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title("data efficiency (mean ± std over seeds)", fontsize=10)
+        plots.save(fig, out / "data_efficiency.png")

@@ -1,0 +1,174 @@
+"""Foot-off (FLP) and foot-strike (FSP) from a foot-mounted IMU, for any mounting orientation, 50–100 Hz.
+
+A stillness detector alone finds *foot-flat*, whose edges come a few hundred ms after foot-strike and before
+foot-off, so it is used here only to find stance periods and the direction of the swing. Events are timed on
+the sagittal angular rate, following the gyroscope-based methods of Rampp et al. (2014, "Inertial
+sensor-based stride parameter calculation from gait sequences in geriatric patients", IEEE TBME) and its
+variants (Herzer's), with the SHOE stillness test of Skog et al. (2010, "Zero-velocity detection — an
+algorithm evaluation", IEEE TBME):
+
+0. the gyroscope's bias (its median over the recording, dominated by stance) is removed;
+1. sagittal axis = first principal component of the angular rate while the foot moves; its sign is fixed
+   so that the middle of every swing (the middle of each non-still stretch) is positive;
+2. mid-swing = the prominent positive peaks of the (zero-phase low-passed) sagittal rate;
+3. foot-off: before each mid-swing peak the push-off trough (the minimum of the sagittal rate); foot-off is
+   where the rate has recovered to ``fo_fraction`` of that trough (interpolated between samples);
+4. foot-strike: after the mid-swing peak the rate falls through zero into the loading trough; foot-strike is
+   where it crosses ``fs_fraction`` of that trough on the way down. The last step of a walk often lands flat
+   with no trough; there foot-strike is where the rate has fallen to ``fs_end_fraction`` of the peak.
+
+Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
+initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
+so shuffles while standing rarely make one (measured in docs/data-hugadb.md).
+
+The fractions were chosen on the hand-annotated walks of ``shared/data/gait-events`` (subjects 1–9); the
+accuracy reached there is measured by ``bench/bench_gait_events.py`` (docs/data-hugadb.md). All durations
+scale with the sampling rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+from scipy.ndimage import uniform_filter1d
+from scipy.signal import butter, filtfilt, find_peaks
+
+from ..recordings.recording import GRAVITY
+
+
+class FootEventSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    still_gyro: float = Field(default=0.6, gt=0, description="rad/s: below this (and acc ≈ 1 g) the foot is still")
+    still_acc: float = Field(default=1.5, gt=0, description="m/s²: |‖acc‖ − g| below this counts as still")
+    still_s: float = Field(default=0.08, gt=0, description="stillness must last this long")
+    lowpass_hz: float = Field(default=10.0, gt=0, description="zero-phase low-pass of the sagittal rate")
+    peak_fraction: float = Field(default=0.2, gt=0, lt=1, description="mid-swing peaks above this × the 99th percentile")
+    min_peak: float = Field(default=1.0, ge=0, description="rad/s: mid-swing peaks are at least this (walking: 4-8)")
+    min_stride_s: float = Field(default=0.5, gt=0, description="mid-swing peaks at least this far apart")
+    search_s: float = Field(default=0.5, gt=0, description="how far from mid-swing to look for the troughs")
+    fo_fraction: float = Field(default=0.7, gt=0, lt=1)
+    fs_fraction: float = Field(default=0.7, gt=0, lt=1)
+    fs_min_trough: float = Field(default=0.5, ge=0, description="rad/s: a shallower loading trough means a flat landing")
+    fs_end_fraction: float = Field(default=0.1, gt=0, lt=1, description="flat landing: foot-strike at this × the peak")
+
+
+@dataclass(frozen=True)
+class FootEvents:
+    """Event times in (fractional) samples, and the sagittal signal they were found on."""
+
+    foot_off: np.ndarray
+    foot_strike: np.ndarray
+    sagittal: np.ndarray
+    axis: np.ndarray
+
+    def indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Events as sample indices (rounded): FLP, FSP."""
+        return np.round(self.foot_off).astype(np.int64), np.round(self.foot_strike).astype(np.int64)
+
+
+def stillness(acc: np.ndarray, gyro: np.ndarray, rate: float, s: FootEventSettings) -> np.ndarray:
+    """SHOE-style stillness: low angular rate and an acceleration norm near 1 g, held for ``still_s``."""
+    raw = (np.linalg.norm(gyro, axis=1) < s.still_gyro) & (np.abs(np.linalg.norm(acc, axis=1) - GRAVITY) < s.still_acc)
+    width = max(int(round(s.still_s * rate)), 1)
+    return uniform_filter1d(raw.astype(float), width, mode="nearest") > 0.99
+
+
+def sagittal_rate(acc: np.ndarray, gyro: np.ndarray, rate: float, s: FootEventSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The angular rate about the foot's medio-lateral axis, signed so that mid-swing is positive."""
+    moving = np.linalg.norm(gyro, axis=1) > 1.0
+    g = gyro[moving] if moving.sum() >= 10 else gyro
+    _, _, vt = np.linalg.svd(g - g.mean(axis=0), full_matrices=False)
+    axis = vt[0]
+    w = gyro @ axis
+    still = stillness(acc, gyro, rate, s)
+    d = np.diff(still.astype(np.int8))
+    starts, ends = np.flatnonzero(d == -1) + 1, np.flatnonzero(d == 1) + 1
+    votes = []
+    for a in starts:
+        later = ends[ends > a]
+        if later.size == 0:
+            continue
+        b = later[0]
+        if 0.2 * rate <= b - a <= 2.5 * rate:
+            votes.append(w[a + int(0.3 * (b - a)) : a + int(0.7 * (b - a)) + 1].mean())
+    if votes and np.median(votes) < 0:
+        w, axis = -w, -axis
+    elif not votes and abs(np.percentile(w, 1)) > abs(np.percentile(w, 99)):
+        w, axis = -w, -axis
+    return w, axis
+
+
+def _crossing(x: np.ndarray, start: int, stop: int, level: float, rising: bool) -> float | None:
+    """First crossing of ``level`` in ``x[start:stop]`` (rising or falling), linearly interpolated."""
+    seg = x[start:stop]
+    if seg.size < 2:
+        return None
+    hit = np.flatnonzero(seg[1:] >= level) if rising else np.flatnonzero(seg[1:] <= level)
+    if hit.size == 0:
+        return None
+    k = int(hit[0])
+    a, b = seg[k], seg[k + 1]
+    return start + k + ((level - a) / (b - a) if b != a else 0.0)
+
+
+def _foot_strike(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSettings) -> float | None:
+    """Foot-strike after the mid-swing peak at ``p``.
+
+    A normal step falls through zero into the loading trough (heel contact rolls the foot forward): foot-strike
+    is where the rate crosses ``fs_fraction`` of that trough. The last step of a walk often lands flat and stops,
+    with no trough (shallower than ``fs_min_trough``): there foot-strike is where the rate has fallen to
+    ``fs_end_fraction`` of the peak.
+    """
+    stop = min(p + reach, wf.size)
+    z = _crossing(wf, p, stop, 0.0, rising=False)
+    if z is not None:
+        k = int(np.ceil(z))
+        end = min(k + max(int(round(0.15 * rate)), 2), wf.size)
+        if end - k >= 1:
+            m = k + int(np.argmin(wf[k:end]))
+            if wf[m] < -s.fs_min_trough:
+                return _crossing(wf, p, m + 1, s.fs_fraction * wf[m], rising=False)
+    return _crossing(wf, p, stop, s.fs_end_fraction * wf[p], rising=False)
+
+
+def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSettings | None = None) -> FootEvents:
+    """Foot-off and foot-strike times of a foot IMU (acc m/s², gyro rad/s, any orientation)."""
+    s = settings or FootEventSettings()
+    acc, gyro = np.asarray(acc, dtype=np.float64), np.asarray(gyro, dtype=np.float64)
+    # gyroscope bias: the median rate of a walk is dominated by the still stance phases
+    gyro = gyro - np.median(gyro, axis=0) if gyro.shape[0] else gyro
+    w, axis = sagittal_rate(acc, gyro, rate, s)
+    fc = min(s.lowpass_hz, 0.45 * rate)
+    b, a = butter(2, fc / (rate / 2))
+    wf = filtfilt(b, a, w) if w.size > 12 else w
+    top = np.percentile(wf, 99) if wf.size else 0.0
+    peaks, _ = find_peaks(wf, height=max(s.peak_fraction * top, s.min_peak), distance=max(int(s.min_stride_s * rate), 1),
+                          prominence=s.peak_fraction * top)
+    reach = max(int(round(s.search_s * rate)), 2)
+    fo, fs = [], []
+    for p in peaks:
+        lo = max(p - reach, 0)
+        if p - lo >= 2:
+            t = lo + int(np.argmin(w[lo:p]))
+            if w[t] < 0:
+                x = _crossing(w, t, p + 1, s.fo_fraction * w[t], rising=True)
+                if x is not None:
+                    fo.append(x)
+        x = _foot_strike(wf, p, reach, rate, s)
+        if x is not None:
+            fs.append(x)
+    return FootEvents(np.array(fo), np.array(fs), w, axis)
+
+
+def contact_from_events(n: int, foot_off: np.ndarray, foot_strike: np.ndarray) -> np.ndarray:
+    """0/1 contact: on the ground from each foot-strike to the next foot-off (unknown edges: off)."""
+    contact = np.zeros(n, dtype=bool)
+    fo = np.sort(np.asarray(foot_off, dtype=np.int64))
+    for s in np.sort(np.asarray(foot_strike, dtype=np.int64)):
+        nxt = fo[fo > s]
+        if nxt.size:
+            contact[max(s, 0) : min(nxt[0], n)] = True
+    return contact

@@ -1,0 +1,150 @@
+"""Self-describing checkpoints: everything needed to rebuild, evaluate, transfer or export a model.
+
+A checkpoint is a Lightning checkpoint (written by ``ModelCheckpoint``) with an ``"exotask"`` entry holding
+plain types only (see :func:`describe`), so it loads with ``torch.load(..., weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import warnings
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .. import __version__
+from ..config import ExotaskConfig, TrainSettings
+from ..contracts.registry import PluginRegistry, discover_tasks
+from ..contracts.task import Task
+from ..data.pipeline import PipelineSettings
+from ..errors import CheckpointError, PluginError
+from .backbone import BackboneSpec
+from .module import MultiTaskModule
+
+FORMAT = "exotask-checkpoint"
+FORMAT_VERSION = 1
+
+
+def task_record(name: str, task: Task, attach: str, loss_weight: float, registry: PluginRegistry) -> dict[str, Any]:
+    entry = registry.get(name)
+    return {
+        "attach": attach,
+        "loss_weight": float(loss_weight),
+        "options": task.options.model_dump(mode="json"),
+        "distribution": entry.distribution,
+        "version": entry.version,
+        "class": entry.target,
+    }
+
+
+def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict[str, Any],
+             split: dict[str, Any]) -> dict[str, Any]:
+    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only)."""
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "exotask_version": __version__,
+        "backbone": config.backbone.model_dump(mode="json"),
+        "pipeline": config.pipeline.model_dump(mode="json"),
+        "tasks": tasks,
+        "config": config.model_dump(mode="json"),
+        "data": data,
+        "split": split,
+    }
+
+
+@dataclass
+class LoadedModel:
+    module: MultiTaskModule
+    meta: dict[str, Any]
+    path: Path
+
+    @property
+    def config(self) -> ExotaskConfig:
+        return ExotaskConfig.model_validate(self.meta["config"])
+
+    @property
+    def pipeline(self) -> PipelineSettings:
+        return PipelineSettings.model_validate(self.meta["pipeline"])
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """The raw checkpoint dict, loaded safely; errors name the file and the cause."""
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    try:
+        with warnings.catch_warnings():  # torch's own warnings (pickle protocol, ...) are not the user's business
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # any failure to read a foreign file is a bad checkpoint, not a crash
+        raise CheckpointError(f"{p}: not a readable checkpoint ({_why_unreadable(p, exc)})") from None
+    meta = ckpt.get("exotask") if isinstance(ckpt, dict) else None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise CheckpointError(f"{p}: not an exotask checkpoint (no 'exotask' description; made by `exotask fit`?)")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(
+            f"{p}: checkpoint format version {version!r} is newer than this exotask ({__version__}) reads"
+            f" (≤ {FORMAT_VERSION}); upgrade exotask"
+        )
+    if "state_dict" not in ckpt:
+        raise CheckpointError(f"{p}: checkpoint has no weights (state_dict)")
+    return ckpt
+
+
+def _why_unreadable(path: Path, exc: Exception) -> str:
+    """What is wrong with a file ``torch.load(weights_only=True)`` refused, in exotask's words (torch's own
+    text suggests an unsafe load, which exotask never does)."""
+    with open(path, "rb") as f:
+        head = f.read(4)
+    text = str(exc)
+    if head.startswith(b"PK"):
+        if "Weights only load failed" in text or isinstance(exc, pickle.UnpicklingError):
+            return ("it holds Python objects that are not plain data and could run code when loaded; exotask only"
+                    " loads checkpoints as plain data (weights_only)")
+        try:
+            zipfile.ZipFile(path).testzip()
+        except (zipfile.BadZipFile, OSError):
+            return "truncated or damaged file"
+        return "not a file written by torch.save"
+    if head[:1] == b"\x80":
+        return ("a bare pickle, not a torch.save archive; pickles can run code when loaded, so exotask does not read"
+                " them")
+    return "not a file written by torch.save (exotask checkpoints are written by `exotask fit` and `exotask transfer`)"
+
+
+def build_module(meta: dict[str, Any], registry: PluginRegistry | None = None, source: str = "checkpoint") -> MultiTaskModule:
+    """A module with the architecture a description names (weights not loaded)."""
+    registry = registry or discover_tasks()
+    tasks, attach, weights = {}, {}, {}
+    for name, rec in meta["tasks"].items():
+        try:
+            tasks[name] = registry.build(name, rec["options"], source, prefix=f"tasks.{name}.options.")
+        except PluginError as exc:
+            raise CheckpointError(
+                f"{source} needs task '{name}' from the distribution {rec['distribution']} {rec['version']}"
+                f" (pip install {rec['distribution']}), which is not usable here: {exc}"
+            ) from None
+        attach[name] = rec["attach"]
+        weights[name] = rec["loss_weight"]
+    return MultiTaskModule(
+        BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
+        optim=TrainSettings.model_validate(meta["config"]["train"]).optim(), description=meta,
+    )
+
+
+def load_model(path: str | os.PathLike, registry: PluginRegistry | None = None) -> LoadedModel:
+    """Rebuild the model a checkpoint describes and load its weights (eval mode)."""
+    ckpt = read_checkpoint(path)
+    module = build_module(ckpt["exotask"], registry, str(path))
+    try:
+        module.load_state_dict(ckpt["state_dict"], strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path}: weights do not fit the described model ({str(exc).splitlines()[0]})") from None
+    module.eval()
+    return LoadedModel(module, ckpt["exotask"], Path(path))

@@ -1,0 +1,155 @@
+"""One LightningModule for any set of tasks: a shared backbone, one head per task at its attach block.
+
+Losses are masked per sample (a sample counts only for the tasks it has labels for), averaged per task,
+weighted and summed; a task's loss is logged only for batches that hold labels of it. Metrics are torchmetrics
+collections per task, logged as ``<stage>/<task>/<metric>``; they are reset when a val/test epoch starts, so
+after ``trainer.test`` :meth:`MultiTaskModule.epoch_values` gives every value of that epoch, matrices too.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import lightning as L
+import torch
+from torch import nn
+from torchmetrics import MetricCollection
+
+from ..contracts.task import Task
+from .backbone import Backbone, BackboneSpec
+
+
+class MultiTaskModule(L.LightningModule):
+    """Backbone + heads keyed by task name.
+
+    Args:
+        backbone: the backbone spec.
+        tasks: task instances by name.
+        attach: attach block per task name.
+        loss_weights: weight per task name (missing = 1).
+        optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float,
+            "schedule": "constant"|"cosine"}`` (cosine: decay to 0 over the run's steps).
+        description: the self-description stored in every checkpoint under ``"exotask"``.
+    """
+
+    def __init__(self, backbone: BackboneSpec, tasks: Mapping[str, Task], attach: Mapping[str, str],
+                 loss_weights: Mapping[str, float] | None = None, optim: Mapping[str, Any] | None = None,
+                 description: Mapping[str, Any] | None = None):
+        super().__init__()
+        self.backbone = Backbone(backbone)
+        self.tasks = dict(tasks)
+        self.attach = {n: attach[n] for n in self.tasks}
+        shapes = {n: self.backbone.check_attach(self.attach[n], f"task '{n}'") for n in self.tasks}
+        self.heads = nn.ModuleDict({n: t.build_head(shapes[n]) for n, t in self.tasks.items()})
+        self.loss_weights = {n: float((loss_weights or {}).get(n, 1.0)) for n in self.tasks}
+        self.optim = dict(optim or {"optimizer": "adam", "lr": 1e-4, "weight_decay": 0.0})
+        self.description = dict(description or {})
+        self.val_metrics = self._metrics("val")
+        self.test_metrics = self._metrics("test")
+
+    def _metrics(self, stage: str) -> nn.ModuleDict:
+        return nn.ModuleDict({
+            n: MetricCollection(dict(t.metrics()), prefix=f"{stage}/{n}/") for n, t in self.tasks.items()
+        })
+
+    def add_task(self, name: str, task: Task, attach: str, loss_weight: float = 1.0) -> None:
+        """Attach a new head (used by transfer); its metrics are created alongside."""
+        shape = self.backbone.check_attach(attach, f"task '{name}'")
+        self.tasks[name] = task
+        self.attach[name] = attach
+        self.loss_weights[name] = float(loss_weight)
+        self.heads[name] = task.build_head(shape)
+        for stage, md in (("val", self.val_metrics), ("test", self.test_metrics)):
+            md[name] = MetricCollection(dict(task.metrics()), prefix=f"{stage}/{name}/")
+
+    def remove_task(self, name: str) -> None:
+        """Drop a task's head and metrics (``transfer --replace``)."""
+        for d in (self.tasks, self.attach, self.loss_weights):
+            d.pop(name)
+        del self.heads[name]
+        del self.val_metrics[name]
+        del self.test_metrics[name]
+
+    def forward(self, x: torch.Tensor, tasks: list[str] | None = None) -> dict[str, torch.Tensor]:
+        names = list(self.tasks) if tasks is None else tasks
+        feats = self.backbone(x, {self.attach[n] for n in names})
+        return {n: self.heads[n](feats[self.attach[n]]) for n in names}
+
+    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        """Masked, weighted sum of the losses of the tasks the batch has targets for."""
+        names = [n for n in self.tasks if n in batch["target"]]
+        outputs = self(batch["x"], names)
+        total = batch["x"].new_zeros(())
+        size = batch["x"].shape[0]
+        for name in names:
+            task = self.tasks[name]
+            out, target, valid = outputs[name], batch["target"][name], batch["valid"][name]
+            per_sample = task.loss(out, target)
+            n_valid = int(valid.sum())
+            loss = (per_sample * valid).sum() / max(n_valid, 1)
+            total = total + self.loss_weights[name] * loss
+            if n_valid == 0:  # no labels of this task here: nothing to log (a 0 would bias the epoch mean)
+                continue
+            self.log(f"{stage}/{name}/loss", loss, on_step=False, on_epoch=True, batch_size=n_valid)
+            if stage != "train":
+                coll = (self.val_metrics if stage == "val" else self.test_metrics)[name]
+                coll.update(out[valid], target[valid])
+        self.log(f"{stage}/loss", total, on_step=False, on_epoch=True, prog_bar=True, batch_size=size)
+        return total
+
+    def epoch_values(self, stage: str) -> dict[str, torch.Tensor]:
+        """Every metric value (``<stage>/<task>/<metric>``, scalars and matrices) of the last ``val`` or
+        ``test`` epoch, for the tasks that had labelled samples in it."""
+        metrics = self.val_metrics if stage == "val" else self.test_metrics
+        values: dict[str, torch.Tensor] = {}
+        for coll in metrics.values():
+            if any(m.update_called for m in coll.values()):
+                values.update(coll.compute())
+        return values
+
+    def _log_scalars(self, stage: str) -> None:
+        self.log_dict({k: v for k, v in self.epoch_values(stage).items() if v.numel() == 1}, prog_bar=False)
+
+    @staticmethod
+    def _reset(metrics: nn.ModuleDict) -> None:
+        for coll in metrics.values():
+            coll.reset()
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def on_validation_epoch_start(self) -> None:
+        self._reset(self.val_metrics)
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_scalars("val")
+
+    def on_test_epoch_start(self) -> None:
+        self._reset(self.test_metrics)
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_scalars("test")
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters() if p.requires_grad]
+        kind, lr, wd = self.optim["optimizer"], self.optim["lr"], self.optim.get("weight_decay", 0.0)
+        if kind == "adam":
+            optimizer = torch.optim.Adam(params, lr=lr, weight_decay=wd)
+        elif kind == "adamw":
+            optimizer = torch.optim.AdamW(params, lr=lr, weight_decay=wd)
+        else:
+            optimizer = torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
+        if self.optim.get("schedule", "constant") == "constant":
+            return optimizer
+        steps = max(int(self.trainer.estimated_stepping_batches), 1)
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=steps)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["exotask"] = self.description

@@ -1,0 +1,70 @@
+"""``exotask evaluate``: every task of a checkpoint on its own recorded test split, or on new data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from ..config import DataSettings
+from ..data.loaders import batch_loader
+from ..data.specs import AllWindows, parse_split
+from ..data.windowset import WindowSet
+from ..errors import DataError
+from ..model.checkpoint import load_model
+from ..recordings.recording import Recording
+from .recordings import describe_data, load_recordings, recordings_from_desc
+from .reports import grouped_test_metrics, test_results
+from .trainer import Say, make_trainer, quiet_lightning
+
+
+def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print,
+             data_format: str | None = None, data_options: dict | None = None) -> dict[str, Any]:
+    """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
+    split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
+    every window of new data."""
+    loaded = load_model(ckpt_path)
+    meta, module, config = loaded.meta, loaded.module, loaded.config
+    groups: dict[str, tuple[dict, dict, list[str]]] = {}
+    for name, rec in meta["tasks"].items():
+        if data_path is None:
+            data, split = rec.get("data", meta["data"]), rec.get("split", meta["split"])
+        else:
+            data, split = {"kind": "path", "path": data_path}, AllWindows().record()
+        key = json.dumps([data, split], sort_keys=True)
+        groups.setdefault(key, (data, split, []))[2].append(name)
+    results: dict[str, float] = {}
+    parts = []
+    cache: dict[str, list[Recording]] = {}
+    with quiet_lightning():
+        for data, split, names in groups.values():
+            dkey = json.dumps(data, sort_keys=True)
+            if dkey not in cache:
+                cache[dkey] = (recordings_from_desc(data) if data_path is None else load_recordings(
+                    DataSettings(path=data_path, format=data_format, options=data_options or {}))[0])
+            recordings = cache[dkey]
+            desc = data if data_path is None else {"kind": "path", "path": str(Path(data_path).resolve()),
+                                                   "format": data_format or "auto", "recordings": len(recordings)}
+            usable = [n for n in names if any(set(module.tasks[n].requires) <= r.provides() for r in recordings)]
+            for n in sorted(set(names) - set(usable)):
+                say(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")
+            if not usable:
+                continue
+            names = usable
+            windows = WindowSet(recordings, {n: module.tasks[n] for n in names}, loaded.pipeline)
+            spec = parse_split(split, str(ckpt_path))
+            ends = spec.make(windows, names[0])[0].test
+            say(f"Evaluating {', '.join(names)} on {describe_data(desc)}: {split['kind']} split,"
+                f" {ends.size * windows.n_copies} windows")
+            loader = batch_loader(windows, windows.windows_of(ends), config.train.batch_size, False, config.seed)
+            trainer, _ = make_trainer(None, 1, config.train.accelerator, progress, say)
+            logged = trainer.test(module, loader, verbose=False)[0]
+            test, matrices = test_results(module, logged)
+            results.update({k: v for k, v in test.items() if k.split("/")[0] in names})
+            parts.append({"tasks": names, "data": desc, "split": split, "windows": int(ends.size * windows.n_copies),
+                          "matrices": matrices,
+                          **grouped_test_metrics(module, windows, ends, config.report.group_by)})
+    if not parts:
+        raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
+                        + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))
+    return {"checkpoint": str(ckpt_path), "parts": parts, "test": dict(sorted(results.items()))}

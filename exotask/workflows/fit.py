@@ -1,0 +1,69 @@
+"""``exotask fit``: train the given tasks jointly from scratch and write a run folder."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Sequence
+
+import lightning as L
+
+from ..config import ExotaskConfig
+from ..contracts.registry import discover_tasks
+from ..data.loaders import WindowDataModule
+from ..data.windowset import WindowSet
+from ..model.checkpoint import describe
+from ..model.module import MultiTaskModule
+from .recordings import describe_data, load_recordings
+from .reports import grouped_test_metrics, report_labels, test_results
+from .rundir import RunFolder, RunResult
+from .tasks import resolve_tasks
+from .trainer import Say, make_trainer, quiet_lightning
+
+
+def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False,
+        say: Say = print) -> RunResult:
+    """Train the given tasks jointly from scratch; write the run folder ``out``."""
+    start = time.perf_counter()
+    run = RunFolder(out)  # an existing --out is an error before any data is read
+    resolved = resolve_tasks(config, task_names, discover_tasks())
+    tasks = {n: r.task for n, r in resolved.items()}
+    # the saved config lists exactly the tasks this run trains, as resolved (attach blocks, options)
+    config = config.model_copy(update={"tasks": {n: r.settings() for n, r in resolved.items()}})
+    recordings, data_desc = load_recordings(config.data, config.source)
+    if config.data.path is None:
+        say(f"No --data given: using the {describe_data(data_desc)}. `exotask data synth --out DIR` writes it to disk.")
+    else:
+        say(f"Data: {describe_data(data_desc)}")
+    windows = WindowSet(recordings, tasks, config.pipeline)
+    report_labels(windows, say)
+    spec = config.split.spec(config.seed)
+    split, _ = spec.make(windows)
+    say(f"Split '{split.kind}' (seed {config.seed}{spec.describe().removeprefix(f'{split.kind} split')}):"
+        f" {split.train.size} / {split.val.size} / {split.test.size}"
+        f" window ends for train / val / test, × {windows.n_copies} window lengths")
+
+    L.seed_everything(config.seed, workers=True, verbose=False)
+    meta = describe(config, {n: r.record() for n, r in resolved.items()}, data_desc, spec.record())
+    module = MultiTaskModule(config.backbone, tasks, {n: r.attach for n, r in resolved.items()},
+                             {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
+                             description=meta)
+    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers)
+    with quiet_lightning(), run.writing() as tmp:
+        monitor = "val/loss" if split.val.size else None
+        trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
+                                     config.train.checkpoint if monitor else "last")
+        trainer.fit(module, dm)
+        logged = trainer.test(module, dm, ckpt_path=ckpt.best_model_path or None, verbose=False)[0]
+        test, matrices = test_results(module, logged)
+        metrics = {
+            "split": spec.record(),
+            "data": data_desc,
+            "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
+            "test_subjects": sorted(set(windows.subjects_of_ends[split.test].tolist())),
+            "test": test,
+            **grouped_test_metrics(module, windows, split.test, config.report.group_by),
+            "matrices": matrices,
+        }
+        RunFolder.complete(tmp, metrics, config, module, windows, split, tasks)
+    return RunResult(out, metrics, time.perf_counter() - start)

@@ -1,0 +1,102 @@
+"""`exotask data inspect`: what a recording set holds and how its labels come out, before any training."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..contracts.reader import open_data
+from ..errors import DataError
+from ..gait.contact import ContactSettings, phase_labels, recording_contact, recording_cycles
+from ..gait.foot_imu import detect
+from ..recordings.recording import CONTACT, Recording
+from . import plots
+
+
+def inspect_recording(rec: Recording, contact: ContactSettings) -> dict[str, Any]:
+    terrain = rec.labels.get("terrain")
+    activity = rec.labels.get("activity")
+    row: dict[str, Any] = {
+        "recording": rec.recording_id, "subject": rec.subject, "seconds": round(rec.duration, 2), "rate_hz": rec.rate,
+        "samples_per_terrain": dict(Counter(str(t) for t in terrain if t)) if terrain is not None else {},
+        "samples_per_activity": dict(Counter(str(a) for a in activity if a)) if activity is not None else {},
+        "faults": list(rec.notes),
+        "input_masked_samples": int((~rec.input_valid).sum()) if rec.input_valid is not None else 0,
+    }
+    if CONTACT in rec.provides():
+        rep: dict[str, int] = {}
+        cyc = recording_cycles(rec, contact, rep)
+        per: dict[str, list[float]] = {}
+        for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
+            t = terrain[s:e] if terrain is not None else np.array(["?"])
+            key = str(t[0]) if (t == t[0]).all() and t[0] else "mixed/other"
+            per.setdefault(key, []).append((e - f) / (e - s))
+        row["cycles_per_terrain"] = {k: len(v) for k, v in per.items()}
+        row["stance_fraction"] = {k: [round(float(np.median(v)), 3), round(float(np.min(v)), 3),
+                                      round(float(np.max(v)), 3)] for k, v in per.items()}
+        row["masked_cycles"] = rep.get("masked_cycles", 0)
+    return row
+
+
+def inspect(path: str, fmt: str | None = None, options: dict | None = None,
+            contact: ContactSettings | None = None) -> dict[str, Any]:
+    recs, reader = open_data(path, fmt, options)
+    contact = contact or ContactSettings()
+    rows = [inspect_recording(r, contact) for r in recs]
+    return {"path": str(Path(path).resolve()), "format": reader.name, "recordings": rows,
+            "excluded": dict(sorted(reader.excluded.items()))}
+
+
+def plot_recording(path: str, recording: str, out: Path, fmt: str | None = None, options: dict | None = None,
+                   contact: ContactSettings | None = None, seconds: float = 12.0) -> Path:
+    """PNG of a recording's foot signal with the detected events and the resulting gait-phase labels."""
+    recs, _ = open_data(path, fmt, options)
+    match = [r for r in recs if r.recording_id == recording]
+    if not match:
+        raise DataError(f"no recording '{recording}' in {path}; e.g. {', '.join(r.recording_id for r in recs[:3])}")
+    rec = match[0]
+    contact = contact or ContactSettings()
+    if CONTACT not in rec.provides():
+        raise DataError(f"recording '{recording}' has no foot-contact source to plot")
+    on = recording_contact(rec, contact)
+    cyc = recording_cycles(rec, contact, contact=on)
+    phase, valid = phase_labels(rec.n_samples, cyc)
+    t = np.arange(rec.n_samples) / rec.rate
+    # show the stretch with the most labelled cycles
+    start = 0
+    if len(cyc):
+        span = int(seconds * rec.rate)
+        counts = [np.sum((cyc.start >= s0) & (cyc.start < s0 + span)) for s0 in cyc.start]
+        start = int(cyc.start[int(np.argmax(counts))])
+    sl = slice(max(start - int(rec.rate), 0), min(start + int(seconds * rec.rate), rec.n_samples))
+    fig, (ax1, ax2) = plots.new_figure(11, 6, nrows=2, sharex=True)
+    if rec.foot_imu is not None:
+        ev = detect(rec.foot_imu[:, :3], rec.foot_imu[:, 3:], rec.rate, contact.foot)
+        ax1.plot(t[sl], ev.sagittal[sl], color="k", lw=1, label="foot sagittal angular rate (rad/s)")
+        ylabel = "rad/s"
+    else:
+        signal = rec.fsr.sum(axis=1) if rec.fsr is not None else rec.contact.astype(float)
+        ax1.plot(t[sl], signal[sl], color="k", lw=1, label="foot contact signal")
+        ylabel = "FSR / contact"
+    ax1.fill_between(t[sl], 0, 1, where=on[sl], transform=ax1.get_xaxis_transform(), color="tab:green", alpha=0.15,
+                     label="contact (FSP → FLP)")
+    for s_, f_ in zip(cyc.start, cyc.strike):
+        if sl.start <= s_ < sl.stop:
+            ax1.axvline(s_ / rec.rate, color="tab:red", lw=0.8)
+        if sl.start <= f_ < sl.stop:
+            ax1.axvline(f_ / rec.rate, color="tab:blue", lw=0.8)
+    ax1.plot([], [], color="tab:red", label="FLP (foot off, 0 %)")
+    ax1.plot([], [], color="tab:blue", label="FSP (foot strike, 40 %)")
+    ax1.set_ylabel(ylabel)
+    ax1.legend(fontsize=8, loc="upper right")
+    ax1.set_title(f"{rec.recording_id} (subject {rec.subject}, {rec.rate:g} Hz)", fontsize=10)
+    ph = np.where(valid, phase, np.nan)
+    ax2.plot(t[sl], ph[sl], color="tab:purple")
+    ax2.set_ylabel("gait-phase label (%)")
+    ax2.set_xlabel("time (s)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    return plots.save(fig, out)

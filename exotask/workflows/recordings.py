@@ -1,0 +1,58 @@
+"""The recordings a config (or a checkpoint's data description) names, and a one-line description of them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ..config import DataSettings
+from ..contracts.reader import read_data
+from ..errors import DataError
+from ..recordings.recording import Recording
+from ..recordings.synth import generate
+
+
+def load_recordings(data: DataSettings, source: str = "data options") -> tuple[list[Recording], dict[str, Any]]:
+    """The recordings a data setting names, and a plain description of them for the checkpoint."""
+    if data.path is None:
+        recs = generate(data.synth)
+        desc: dict[str, Any] = {"kind": "synthetic", "synth": data.synth.model_dump(mode="json")}
+    else:
+        path = Path(data.path).expanduser()
+        recs, fmt = read_data(path, data.format, data.options, source=source)
+        desc = {"kind": "path", "path": str(path.resolve()), "format": fmt, "options": dict(data.options)}
+    if data.subjects is not None or data.exclude_subjects:
+        keep = [r for r in recs if (data.subjects is None or r.subject in data.subjects)
+                and r.subject not in data.exclude_subjects]
+        if not keep:
+            have = sorted({r.subject for r in recs})
+            raise DataError(f"no recordings left after the subject filter; subjects in the data: {', '.join(have)}")
+        recs = keep
+        desc.update(subjects=data.subjects, exclude_subjects=list(data.exclude_subjects))
+    desc["recordings"] = len(recs)
+    return recs, desc
+
+
+def settings_from_desc(desc: dict[str, Any]) -> DataSettings:
+    """The data settings a checkpoint's data description stands for."""
+    filters = {"subjects": desc.get("subjects"), "exclude_subjects": desc.get("exclude_subjects", [])}
+    if desc["kind"] == "synthetic":
+        return DataSettings(synth=desc["synth"], **filters)
+    return DataSettings(path=desc["path"], format=desc.get("format"), options=desc.get("options", {}), **filters)
+
+
+def recordings_from_desc(desc: dict[str, Any]) -> list[Recording]:
+    """The recordings a checkpoint's data description names (synthetic settings or a path)."""
+    return load_recordings(settings_from_desc(desc), "checkpoint data options")[0]
+
+
+def describe_data(desc: dict[str, Any]) -> str:
+    who = ""
+    if desc.get("subjects") is not None or desc.get("exclude_subjects"):
+        who = (f", subjects {', '.join(desc['subjects'])}" if desc.get("subjects") is not None
+               else f", without subjects {', '.join(desc['exclude_subjects'])}")
+    if desc["kind"] == "synthetic":
+        s = desc["synth"]
+        return (f"built-in synthetic data ({s['subjects']} subjects × {len(s['terrains'])} terrains × "
+                f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']}){who}")
+    return f"{desc['recordings']} {desc.get('format', 'csv')} recordings from {desc['path']}{who}"

@@ -1,0 +1,170 @@
+"""Frozen-backbone transfer: add a new task's head to a trained model and train only what is not frozen.
+
+The result is one checkpoint serving every task it now has. Frozen blocks keep their weights and (by default)
+their BatchNorm statistics, and the old heads are frozen too, so the old tasks' outputs stay bit-identical as
+long as every block they depend on is frozen (the run warns otherwise).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+
+import lightning as L
+from lightning.pytorch.callbacks import Callback
+from torch import nn
+
+from ..config import DataSettings, ExotaskConfig, TaskSettings
+from ..contracts.registry import discover_tasks
+from ..data.loaders import batch_loader
+from ..data.specs import FewShotSplit
+from ..data.windowset import WindowSet
+from ..errors import CheckpointError, ConfigError
+from ..model.backbone import Backbone
+from ..model.checkpoint import load_model
+from ..model.module import MultiTaskModule
+from .recordings import describe_data, load_recordings, recordings_from_desc
+from .reports import report_labels, test_results
+from .rundir import RunFolder, RunResult
+from .tasks import resolve_task
+from .trainer import Say, make_trainer, quiet_lightning
+
+
+def parse_freeze(spec: str, backbone: Backbone) -> list[str]:
+    """Blocks named by a freeze spec: ``all``, ``none``, ``N`` (blocks 1..N) or ``block1,block2``."""
+    spec = spec.strip()
+    if spec == "all":
+        return list(backbone.names)
+    if spec == "none":
+        return []
+    if spec.isdigit():
+        n = int(spec)
+        if not 0 <= n <= len(backbone.names):
+            raise ConfigError(f"--freeze {spec}: the backbone has {len(backbone.names)} blocks")
+        return backbone.names[:n]
+    names = [s.strip() for s in spec.split(",") if s.strip()]
+    bad = [n for n in names if n not in backbone.names]
+    if bad:
+        raise ConfigError(f"--freeze: unknown block '{bad[0]}'; use all, none, a number or names from "
+                          f"{backbone.names[0]}…{backbone.names[-1]}")
+    return names
+
+
+class KeepFrozenInEval(Callback):
+    """Keeps frozen modules in eval mode while the rest trains: BatchNorm statistics and dropout stay fixed."""
+
+    def __init__(self, modules: list[nn.Module]):
+        self.modules = modules
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        for m in self.modules:
+            m.eval()
+
+
+def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks: list[str]) -> list[nn.Module]:
+    """Freeze the given blocks and the old tasks' heads; return the modules to keep in eval mode."""
+    keep_eval: list[nn.Module] = []
+    for name in blocks:
+        block = module.backbone.blocks[module.backbone.names.index(name)]
+        block.requires_grad_(False)
+        if bn_fixed:
+            keep_eval.append(block)
+    for name in old_tasks:
+        module.heads[name].requires_grad_(False)
+        keep_eval.append(module.heads[name])
+    return keep_eval
+
+
+def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
+                   seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
+                   curve_idx=None, accelerator: str = "cpu") -> tuple[dict[str, float], dict[str, list]]:
+    """Train ``module`` on ``train_idx`` windows (optionally scoring ``curve_idx`` after every epoch as
+    validation), then test on ``test_idx``; returns the scalar test metrics and the matrices."""
+    L.seed_everything(seed, workers=True, verbose=False)
+    trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks))
+    val = batch_loader(windows, curve_idx, batch_size, False, seed) if curve_idx is not None else None
+    trainer.fit(module, train_dataloaders=batch_loader(windows, train_idx, batch_size, True, seed), val_dataloaders=val)
+    logged = trainer.test(module, batch_loader(windows, test_idx, batch_size, False, seed), verbose=False)[0]
+    return test_results(module, logged)
+
+
+def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path: str | None, out: Path,
+             replace: bool = False, progress: bool = False, say: Say = print, data_format: str | None = None) -> RunResult:
+    """Add ``task_name`` to the model in ``ckpt`` by frozen-backbone transfer; write the run folder ``out``."""
+    start = time.perf_counter()
+    run = RunFolder(out)  # an existing --out is an error before anything is loaded
+    user = config or ExotaskConfig()
+    ts = user.transfer
+    if ts.train_cycles is None and ts.train_seconds is None:
+        raise ConfigError("transfer needs train_cycles (--train-cycles K) or train_seconds (--train-seconds S)")
+    loaded = load_model(ckpt)
+    module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
+    registry = discover_tasks()
+    new = resolve_task(user, task_name, registry)
+    if task_name in module.tasks:
+        if not replace:
+            raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again")
+        module.remove_task(task_name)
+        meta["tasks"].pop(task_name)
+    module.backbone.check_attach(new.attach, f"task '{task_name}'")
+    frozen = parse_freeze(ts.freeze, module.backbone)
+
+    if data_path is not None:
+        opts = config.data.options if config is not None else {}
+        recordings, data_desc = load_recordings(DataSettings(path=data_path, format=data_format, options=opts),
+                                                user.source)
+    elif config is not None and config.data.path is not None:
+        recordings, data_desc = load_recordings(config.data, user.source)
+    else:
+        data_desc = meta["data"]
+        recordings = recordings_from_desc(data_desc)
+    say(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data: {describe_data(data_desc)}")
+    windows = WindowSet(recordings, {task_name: new.task}, loaded.pipeline)
+    report_labels(windows, say)
+    spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
+                           user.seed, ts.keep_overlap, ts.contact)
+    split, excluded = spec.make(windows, task_name)
+    protocol = spec.describe(new.task.class_names() is not None)
+    say(f"Few-shot split: {protocol}: {split.train.size} training / {split.test.size} test window"
+        f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
+        f"{'kept' if ts.keep_overlap else 'excluded'}")
+
+    old = list(module.tasks)
+    for name in old:
+        changed = [b for b in module.backbone.depends_on(module.attach[name]) if b not in frozen]
+        if changed:
+            say(f"Warning: {', '.join(changed)} will train, so the outputs of task '{name}' will change")
+    if not ts.bn_fixed and frozen and old:
+        say("Warning: BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
+    keep_eval = freeze(module, frozen, ts.bn_fixed, old)
+    module.add_task(task_name, new.task, new.attach, new.loss_weight)
+    module.optim = user.train.optim()
+    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
+    meta.setdefault("history", []).append({
+        "transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.bn_fixed,
+        "epochs": ts.epochs, "train": user.train.model_dump(mode="json"),
+    })
+    # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
+    served = {n: TaskSettings(attach=r["attach"], loss_weight=r["loss_weight"], options=r["options"])
+              for n, r in meta["tasks"].items()}
+    meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}
+    module.description = meta
+    saved = user.model_copy(update={"tasks": served})
+
+    with quiet_lightning(), run.writing() as tmp:
+        train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
+        test, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, user.train.batch_size,
+                                        user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
+                                        accelerator=user.train.accelerator)
+        metrics = {
+            "protocol": {**spec.record(), "description": protocol},
+            "excluded_overlapping_windows": excluded * windows.n_copies if not ts.keep_overlap else 0,
+            "data": data_desc,
+            "frozen": frozen,
+            "windows": {"train": int(train_idx.size), "test": int(test_idx.size)},
+            "test": test,
+            "matrices": matrices,
+        }
+        RunFolder.complete(tmp, metrics, saved, module, windows, split, {task_name: new.task})
+    return RunResult(out, metrics, time.perf_counter() - start)
