@@ -3,7 +3,7 @@
     python bench/bench_faults.py [--data ../shared/data/hugadb] [--write docs/faults-bench.md]
 
 Per sensor (RF RS RT LF LS LT) and file: listed Corrupted/OK vs detected (any gyroscope sample of that sensor at
-the int16 rails, exotask.faults). Also counts what the detector finds in files the list does not cover.
+the int16 rails, exotask.recordings.faults). Also counts what the detector finds in files the list does not cover.
 """
 
 from __future__ import annotations

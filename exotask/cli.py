@@ -222,12 +222,14 @@ def inspect_cmd(
     path: str = typer.Argument(..., help="folder (or file) of recordings"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
+    by: Optional[str] = typer.Option(None, "--by", help="label column to count cycles and stance per (default: the"
+                                     " first of report.group_by, i.e. terrain)"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
     out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
                                        " --plot: write the whole report as JSON here"),
 ) -> None:
-    """Per subject and recording: duration, rate, samples per terrain and activity, gait cycles per terrain,
-    stance fraction, and every sensor fault found with the action taken."""
+    """Per subject and recording: duration, rate, samples per label value (terrain, activity, ...), gait cycles
+    and stance fraction per value of one label (--by), and every sensor fault found with the action taken."""
     from .fileio import atomic_write_text
     from .workflows.inspect import inspect, plot_recording
 
@@ -236,7 +238,8 @@ def inspect_cmd(
         written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
         _say(f"Wrote {written}")
         return
-    report = inspect(path, data_format, options)
+    report = inspect(path, data_format, options, by=by)
+    by = report["group_by"]
     if out is not None:
         atomic_write_text(out, json.dumps(report, indent=1) + "\n")
     by_subject: dict[str, list[dict]] = {}
@@ -246,11 +249,12 @@ def inspect_cmd(
          f" {len(report['excluded'])} excluded")
     for subject, rows in sorted(by_subject.items()):
         table = Table(title=f"subject {subject}", title_justify="left")
-        for col in ("recording", "s", "Hz", "samples per terrain", "cycles per terrain", "stance median [min, max]", "faults / actions"):
+        for col in ("recording", "s", "Hz", f"samples per {by}", f"cycles per {by}", "stance median [min, max]",
+                    "faults / actions"):
             table.add_column(col, overflow="fold")
         for r in rows:
-            terr = ", ".join(f"{k} {v}" for k, v in r["samples_per_terrain"].items()) or "-"
-            cyc = ", ".join(f"{k} {v}" for k, v in r.get("cycles_per_terrain", {}).items()) or "-"
+            terr = ", ".join(f"{k} {v}" for k, v in r["samples_per_label"].get(by, {}).items()) or "-"
+            cyc = ", ".join(f"{k} {v}" for k, v in r.get("cycles_per_group", {}).items()) or "-"
             stance = ", ".join(f"{k} {m:.2f} [{lo:.2f}, {hi:.2f}]" for k, (m, lo, hi) in r.get("stance_fraction", {}).items()) or "-"
             masked = f"; {r['masked_cycles']} implausible cycles masked" if r.get("masked_cycles") else ""
             table.add_row(r["recording"], f"{r['seconds']:.0f}", f"{r['rate_hz']:g}", terr, cyc, stance,

@@ -18,7 +18,7 @@ from .data.pipeline import PipelineSettings
 from .data.specs import GroupSplit, RandomSplit
 from .errors import ConfigError, format_validation_error
 from .gait.contact import ContactSettings
-from .model.backbone import BackboneSpec
+from .model.specs import BackboneSpec
 from .recordings.synth import SynthSettings
 
 

@@ -94,7 +94,7 @@ def test_joint_fit_with_a_third_party_task(tmp_path, plugin_path):
     assert {"gait_phase/rmse", "stance/accuracy", "stance/loss"} <= set(test)
     assert test["stance/accuracy"] > 0.6
     meta = torch.load(out / "model.ckpt", weights_only=True)["exotask"]
-    assert meta["tasks"]["stance"] | {} == meta["tasks"]["stance"]
+    assert meta["tasks"]["stance"]["loss_weight"] == 0.5 and meta["tasks"]["stance"]["options"]["hidden"] == [16]
     assert meta["tasks"]["stance"]["distribution"] == "exotask-demo-stance"
     assert meta["tasks"]["stance"]["attach"] == "block3"
 
@@ -124,7 +124,7 @@ def test_bad_config_missing_data_and_malformed_csv_fail_cleanly(tmp_path):
     assert_one_line_error(cli("fit", "--tasks", "gait_phase", "--data", tmp_path / "csv", "--out", tmp_path / "r3"),
                           "a.csv line 2, column 'gyro_z'")
     assert_one_line_error(cli("fit", "--tasks", "gait_fase", "--out", tmp_path / "r4"), "did you mean gait_phase")
-    assert_one_line_error(cli("evaluate", "--ckpt", bad), "not a readable checkpoint")
+    assert_one_line_error(cli("evaluate", "--ckpt", bad), "not a readable checkpoint", "not a file written by torch.save")
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(("r", ".r"))]
     assert leftovers == []
 

@@ -8,62 +8,12 @@ up to the deepest block anyone asked for.
 
 from __future__ import annotations
 
-import difflib
 from typing import Iterable
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import nn
 
-from ..errors import PluginError
-
-
-class BlockSpec(BaseModel):
-    """One convolutional block (no padding, stride 1)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    channels: int = Field(ge=1, description="output channels")
-    kernel: int = Field(ge=1, description="kernel length over time")
-    pool: int = Field(default=1, ge=1, description="max-pool size after ReLU (1 = none)")
-
-
-#: Table 1 of the paper: (channels, kernel, pool) for blocks 1–9.
-TABLE1 = [
-    BlockSpec(channels=10, kernel=5, pool=2),
-    BlockSpec(channels=20, kernel=5, pool=2),
-    BlockSpec(channels=20, kernel=3),
-    BlockSpec(channels=30, kernel=3),
-    BlockSpec(channels=30, kernel=3),
-    BlockSpec(channels=40, kernel=3),
-    BlockSpec(channels=40, kernel=3),
-    BlockSpec(channels=50, kernel=3),
-    BlockSpec(channels=50, kernel=3),
-]
-
-
-class BackboneSpec(BaseModel):
-    """Input shape and blocks of the backbone."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    in_channels: int = Field(default=6, ge=1)
-    in_length: int = Field(default=200, ge=1)
-    blocks: list[BlockSpec] = Field(default_factory=lambda: list(TABLE1), min_length=1)
-
-    def shapes(self) -> dict[str, tuple[int, int]]:
-        """Output (channels, length) of every block, by attach-point name; raises if a block would be empty."""
-        out: dict[str, tuple[int, int]] = {}
-        length = self.in_length
-        for i, b in enumerate(self.blocks, start=1):
-            length = (length - b.kernel + 1) // b.pool
-            if length < 1:
-                raise ValueError(f"block{i} would output length {length} (< 1); input length {self.in_length} is too short")
-            out[f"block{i}"] = (b.channels, length)
-        return out
-
-
-INPUT = "input"
+from .specs import INPUT, TABLE1, BackboneSpec, BlockSpec  # noqa: F401  (the spec, kept free of torch)
 
 
 def block_name(i: int) -> str:
@@ -94,13 +44,7 @@ class Backbone(nn.Module):
 
     def check_attach(self, attach: str, who: str) -> tuple[int, int]:
         """Output shape of attach point ``attach``, or a :class:`PluginError` naming ``who`` and close matches."""
-        if attach in self.feature_shapes:
-            return self.feature_shapes[attach]
-        close = difflib.get_close_matches(attach, self.names, n=2)
-        hint = f"; did you mean {' or '.join(close)}?" if close else ""
-        raise PluginError(
-            f"{who} attaches to '{attach}', but the backbone has {INPUT}, {self.names[0]}…{self.names[-1]}{hint}"
-        )
+        return self.spec.check_attach(attach, who)
 
     def forward(self, x: torch.Tensor, outputs: Iterable[str]) -> dict[str, torch.Tensor]:
         """Run blocks up to the deepest of ``outputs`` once; return those blocks' outputs by name."""

@@ -37,7 +37,7 @@ class Recording:
         recording_id: unique id of the recording within its data set.
         source: where it came from (a file path, or ``synthetic``), for error messages.
         foot_imu: optional ``(n, 6)`` IMU on the foot of the same side (acc m/s², gyro rad/s, sensor frame);
-            gait events are then found from it (:mod:`exotask.foot_events`).
+            gait events are then found from it (:mod:`exotask.gait.foot_imu`).
         input_valid: optional ``(n,)`` bool, False where the model input (thigh IMU) is faulty; windows
             touching such samples are not used.
         notes: one-line notes of what the reader found and did (faults, gaps), for reports.

@@ -28,6 +28,8 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     run = RunFolder(out)  # an existing --out is an error before any data is read
     resolved = resolve_tasks(config, task_names, discover_tasks())
     tasks = {n: r.task for n, r in resolved.items()}
+    for n, r in resolved.items():  # before any data is read
+        config.backbone.check_attach(r.attach, f"task '{n}'")
     # the saved config lists exactly the tasks this run trains, as resolved (attach blocks, options)
     config = config.model_copy(update={"tasks": {n: r.settings() for n, r in resolved.items()}})
     recordings, data_desc = load_recordings(config.data, config.source)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import ReportSettings
 from ..contracts.reader import open_data
 from ..errors import DataError
 from ..gait.contact import ContactSettings, phase_labels, recording_contact, recording_cycles
@@ -16,13 +17,13 @@ from ..recordings.recording import CONTACT, Recording
 from . import plots
 
 
-def inspect_recording(rec: Recording, contact: ContactSettings) -> dict[str, Any]:
-    terrain = rec.labels.get("terrain")
-    activity = rec.labels.get("activity")
+def inspect_recording(rec: Recording, contact: ContactSettings, by: str) -> dict[str, Any]:
+    """Duration, rate, samples per value of every label column, gait cycles and stance fraction per value of the
+    label ``by`` (cycles that span several values count as ``mixed/other``), faults and masked samples."""
+    group = rec.labels.get(by)
     row: dict[str, Any] = {
         "recording": rec.recording_id, "subject": rec.subject, "seconds": round(rec.duration, 2), "rate_hz": rec.rate,
-        "samples_per_terrain": dict(Counter(str(t) for t in terrain if t)) if terrain is not None else {},
-        "samples_per_activity": dict(Counter(str(a) for a in activity if a)) if activity is not None else {},
+        "samples_per_label": {name: dict(Counter(str(v) for v in values if v)) for name, values in rec.labels.items()},
         "faults": list(rec.notes),
         "input_masked_samples": int((~rec.input_valid).sum()) if rec.input_valid is not None else 0,
     }
@@ -31,10 +32,10 @@ def inspect_recording(rec: Recording, contact: ContactSettings) -> dict[str, Any
         cyc = recording_cycles(rec, contact, rep)
         per: dict[str, list[float]] = {}
         for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
-            t = terrain[s:e] if terrain is not None else np.array(["?"])
+            t = group[s:e] if group is not None else np.array(["?"])
             key = str(t[0]) if (t == t[0]).all() and t[0] else "mixed/other"
             per.setdefault(key, []).append((e - f) / (e - s))
-        row["cycles_per_terrain"] = {k: len(v) for k, v in per.items()}
+        row["cycles_per_group"] = {k: len(v) for k, v in per.items()}
         row["stance_fraction"] = {k: [round(float(np.median(v)), 3), round(float(np.min(v)), 3),
                                       round(float(np.max(v)), 3)] for k, v in per.items()}
         row["masked_cycles"] = rep.get("masked_cycles", 0)
@@ -42,11 +43,14 @@ def inspect_recording(rec: Recording, contact: ContactSettings) -> dict[str, Any
 
 
 def inspect(path: str, fmt: str | None = None, options: dict | None = None,
-            contact: ContactSettings | None = None) -> dict[str, Any]:
+            contact: ContactSettings | None = None, by: str | None = None) -> dict[str, Any]:
+    """The report of ``exotask data inspect``; ``by``: the label column cycles are counted per (default: the
+    first of the report settings' ``group_by``)."""
+    by = by or ReportSettings().group_by[0]
     recs, reader = open_data(path, fmt, options)
     contact = contact or ContactSettings()
-    rows = [inspect_recording(r, contact) for r in recs]
-    return {"path": str(Path(path).resolve()), "format": reader.name, "recordings": rows,
+    rows = [inspect_recording(r, contact, by) for r in recs]
+    return {"path": str(Path(path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
             "excluded": dict(sorted(reader.excluded.items()))}
 
 

@@ -102,7 +102,7 @@ def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions:
 
 
 def grouped_test_metrics(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray,
-                         group_by: Sequence[str] = ("terrain",)) -> dict[str, Any]:
+                         group_by: Sequence[str]) -> dict[str, Any]:
     """``test_by_<label>`` for every label column in ``group_by`` that the recordings have, and ``test_by_side``
     when the recordings come from more than one leg."""
     end_positions = np.asarray(end_positions, dtype=np.int64)

@@ -14,9 +14,9 @@ also ``.txt.xz`` / ``.txt.gz``.
   activities are masked for terrain (``label_terrain`` = "") and kept as ``label_activity``.
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
   whose chosen thigh or foot gyroscope is listed as corrupted; independently of the list, each recording's
-  thigh and foot channels are checked (:func:`exotask.faults.find_faults`); faulty stretches are masked and a
+  thigh and foot channels are checked (:func:`exotask.api.find_faults`); faulty stretches are masked and a
   dead or mostly faulty sensor excludes the recording. Every action is noted on the recording.
-- Parsed files are cached (``exotask.cache``), keyed on path, size and modification time.
+- Parsed files are cached (``exotask.api.cached``), keyed on path, size and modification time.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def parse_file(path: Path) -> dict:
     if values is None or values.size != n_lines * len(COLUMNS) or n_lines == 0:
         _locate_bad_row(path, body, n_lines)
     data = values.reshape(n_lines, len(COLUMNS))
-    # values outside int16 do occur in the published files: they are sensor faults (exotask.faults), kept as int32
+    # values outside int16 do occur in the published files: they are sensor faults (exotask.api.find_faults), kept as int32
     try:
         ids = [int(v) for v in parts[1].split()[1:]]
     except ValueError:
