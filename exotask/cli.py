@@ -388,6 +388,63 @@ def evaluate_cmd(
         _say(f"{k}: {v:.6g}")
 
 
+@app.command("predict")
+@_user_errors()
+def predict_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    data: str = typer.Option(..., "--data", help="recordings to run the model on (labels and foot contact optional)"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    out: Path = typer.Option(..., "--out", help="folder to create: one <recording>.csv (and .png) per recording"),
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
+    plot: bool = typer.Option(False, "--plot", help="also draw predicted (and true) outputs over time per recording"),
+) -> None:
+    """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
+    class and its probabilities, ...), with the recording's labels beside where it has them. Samples before
+    the first full window have empty cells."""
+    from .workflows.predict import predict
+
+    predict(ckpt, data, out, data_format, reader_options(option), _split_tasks(tasks) if tasks else None, plot,
+            say=_say)
+    _say(f"Predictions: {out}")
+
+
+@app.command("export")
+@_user_errors("interrupted; nothing was written")
+def export_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    out: Path = typer.Option(..., "--out", help="the ONNX file to write (its metadata also goes to <out>.json)"),
+    rate: Optional[float] = typer.Option(None, "--rate", help="input sampling rate in Hz (default: the training rate)"),
+    window_seconds: Optional[float] = typer.Option(None, "--window-seconds", help="window length T in seconds"
+                                                   " (default: the middle of the training window lengths)"),
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
+) -> None:
+    """Export a model as one self-contained ONNX file: input `imu` (batch, N, 6) raw samples, oldest first;
+    the input pipeline, one backbone pass and every head with its decoding inside the graph."""
+    from .deploy.export import export_model
+
+    export_model(ckpt, out, rate, window_seconds, _split_tasks(tasks) if tasks else None, say=_say)
+
+
+@app.command("stream")
+@_user_errors("interrupted")
+def stream_cmd(
+    model: Path = typer.Option(..., "--model", help="an ONNX file written by `exotask export`"),
+    data: str = typer.Option(..., "--data", help="a recording (file or folder; the first recording is played)"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    realtime: bool = typer.Option(False, "--realtime", help="play at the recording's rate (default: as fast as possible)"),
+    recording: Optional[str] = typer.Option(None, "--recording", help="which recording of the folder to play"),
+    ckpt: Optional[Path] = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
+                                        " (default: the one the model was exported from, if it is there)"),
+) -> None:
+    """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
+    print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`."""
+    from .workflows.streaming import play
+
+    play(model, data, data_format, reader_options(option), realtime, recording, ckpt, console=out_console, say=_say)
+
+
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
 app.add_typer(experiment_app, name="experiment")
 

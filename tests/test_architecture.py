@@ -25,10 +25,10 @@ ALLOWED = {
     "data": LOWER | {"recordings", "gait", "contracts", "data"},
     "config": LOWER | {"recordings", "gait", "data", "model"},
     "model": LOWER | {"recordings", "gait", "contracts", "data", "model", "config"},
-    "workflows": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows"},
+    "workflows": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "stream"},
     "experiments": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "experiments"},
     "deploy": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "deploy", "stream"},
-    "stream": {"errors"},
+    "stream": {"errors", "deploy"},  # deploy only when handed a checkpoint; an .onnx file needs numpy + onnxruntime
     "api": {"recordings", "gait", "contracts", "model", "errors"},
     "cli": None,  # the entry point may import anything
 }

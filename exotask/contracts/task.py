@@ -87,6 +87,16 @@ class Task(ABC):
         """Turn raw head outputs ``(batch, ...)`` into what a user wants (default: the raw values)."""
         return output.detach().cpu().numpy()
 
+    def export_decode(self, output: torch.Tensor) -> torch.Tensor:
+        """Raw head outputs ``(batch, ...)`` → the decoded value a robot uses, **in torch operations** (they
+        become part of the exported ONNX graph, and ``exotask predict`` decodes with this same function).
+
+        Classification tasks return class probabilities ``(batch, n_classes)``; regression tasks a number per
+        window ``(batch,)`` or a few ``(batch, k)``. Default: the raw output (the output ``<task>`` of the graph
+        then equals ``<task>_raw``). Use only operations ONNX has (arithmetic, ``softmax``, ``atan2``, ...).
+        """
+        return output
+
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         """Turn targets (as made by :meth:`labels`) into the same form as :meth:`decode` (default: decode them)."""
         return self.decode(target)

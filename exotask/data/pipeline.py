@@ -41,6 +41,15 @@ class PipelineSettings(BaseModel):
         """The first sample that can end a window of every length (windows are causal)."""
         return int(self.source_samples(rate).max() - 1)
 
+    def deployed_seconds(self) -> float:
+        """The one window length a deployed model uses: the middle of ``window_seconds``."""
+        return float(sorted(self.window_seconds)[len(self.window_seconds) // 2])
+
+    def window_samples(self, rate: float, seconds: float | None = None) -> int:
+        """Raw samples of a window of ``seconds`` (default :meth:`deployed_seconds`) at ``rate`` Hz (≥ 2)."""
+        seconds = self.deployed_seconds() if seconds is None else seconds
+        return max(int(round(seconds * rate)), 2)
+
 
 def resample_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, length: int) -> np.ndarray:
     """Cut ``signal[end - span + 1 : end + 1]`` for each window and resample it linearly to ``length`` records.
@@ -65,7 +74,11 @@ def smooth(windows: np.ndarray, width: int) -> np.ndarray:
     return uniform_filter1d(windows, size=width, axis=1, mode="nearest")
 
 
-def minmax(windows: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+#: channels whose range is at most this (relative to max(1, |min|)) count as constant in :func:`minmax`
+MINMAX_EPS = 1e-6
+
+
+def minmax(windows: np.ndarray, eps: float = MINMAX_EPS) -> np.ndarray:
     """Scale each window's channels to [0, 1]; a constant channel (range ≤ eps) becomes zeros, never NaN."""
     lo = windows.min(axis=1, keepdims=True)
     rng = windows.max(axis=1, keepdims=True) - lo
@@ -80,3 +93,16 @@ def build_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, setti
     w = resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length)
     w = minmax(smooth(w, settings.smoothing))
     return np.ascontiguousarray(w.transpose(0, 2, 1), dtype=np.float32)
+
+
+def linear_map(n_samples: int, settings: PipelineSettings) -> np.ndarray:
+    """The resampling and smoothing of one window of ``n_samples`` raw samples as one matrix ``(length,
+    n_samples)``: ``smooth(resample(x)) == linear_map(n, settings) @ x`` for every channel of ``x``.
+
+    Both steps are linear, so the matrix is what they do to unit impulses: it is computed by running
+    :func:`resample_windows` and :func:`smooth` themselves on the identity (one code path for training and
+    for the graph an exported model runs on the robot).
+    """
+    impulses = np.eye(n_samples, dtype=np.float64)
+    w = resample_windows(impulses, np.array([n_samples - 1]), np.array([n_samples]), settings.length)
+    return smooth(w, settings.smoothing)[0]

@@ -22,6 +22,7 @@ from ..contracts.registry import PluginRegistry, discover_tasks
 from ..contracts.task import Task
 from ..data.pipeline import PipelineSettings
 from ..errors import CheckpointError, PluginError
+from ..fileio import atomic_path
 from .backbone import BackboneSpec
 from .module import MultiTaskModule
 
@@ -95,6 +96,14 @@ def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     if "state_dict" not in ckpt:
         raise CheckpointError(f"{p}: checkpoint has no weights (state_dict)")
     return ckpt
+
+
+def annotate_checkpoint(path: str | os.PathLike, **entries: Any) -> None:
+    """Add plain-data ``entries`` to a written checkpoint's description (e.g. its test metrics), atomically."""
+    ckpt = read_checkpoint(path)
+    ckpt["exotask"].update(entries)
+    with atomic_path(path) as tmp:
+        torch.save(ckpt, tmp)
 
 
 def _why_unreadable(path: Path, exc: Exception) -> str:

@@ -12,7 +12,7 @@ from ..config import ExotaskConfig
 from ..contracts.registry import discover_tasks
 from ..data.loaders import WindowDataModule
 from ..data.windowset import WindowSet
-from ..model.checkpoint import describe
+from ..model.checkpoint import annotate_checkpoint, describe
 from ..model.module import MultiTaskModule
 from .recordings import describe_data, load_recordings
 from .reports import grouped_test_metrics, report_labels, test_results
@@ -58,6 +58,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         trainer.fit(module, dm)
         logged = trainer.test(module, dm, ckpt_path=ckpt.best_model_path or None, verbose=False)[0]
         test, matrices = test_results(module, logged)
+        annotate_checkpoint(tmp / "model.ckpt", test=test)  # the checkpoint carries its own test figures
         metrics = {
             "split": spec.record(),
             "data": data_desc,

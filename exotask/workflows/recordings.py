@@ -30,6 +30,7 @@ def load_recordings(data: DataSettings, source: str = "data options") -> tuple[l
         recs = keep
         desc.update(subjects=data.subjects, exclude_subjects=list(data.exclude_subjects))
     desc["recordings"] = len(recs)
+    desc["rates"] = sorted({float(r.rate) for r in recs})
     return recs, desc
 
 

@@ -22,7 +22,7 @@ from ..data.specs import FewShotSplit
 from ..data.windowset import WindowSet
 from ..errors import CheckpointError, ConfigError
 from ..model.backbone import Backbone
-from ..model.checkpoint import load_model
+from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
 from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import report_labels, test_results
@@ -166,5 +166,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
             "test": test,
             "matrices": matrices,
         }
+        annotate_checkpoint(tmp / "model.ckpt", test={k: v for k, v in {**meta.get("test", {}), **test}.items()
+                                                     if k != "loss"})  # "loss" would mix two runs
         RunFolder.complete(tmp, metrics, saved, module, windows, split, {task_name: new.task})
     return RunResult(out, metrics, time.perf_counter() - start)

@@ -72,4 +72,8 @@ class GaitPhaseTask(Task):
         return {"rmse": PhaseRMSE()}
 
     def decode(self, output: torch.Tensor) -> np.ndarray:
-        return vector_to_phase(output.detach().cpu()).numpy()
+        return self.export_decode(output.detach().cpu()).numpy()
+
+    def export_decode(self, output: torch.Tensor) -> torch.Tensor:
+        """(cos, sin) → phase in % [0, 100), with atan2: the same function in training, predict and the graph."""
+        return vector_to_phase(output)

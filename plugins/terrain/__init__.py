@@ -68,6 +68,10 @@ class TerrainTask(Task):
     def decode(self, output: torch.Tensor) -> np.ndarray:
         return np.array(self.options.classes)[output.detach().argmax(dim=-1).cpu().numpy()]
 
+    def export_decode(self, output: torch.Tensor) -> torch.Tensor:
+        """Logits → class probabilities (softmax), in ``class_names()`` order."""
+        return torch.softmax(output, dim=-1)
+
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         return np.array(self.options.classes)[target.cpu().numpy()]
 

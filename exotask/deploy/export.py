@@ -1,0 +1,152 @@
+"""``exotask export``: one self-contained ONNX file with the input pipeline, one backbone pass, every head and
+its decoding, plus the metadata that says how to feed it (in the ONNX model's metadata and a ``.json`` beside)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import logging
+import os
+import warnings
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+
+from .. import __version__
+from ..errors import CheckpointError, ConfigError
+from ..fileio import atomic_path, atomic_write_text
+from ..model.checkpoint import LoadedModel, load_model
+from ..recordings.recording import IMU_CHANNELS
+from ..workflows.predict import choose_tasks
+from .graph import DeployGraph
+
+FORMAT = "exotask-onnx"
+FORMAT_VERSION = 1
+#: the ONNX metadata property holding the JSON description
+METADATA_KEY = "exotask"
+UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
+
+Say = Callable[[str], None]
+
+
+def training_rate(meta: dict[str, Any]) -> float | None:
+    """The sampling rate the checkpoint's model was trained at (None when its description does not say)."""
+    data = meta.get("data", {})
+    rates = data.get("rates")
+    if rates and len(set(rates)) == 1:
+        return float(rates[0])
+    if data.get("kind") == "synthetic":
+        return float(data["synth"]["rate"])
+    rate = data.get("options", {}).get("rate_hz")
+    return float(rate) if rate else None
+
+
+def checkpoint_metrics(loaded: LoadedModel) -> dict[str, float]:
+    """The test metrics a checkpoint carries (``exotask fit``/``transfer`` store them), or those of the
+    ``metrics.json`` beside it (checkpoints of exotask 0.1)."""
+    if "test" in loaded.meta:
+        return dict(loaded.meta["test"])
+    beside = loaded.path.parent / "metrics.json"
+    if beside.is_file():
+        try:
+            return dict(json.loads(beside.read_text()).get("test", {}))
+        except (ValueError, OSError):
+            return {}
+    return {}
+
+
+def output_names(tasks: Sequence[str]) -> list[str]:
+    return [n for t in tasks for n in (t, f"{t}_raw")]
+
+
+def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seconds: float, n: int) -> dict[str, Any]:
+    """The metadata of an exported model (plain JSON)."""
+    meta = loaded.meta
+    described = {}
+    for t in tasks:
+        task, rec = loaded.module.tasks[t], meta["tasks"][t]
+        names = task.class_names()
+        described[t] = {
+            "outputs": {"decoded": t, "raw": f"{t}_raw"},
+            "kind": "classification" if names is not None else "regression",
+            "class_names": list(names) if names is not None else None,
+            "decoded": ("class probabilities in class_names order" if names is not None else task.outputs),
+            "attach": rec["attach"], "distribution": rec["distribution"], "version": rec["version"],
+            "class": rec["class"],
+        }
+    return {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "exotask_version": __version__,
+        "input": {"name": "imu", "shape": ["batch", n, len(IMU_CHANNELS)], "dtype": "float32",
+                  "rate_hz": rate, "window_samples": n, "window_seconds": seconds, "order": "oldest sample first",
+                  "channels": list(IMU_CHANNELS), "units": list(UNITS)},
+        "training_rate_hz": training_rate(meta),
+        "pipeline": meta["pipeline"],
+        "tasks": described,
+        "outputs": output_names(tasks),
+        "plugins": sorted({f"{d['distribution']} {d['version']}" for d in described.values()}),
+        "data": meta.get("data"),
+        "test": checkpoint_metrics(loaded),
+        "checkpoint": str(loaded.path.resolve()),
+    }
+
+
+@contextlib.contextmanager
+def _quiet_exporter():
+    """torch.onnx prints its progress and warns about optional packages: not the user's business."""
+    loggers = [logging.getLogger(n) for n in ("torch.onnx", "torch.export", "torch._export", "onnxscript")]
+    levels = [lg.level for lg in loggers]
+    try:
+        for lg in loggers:
+            lg.setLevel(logging.ERROR)
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
+def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | None = None,
+                 window_seconds: float | None = None, tasks: Sequence[str] | None = None,
+                 say: Say = print) -> dict[str, Any]:
+    """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it."""
+    if rate is not None and not (np.isfinite(rate) and rate > 0):
+        raise ConfigError(f"--rate must be a positive number of Hz, got {rate:g}")
+    if window_seconds is not None and not (np.isfinite(window_seconds) and window_seconds > 0):
+        raise ConfigError(f"--window-seconds must be a positive number of seconds, got {window_seconds:g}")
+    out = Path(out)
+    loaded = load_model(ckpt)
+    names = choose_tasks(loaded, tasks)
+    trained_at = training_rate(loaded.meta)
+    rate = rate or trained_at
+    if rate is None:
+        raise CheckpointError(f"{ckpt}: the checkpoint does not say its sampling rate; pass --rate HZ")
+    seconds = window_seconds or loaded.pipeline.deployed_seconds()
+    n = loaded.pipeline.window_samples(rate, seconds)
+    graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
+    meta = describe_export(loaded, names, float(rate), float(seconds), n)
+    example = torch.zeros(2, n, len(IMU_CHANNELS))
+    with _quiet_exporter(), torch.no_grad():
+        program = torch.onnx.export(graph, (example,), input_names=["imu"], output_names=output_names(names),
+                                    dynamic_shapes={"imu": {0: torch.export.Dim("batch")}}, dynamo=True,
+                                    verbose=False)
+    import onnx
+
+    with atomic_path(out, suffix=".onnx") as tmp:
+        program.save(str(tmp), external_data=False)
+        model = onnx.load(str(tmp))
+        del model.metadata_props[:]
+        for key, value in ((METADATA_KEY, json.dumps(meta)), ("exotask_format", FORMAT),
+                           ("exotask_version", __version__)):
+            model.metadata_props.add(key=key, value=value)
+        model.doc_string = f"exotask {__version__}: tasks {', '.join(names)}; input imu (batch, {n}, 6) at {rate:g} Hz"
+        onnx.checker.check_model(model)
+        onnx.save_model(model, str(tmp))
+    atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+    note = f" (trained at {trained_at:g} Hz)" if trained_at and abs(trained_at - rate) > 1e-9 else ""
+    say(f"Exported {', '.join(names)} to {out}: input imu (batch, {n}, 6) = {seconds:g} s at {rate:g} Hz{note};"
+        f" outputs {', '.join(output_names(names))}; metadata also in {out.with_suffix('.json')}")
+    return meta

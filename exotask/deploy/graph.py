@@ -1,0 +1,51 @@
+"""The model as a robot runs it: raw IMU samples in, decoded outputs of every task out, one backbone pass.
+
+At a fixed rate the window pipeline's resampling to ``length`` records and its moving average are one constant
+matrix (:func:`exotask.data.pipeline.linear_map`), and min–max scaling is a few reductions, so the whole input
+pipeline is part of the graph and gives training's numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+from torch import nn
+
+from ..data.pipeline import MINMAX_EPS, PipelineSettings, linear_map
+from ..model.module import MultiTaskModule
+
+
+class DeployGraph(nn.Module):
+    """``forward(imu)``: ``imu`` float32 ``(batch, n_samples, 6)``, the last raw samples oldest first, in the
+    recordings' SI units and channel order. Returns, per task in ``tasks``, ``(decoded, raw)``, flattened in
+    that order: ``[task1, task1_raw, task2, task2_raw, ...]``."""
+
+    def __init__(self, module: MultiTaskModule, pipeline: PipelineSettings, n_samples: int, tasks: Sequence[str]):
+        super().__init__()
+        self.module = module.eval()
+        self.tasks = list(tasks)
+        self.attach = {t: module.attach[t] for t in self.tasks}
+        self.register_buffer("window_map", torch.from_numpy(linear_map(n_samples, pipeline)).float())
+        self.n_samples = n_samples
+
+    @staticmethod
+    def minmax(w: torch.Tensor, eps: float = MINMAX_EPS) -> torch.Tensor:
+        """:func:`exotask.data.pipeline.minmax` in torch operations (records on axis 1)."""
+        lo = w.amin(dim=1, keepdim=True)
+        rng = w.amax(dim=1, keepdim=True) - lo
+        flat = rng <= eps * torch.clamp(lo.abs(), min=1.0)
+        out = (w - lo) / torch.where(flat, torch.ones_like(rng), rng)
+        return torch.where(flat, torch.zeros_like(out), out)
+
+    def windows(self, imu: torch.Tensor) -> torch.Tensor:
+        """The backbone's input ``(batch, 6, length)`` for raw windows ``(batch, n_samples, 6)``."""
+        return self.minmax(torch.matmul(self.window_map, imu)).transpose(1, 2)
+
+    def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        feats = self.module.backbone(self.windows(imu), set(self.attach.values()))
+        out: list[torch.Tensor] = []
+        for t in self.tasks:
+            raw = self.module.heads[t](feats[self.attach[t]])
+            out += [self.module.tasks[t].export_decode(raw), raw]
+        return tuple(out)

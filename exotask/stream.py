@@ -1,0 +1,174 @@
+"""Streaming inference for an exoskeleton's control loop: one sample in, every task's decoded output out.
+
+``StreamPredictor(path)`` runs a model written by ``exotask export`` with onnxruntime; this module imports
+only numpy and onnxruntime (no torch, no Lightning), so it runs on a small embedded computer::
+
+    from exotask.stream import StreamPredictor
+
+    predictor = StreamPredictor("model.onnx")
+    for sample in imu_samples():                  # (6,): acc x/y/z m/s², gyro x/y/z rad/s, sensor frame
+        out = predictor.update(sample)            # None until a full window has arrived
+        if out is not None:
+            phase, terrain = out["gait_phase"], out["terrain"]
+
+The window is kept in a ring buffer allocated once (each sample is written twice, so the newest window is
+always one contiguous slice: no copy, no allocation per sample). ``update`` also takes a block ``(k, 6)`` of
+samples and answers for the newest one (one model run per call).
+
+Non-finite input: a NaN or infinite value never reaches the model. The channel's last finite value is held
+in its place (0 before any finite value), and ``out["window_ok"]`` is False for as long as a held value lies
+inside the window (the next ``window_samples`` updates), so a controller can fall back to a safe behaviour;
+outputs stay finite and recover by themselves once the window is clean again.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ExotaskError
+
+FORMAT = "exotask-onnx"
+METADATA_KEY = "exotask"
+
+
+class StreamError(ExotaskError):
+    """A model file or a sample that a stream predictor cannot use."""
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
+    """The description ``exotask export`` stored in an ONNX file (one-line error for any other file)."""
+    import onnxruntime as ort
+
+    p = Path(path)
+    if not p.is_file():
+        raise StreamError(f"model file {p} does not exist")
+    try:
+        props = ort.InferenceSession(str(p), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
+    except Exception as exc:  # not ONNX at all
+        raise StreamError(f"{p}: not an ONNX model ({type(exc).__name__})") from None
+    return _metadata(props, p)
+
+
+def _metadata(props: dict[str, str], p: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads(props[METADATA_KEY])
+    except (KeyError, ValueError):
+        raise StreamError(f"{p}: an ONNX model that exotask did not write (no '{METADATA_KEY}' metadata);"
+                          " export one with `exotask export`") from None
+    if meta.get("format") != FORMAT:
+        raise StreamError(f"{p}: metadata format {meta.get('format')!r} is not {FORMAT!r}")
+    return meta
+
+
+class StreamPredictor:
+    """Decoded outputs per task for the newest sample of a stream (see the module's documentation).
+
+    Args:
+        path: an ``.onnx`` file written by ``exotask export``, or an exotask checkpoint (exported in memory
+            first, which needs exotask's training stack).
+        threads: onnxruntime intra-op threads (1: predictable latency beside a control loop).
+    """
+
+    def __init__(self, path: str | os.PathLike, threads: int = 1):
+        import onnxruntime as ort
+
+        p = Path(path)
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        model: Any = str(p)
+        if p.suffix != ".onnx" and p.is_file() and _is_checkpoint(p):
+            model = _export_in_memory(p)
+        elif not p.is_file():
+            raise StreamError(f"model file {p} does not exist")
+        try:
+            self.session = ort.InferenceSession(model, sess_options=opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:
+            raise StreamError(f"{p}: not an ONNX model ({type(exc).__name__})") from None
+        self.meta = _metadata(self.session.get_modelmeta().custom_metadata_map, p)
+        inp = self.meta["input"]
+        self.rate = float(inp["rate_hz"])
+        self.window = int(inp["window_samples"])
+        self.channels = len(inp["channels"])
+        self.tasks = dict(self.meta["tasks"])
+        self._names = [self.tasks[t]["outputs"]["decoded"] for t in self.tasks]
+        self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
+        self._last = np.zeros(self.channels, dtype=np.float32)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every sample: the next output comes after a full window again."""
+        self._buffer[:] = 0.0
+        self._last[:] = 0.0
+        self._pos = 0  # where the next sample goes (0 … window-1)
+        self.seen = 0  # samples since the start (or reset)
+        self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
+
+    def _push(self, sample: np.ndarray) -> None:
+        bad = ~np.isfinite(sample)
+        if bad.any():
+            sample = np.where(bad, self._last, sample)
+            self._since_bad = 0
+        else:
+            self._since_bad += 1
+        self._last[:] = sample
+        self._buffer[self._pos] = sample
+        self._buffer[self._pos + self.window] = sample
+        self._pos = (self._pos + 1) % self.window
+        self.seen += 1
+
+    def update(self, sample) -> dict[str, Any] | None:
+        """Push one sample ``(6,)`` or a block ``(k, 6)``; the decoded outputs for the newest sample, or None
+        until the buffer holds a full window."""
+        x = np.asarray(sample, dtype=np.float32)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != self.channels:
+            raise StreamError(f"a sample must have {self.channels} values ({', '.join(self.meta['input']['channels'])}),"
+                              f" got shape {tuple(np.shape(sample))}")
+        for row in x:
+            self._push(row)
+        if self.seen < self.window:
+            return None
+        window = self._buffer[self._pos : self._pos + self.window][None]  # oldest first, contiguous
+        return self._decode(self.session.run(self._names, {"imu": window}), 0)
+
+    def _decode(self, results: list[np.ndarray], i: int) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for (name, spec), value in zip(self.tasks.items(), results):
+            v = value[i]
+            if spec["class_names"] is not None:
+                out[name] = spec["class_names"][int(np.argmax(v))]
+                out[f"{name}_p"] = {c: float(p) for c, p in zip(spec["class_names"], v)}
+            else:
+                out[name] = float(v) if np.ndim(v) == 0 else [float(a) for a in np.ravel(v)]
+        out["window_ok"] = self._since_bad >= self.window
+        return out
+
+    def predict_windows(self, windows: np.ndarray) -> list[np.ndarray]:
+        """The decoded outputs (one array per task, in :attr:`tasks` order) for a batch of raw windows
+        ``(batch, window_samples, 6)``: offline use of the same graph."""
+        return self.session.run(self._names, {"imu": np.ascontiguousarray(windows, dtype=np.float32)})
+
+
+def _is_checkpoint(p: Path) -> bool:
+    with open(p, "rb") as f:
+        return f.read(2) == b"PK"
+
+
+def _export_in_memory(p: Path) -> bytes:
+    """An exotask checkpoint as ONNX bytes (imports the training stack: torch, exotask.deploy)."""
+    import tempfile
+
+    from .deploy.export import export_model
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "model.onnx"
+        export_model(p, out, say=lambda m: None)
+        return out.read_bytes()

@@ -1,0 +1,182 @@
+"""``exotask predict``: a trained model on any recordings (no labels or foot contact needed), one CSV per
+recording with every task's decoded output at every sample, the labels beside where the recording has them.
+
+Windows are built by the training pipeline itself (:func:`exotask.data.pipeline.build_windows`), one causal
+window of the deployed length (the middle of ``window_seconds``) ending at every sample, and outputs are decoded
+by each task's :meth:`~exotask.contracts.task.Task.export_decode`, the function the exported graph runs, so
+``exotask predict``, the ONNX file and :class:`exotask.stream.StreamPredictor` agree.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+
+from ..contracts.reader import open_data
+from ..contracts.task import Task
+from ..data.pipeline import build_windows
+from ..errors import ConfigError
+from ..fileio import atomic_folder, check_new_folder
+from ..model.checkpoint import LoadedModel, load_model
+from ..recordings.recording import Recording
+from . import plots
+
+Say = Callable[[str], None]
+
+
+def choose_tasks(loaded: LoadedModel, tasks: Sequence[str] | None) -> list[str]:
+    """The model's tasks (all, or those named, in that order); a name the model lacks is a one-line error."""
+    have = list(loaded.module.tasks)
+    if not tasks:
+        return have
+    missing = [t for t in tasks if t not in have]
+    if missing:
+        raise ConfigError(f"--tasks: the model {loaded.path} has no task '{missing[0]}'; it has {', '.join(have)}")
+    return list(dict.fromkeys(tasks))
+
+
+def decoded_columns(name: str, task: Task, decoded: np.ndarray) -> dict[str, np.ndarray]:
+    """Output columns of one task from its :meth:`Task.export_decode` values: classification → ``<task>``
+    (class name) and ``<task>_p_<class>``; regression → ``<task>`` (one value) or ``<task>_<i>``."""
+    names = task.class_names()
+    if names is not None:
+        cols = {name: np.asarray(names, dtype=object)[decoded.argmax(axis=1)]}
+        cols.update({f"{name}_p_{c}": decoded[:, i] for i, c in enumerate(names)})
+        return cols
+    if decoded.ndim == 1:
+        return {name: decoded}
+    flat = decoded.reshape(decoded.shape[0], -1)
+    return {f"{name}_{i}": flat[:, i] for i in range(flat.shape[1])}
+
+
+def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str], batch_size: int = 2048
+                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Decoded columns (one value per sample; NaN/None before the first full window and where the window
+    touches faulty input) and the mask of samples that have a prediction."""
+    module = loaded.module.eval()
+    pipeline = loaded.pipeline
+    span = pipeline.window_samples(rec.rate)
+    ends = np.arange(span - 1, rec.n_samples)
+    if rec.input_valid is not None and ends.size:
+        bad = np.concatenate(([0], np.cumsum(~rec.input_valid)))
+        ends = ends[(bad[ends + 1] - bad[ends + 1 - span]) == 0]
+    signal = rec.imu.astype(np.float32)
+    parts: dict[str, list[np.ndarray]] = {t: [] for t in tasks}
+    with torch.no_grad():
+        for i in range(0, ends.size, batch_size):
+            e = ends[i : i + batch_size]
+            x = torch.from_numpy(build_windows(signal, e, np.full(e.size, span), pipeline))
+            raw = module(x, list(tasks))
+            for t in tasks:
+                parts[t].append(module.tasks[t].export_decode(raw[t]).numpy())
+    has = np.zeros(rec.n_samples, dtype=bool)
+    has[ends] = True
+    columns: dict[str, np.ndarray] = {}
+    for t in tasks:
+        values = np.concatenate(parts[t]) if parts[t] else np.zeros((0,) + _trailing(module, t, signal, span, pipeline))
+        for col, v in decoded_columns(t, module.tasks[t], values).items():
+            full = np.full(rec.n_samples, None if v.dtype == object else np.nan, dtype=v.dtype)
+            full[ends] = v
+            columns[col] = full
+    return columns, has
+
+
+def _trailing(module, task: str, signal, span, pipeline) -> tuple[int, ...]:
+    """The trailing shape of a task's decoded output (for recordings too short for any window)."""
+    x = torch.from_numpy(build_windows(np.zeros((span, signal.shape[1]), np.float32), np.array([span - 1]),
+                                       np.array([span]), pipeline))
+    with torch.no_grad():
+        return tuple(module.tasks[task].export_decode(module(x, [task])[task]).shape[1:])
+
+
+def true_columns(loaded: LoadedModel, rec: Recording, tasks: Sequence[str]) -> dict[str, np.ndarray]:
+    """``<task>_true`` for every task whose labels the recording can give (empty where unlabelled)."""
+    out = {}
+    for t in tasks:
+        task = loaded.module.tasks[t]
+        if not set(task.requires) <= rec.provides():
+            continue
+        labels = task.labels(rec)
+        true = np.asarray(task.decode_target(torch.from_numpy(np.asarray(labels.target))))
+        if true.ndim > 1:
+            continue
+        true = true.astype(object if true.dtype.kind in "OUS" else float)
+        true[~np.asarray(labels.valid, dtype=bool)] = None if true.dtype == object else np.nan
+        out[f"{t}_true"] = true
+    return out
+
+
+def _cell(v) -> str:
+    if v is None or (isinstance(v, float) and v != v):
+        return ""
+    return f"{v:.6g}" if isinstance(v, (float, np.floating)) else str(v)
+
+
+def write_csv(path: Path, rec: Recording, columns: dict[str, np.ndarray]) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t", "sample", *columns])
+    t = np.arange(rec.n_samples) / rec.rate
+    cols = [[f"{x:.6f}" for x in t], [str(i) for i in range(rec.n_samples)]]
+    cols += [[_cell(v) for v in c.tolist()] for c in columns.values()]
+    w.writerows(zip(*cols))
+    path.write_text(buf.getvalue(), encoding="utf-8")
+
+
+def plot_predictions(path: Path, rec: Recording, columns: dict[str, np.ndarray], loaded: LoadedModel,
+                     tasks: Sequence[str], seconds: float = 30.0) -> None:
+    """Predicted (and, where known, true) outputs of every task over the first ``seconds`` of a recording."""
+    n = min(rec.n_samples, int(seconds * rec.rate))
+    t = np.arange(n) / rec.rate
+    fig, axes = plots.new_figure(11, 2.6 * len(tasks), nrows=len(tasks), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], tasks):
+        names = loaded.module.tasks[name].class_names()
+        lookup = {c: i for i, c in enumerate(names or [])}
+
+        def series(col):
+            v = columns[col][:n]
+            return np.array([lookup.get(x, np.nan) if x is not None else np.nan for x in v]) if names else v
+
+        if f"{name}_true" in columns:
+            ax.plot(t, series(f"{name}_true"), color="k", lw=1.6, label="true")
+        if name in columns:
+            ax.plot(t, series(name), color="tab:red", lw=1.0, label="predicted")
+        if names:
+            ax.set_yticks(range(len(names)), names)
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time in recording (s)")
+    axes[0, 0].set_title(f"{rec.recording_id}: predictions, first {t[-1] if n else 0:.0f} s", fontsize=10)
+    plots.save(fig, path)
+
+
+def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_format: str | None = None,
+            data_options: dict | None = None, tasks: Sequence[str] | None = None, plot: bool = False,
+            say: Say = print) -> dict[str, Any]:
+    """Write one ``<recording>.csv`` (and with ``plot`` a ``<recording>.png``) per recording into ``out``."""
+    out = check_new_folder(out)
+    loaded = load_model(ckpt)
+    names = choose_tasks(loaded, tasks)
+    recordings, reader = open_data(data_path, data_format, data_options or {})
+    start = time.perf_counter()
+    samples = 0
+    with atomic_folder(out) as tmp:
+        for rec in recordings:
+            columns, _ = predict_recording(loaded, rec, names)
+            columns.update(true_columns(loaded, rec, names))
+            stem = rec.recording_id.replace("/", "_").replace(":", "_")
+            write_csv(tmp / f"{stem}.csv", rec, columns)
+            if plot:
+                plot_predictions(tmp / f"{stem}.png", rec, columns, loaded, names)
+            samples += rec.n_samples
+    seconds = time.perf_counter() - start
+    say(f"Predicted {', '.join(names)} for {len(recordings)} {reader.name} recordings ({samples} samples) in"
+        f" {seconds:.1f} s ({samples / max(seconds, 1e-9):.0f} samples/s); window {loaded.pipeline.deployed_seconds():g} s")
+    return {"recordings": len(recordings), "samples": samples, "seconds": seconds, "tasks": names, "out": str(out)}
