@@ -98,6 +98,7 @@ class StreamPredictor:
         self.channels = len(inp["channels"])
         self.tasks = dict(self.meta["tasks"])
         self._names = [self.tasks[t]["outputs"]["decoded"] for t in self.tasks]
+        self._decoders = [(t, spec["class_names"]) for t, spec in self.tasks.items()]
         self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
         self.reset()
@@ -110,13 +111,13 @@ class StreamPredictor:
         self.seen = 0  # samples since the start (or reset)
         self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
 
-    def _push(self, sample: np.ndarray) -> None:
-        bad = ~np.isfinite(sample)
-        if bad.any():
-            sample = np.where(bad, self._last, sample)
-            self._since_bad = 0
-        else:
+    def _push(self, sample: np.ndarray, finite: bool) -> None:
+        if finite:
             self._since_bad += 1
+        else:
+            bad = ~np.isfinite(sample)
+            sample = np.where(bad, self._last, sample) if bad.any() else sample
+            self._since_bad = 0 if bad.any() else self._since_bad + 1
         self._last[:] = sample
         self._buffer[self._pos] = sample
         self._buffer[self._pos + self.window] = sample
@@ -132,8 +133,9 @@ class StreamPredictor:
         if x.ndim != 2 or x.shape[1] != self.channels:
             raise StreamError(f"a sample must have {self.channels} values ({', '.join(self.meta['input']['channels'])}),"
                               f" got shape {tuple(np.shape(sample))}")
+        finite = bool(np.isfinite(x).all())  # the common case: one check for the whole block
         for row in x:
-            self._push(row)
+            self._push(row, finite)
         if self.seen < self.window:
             return None
         window = self._buffer[self._pos : self._pos + self.window][None]  # oldest first, contiguous
@@ -141,13 +143,13 @@ class StreamPredictor:
 
     def _decode(self, results: list[np.ndarray], i: int) -> dict[str, Any]:
         out: dict[str, Any] = {}
-        for (name, spec), value in zip(self.tasks.items(), results):
-            v = value[i]
-            if spec["class_names"] is not None:
-                out[name] = spec["class_names"][int(np.argmax(v))]
-                out[f"{name}_p"] = {c: float(p) for c, p in zip(spec["class_names"], v)}
+        for (name, classes), value in zip(self._decoders, results):
+            v = value[i].tolist()
+            if classes is not None:
+                out[name] = classes[v.index(max(v))]
+                out[f"{name}_p"] = dict(zip(classes, v))
             else:
-                out[name] = float(v) if np.ndim(v) == 0 else [float(a) for a in np.ravel(v)]
+                out[name] = v
         out["window_ok"] = self._since_bad >= self.window
         return out
 

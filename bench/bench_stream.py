@@ -1,0 +1,257 @@
+"""Streaming latency of a deployed model: StreamPredictor (onnxruntime) against the same model in eager torch
+and against two single-task models, plus import cost, predict throughput and a HuGaDB deployment check.
+
+    python bench/bench_stream.py [--updates 20000] [--ckpt MODEL] [--hugadb ../shared/data/hugadb
+        --hugadb-ckpt runs/hugadb_tc_holdout07/model.ckpt --hugadb-subject 07] [--write docs/bench-stream.md]
+
+Every path answers gait phase and terrain for the newest sample from the last window of raw samples held in
+a ring buffer, one thread each (onnxruntime intra-op 1, torch.set_num_threads(1)):
+
+- ``onnxruntime``: ``StreamPredictor.update(sample)``, the pipeline, backbone and both heads in one graph;
+- ``bare onnxruntime``: ``session.run`` on the same graph with a ready window (the floor under the wrapper);
+- ``eager torch``: the training pipeline (numpy) and one pass of the multi-task module (both heads);
+- ``eager torch, two models``: a gait-phase model (blocks 1-9 + head) and a terrain model (blocks 1-2 + head),
+  each with its own pipeline pass: what a user without a shared backbone would run.
+
+Without ``--ckpt`` the model is trained here on the synthetic default (1 epoch; latency does not depend on the
+weights) with the shipped heads' sizes. Paths are timed in alternation, in one process, on a quiet machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit  # noqa: E402
+
+from exotask.config import parse_config  # noqa: E402
+from exotask.data.pipeline import build_windows  # noqa: E402
+from exotask.deploy.export import export_model  # noqa: E402
+from exotask.model.checkpoint import load_model  # noqa: E402
+from exotask.model.module import MultiTaskModule  # noqa: E402
+from exotask.model.specs import BackboneSpec  # noqa: E402
+from exotask.recordings.synth import SynthSettings, generate  # noqa: E402
+from exotask.stream import StreamPredictor  # noqa: E402
+from exotask.workflows.fit import fit  # noqa: E402
+from exotask.workflows.trainer import quiet_lightning  # noqa: E402
+from exotask.workflows.transfer import transfer  # noqa: E402
+
+
+def train_default(tmp: Path) -> Path:
+    cfg = parse_config({"pipeline": {"stride": 16}, "train": {"epochs": 1, "lr": 1e-3},
+                        "transfer": {"epochs": 1, "train_cycles": 3}})
+    with quiet_lightning():
+        fit(cfg, ["gait_phase"], tmp / "gpr", say=lambda m: None)
+        transfer(tmp / "gpr" / "model.ckpt", "terrain", cfg, None, tmp / "both", say=lambda m: None)
+    return tmp / "both" / "model.ckpt"
+
+
+class Ring:
+    """The ring buffer the eager paths use: the same doubled layout as StreamPredictor's."""
+
+    def __init__(self, n: int):
+        self.n, self.buf, self.pos = n, np.zeros((2 * n, 6), np.float32), 0
+
+    def push(self, s: np.ndarray) -> np.ndarray:
+        self.buf[self.pos] = s
+        self.buf[self.pos + self.n] = s
+        self.pos = (self.pos + 1) % self.n
+        return self.buf[self.pos : self.pos + self.n]
+
+
+def single_task(loaded, name: str) -> MultiTaskModule:
+    """A one-task model with the blocks the task needs, carrying the combined model's weights."""
+    m = loaded.module
+    depth = m.backbone.names.index(m.attach[name]) + 1
+    spec = BackboneSpec(blocks=list(BackboneSpec.model_validate(loaded.meta["backbone"]).blocks[:depth]))
+    single = MultiTaskModule(spec, {name: m.tasks[name]}, {name: m.attach[name]})
+    single.backbone.blocks.load_state_dict(m.backbone.blocks[:depth].state_dict())
+    single.heads[name].load_state_dict(m.heads[name].state_dict())
+    return single.eval()
+
+
+def latency_paths(ckpt: Path, onnx: Path, updates: int, warmup: int = 500) -> dict[str, np.ndarray]:
+    torch.set_num_threads(1)
+    loaded = load_model(ckpt)
+    module, pipeline = loaded.module.eval(), loaded.pipeline
+    predictor = StreamPredictor(onnx, threads=1)
+    n = predictor.window
+    rec = generate(SynthSettings(subjects=1, terrains=["level_walking"], cadences=[100], seconds=30))[0]
+    total = updates + warmup
+    stream = np.resize(rec.imu, (total + n, 6)).astype(np.float32)
+    span, end = np.array([n]), np.array([n - 1])
+    names = list(module.tasks)
+    gpr, tc = single_task(loaded, "gait_phase"), single_task(loaded, "terrain")
+    session, feeds_name = predictor.session, predictor._names
+
+    def eager(window):
+        x = torch.from_numpy(build_windows(window, end, span, pipeline))
+        out = module(x, names)
+        return {t: module.tasks[t].export_decode(out[t]) for t in names}
+
+    def two_models(window):
+        x = torch.from_numpy(build_windows(window, end, span, pipeline))
+        a = gpr.tasks["gait_phase"].export_decode(gpr(x)["gait_phase"])
+        x2 = torch.from_numpy(build_windows(window, end, span, pipeline))  # its own pipeline pass
+        b = tc.tasks["terrain"].export_decode(tc(x2)["terrain"])
+        return a, b
+
+    rings = {k: Ring(n) for k in ("bare", "eager", "two")}
+    for s in stream[:n]:
+        predictor.update(s)
+        for r in rings.values():
+            r.push(s)
+    times = {k: np.zeros(total) for k in ("onnxruntime", "bare onnxruntime", "eager torch", "eager torch, two models")}
+    clock = time.perf_counter
+    with torch.inference_mode():
+        for i in range(total):
+            s = stream[n + i]
+            t0 = clock(); predictor.update(s); t1 = clock()  # noqa: E702
+            times["onnxruntime"][i] = t1 - t0
+            t0 = clock(); w = rings["bare"].push(s); session.run(feeds_name, {"imu": w[None]}); t1 = clock()  # noqa: E702
+            times["bare onnxruntime"][i] = t1 - t0
+            t0 = clock(); eager(rings["eager"].push(s)); t1 = clock()  # noqa: E702
+            times["eager torch"][i] = t1 - t0
+            t0 = clock(); two_models(rings["two"].push(s)); t1 = clock()  # noqa: E702
+            times["eager torch, two models"][i] = t1 - t0
+    return {k: v[warmup:] for k, v in times.items()}
+
+
+def import_cost(onnx: Path, ckpt: Path) -> dict[str, tuple[float, float]]:
+    """Seconds to import and load, and peak resident memory (MiB), in a fresh process each."""
+    snippets = {
+        "exotask.stream + onnxruntime (run an .onnx file)":
+            f"from exotask.stream import StreamPredictor; import numpy as np; p = StreamPredictor({str(onnx)!r});"
+            " [p.update(np.ones(6)) for _ in range(200)]",
+        "training stack (torch, Lightning, exotask; load the checkpoint)":
+            f"import torch, lightning; from exotask.model.checkpoint import load_model; m = load_model({str(ckpt)!r})",
+    }
+    out = {}
+    for name, code in snippets.items():
+        # peak resident memory from /proc (ru_maxrss would report the parent's peak after fork + exec)
+        prog = ("import time; t = time.perf_counter();" + code + "; s = time.perf_counter() - t;"
+                " hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1];"
+                " print(s, int(hwm) / 1024)")
+        best = None
+        for _ in range(3):
+            secs, mib = map(float, subprocess.run([sys.executable, "-c", prog], capture_output=True, text=True,
+                                                  check=True).stdout.split())
+            best = (secs, mib) if best is None or secs < best[0] else best
+        out[name] = best
+    return out
+
+
+def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
+    """Stream one recording of ``subject`` (whom the checkpoint never saw) through the exported model; score it
+    against the recording's labels, beside ``exotask evaluate`` on the same recording."""
+    from exotask.contracts.reader import open_data
+    from exotask.workflows.evaluate import evaluate
+    from exotask.workflows.predict import predict
+    from exotask_plugins.gait_phase import vector_to_phase  # noqa: F401  (the plugin must be installed)
+
+    loaded = load_model(ckpt)
+    onnx = tmp / "hugadb.onnx"
+    export_model(ckpt, onnx, say=lambda m: None)
+    opts = {"side": "left", "rate_hz": 58.8, "activities": ["various"]}
+    recs, _ = open_data(data, "hugadb", opts)
+    mine = [r for r in recs if r.subject == subject and "stair_descent" in set(r.labels.get("terrain", []))]
+    if not mine:
+        return [f"No `various` recording of subject {subject} with stairs in {data}."]
+    rec = max(mine, key=lambda r: r.n_samples)
+    folder = tmp / "one"
+    folder.mkdir()
+    src = Path(rec.source)
+    (folder / src.name).symlink_to(src)
+    predictor = StreamPredictor(onnx)
+    outputs = [predictor.update(s) for s in rec.imu]
+    gp, tc = loaded.module.tasks["gait_phase"], loaded.module.tasks["terrain"]
+    phase_lab, terr_lab = gp.labels(rec), tc.labels(rec)
+    true_phase = gp.decode_target(torch.from_numpy(phase_lab.target))
+    names = tc.class_names()
+    rows, d, hit, cls_n = [], [], [], {c: [0, 0] for c in names}
+    for i, o in enumerate(outputs):
+        if o is None or (rec.input_valid is not None and not rec.input_valid[max(0, i - predictor.window + 1): i + 1].all()):
+            continue
+        if phase_lab.valid[i]:
+            d.append((o["gait_phase"] - true_phase[i] + 50) % 100 - 50)
+        if terr_lab.valid[i]:
+            c = names[terr_lab.target[i]]
+            hit.append(o["terrain"] == c)
+            cls_n[c][0] += o["terrain"] == c
+            cls_n[c][1] += 1
+    d = np.array(d)
+    recalls = [h / t for h, t in cls_n.values() if t]
+    ev = evaluate(ckpt, str(folder), say=lambda m: None, data_format="hugadb", data_options=opts)
+    t = time.perf_counter()
+    predict(ckpt, data, tmp / "pred", "hugadb", opts, say=lambda m: None)
+    pred_s = time.perf_counter() - t
+    n_samples = sum(r.n_samples for r in recs)
+    rows += [f"Recording `{rec.recording_id}` of subject {subject} (not in the checkpoint's training data),"
+             f" {rec.duration:.0f} s at {rec.rate:g} Hz; model `{ckpt}` exported at {predictor.rate:g} Hz,"
+             f" window {predictor.window} samples.", "",
+             "| | gait phase RMSE (% of cycle) | terrain accuracy | terrain balanced accuracy | samples / windows |",
+             "|---|---|---|---|---|",
+             f"| streamed, every labelled sample (window {loaded.pipeline.deployed_seconds():g} s) |"
+             f" {np.sqrt(np.mean(d ** 2)):.2f} | {100 * np.mean(hit):.1f} % | {100 * np.mean(recalls):.1f} % |"
+             f" {d.size} / {len(hit)} |",
+             f"| `exotask evaluate --data` on the same file (windows of {', '.join(map(str, loaded.pipeline.window_seconds))} s,"
+             f" every {loaded.pipeline.stride}th sample) | {ev['test']['gait_phase/rmse']:.2f} |"
+             f" {100 * ev['test']['terrain/accuracy']:.1f} % | {100 * ev['test']['terrain/balanced_accuracy']:.1f} % |"
+             f" {ev['parts'][0]['windows']} windows |", "",
+             f"`exotask predict` on all {len(recs)} `various` recordings ({n_samples} samples, one window per sample):"
+             f" {pred_s:.1f} s, **{n_samples / pred_s:.0f} samples/s** (CSV writing included)."]
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--updates", type=int, default=20000)
+    ap.add_argument("--ckpt", type=Path, default=None, help="model with gait_phase and terrain (default: train one)")
+    ap.add_argument("--hugadb", type=Path, default=None, help="HuGaDB folder for the deployment check")
+    ap.add_argument("--hugadb-ckpt", type=Path, default=None, help="HuGaDB gait phase + terrain checkpoint")
+    ap.add_argument("--hugadb-subject", default="07", help="a subject the HuGaDB checkpoint never saw")
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    if args.hugadb is not None and not args.hugadb.is_dir():
+        raise SystemExit(f"HuGaDB not found at {args.hugadb}")
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        ckpt = args.ckpt or train_default(tmp)
+        onnx = tmp / "model.onnx"
+        meta = export_model(ckpt, onnx, say=lambda m: None)
+        times = latency_paths(ckpt, onnx, args.updates)
+        cost = import_cost(onnx, ckpt)
+        lines = ["# Streaming benchmark", "", f"Command: `{command()}`  ",
+                 f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+                 f"{platform.python_version()}, torch {torch.__version__}, onnxruntime "
+                 f"{__import__('onnxruntime').__version__}; one thread per path.  ",
+                 f"Model: gait phase + terrain on the Table 1 backbone (heads as shipped), input "
+                 f"{meta['input']['window_samples']} samples × 6 at {meta['input']['rate_hz']:g} Hz; "
+                 f"{args.updates} updates per path, timed in alternation after 500 warm-up updates.", "",
+                 "| path | p50 ms | p90 ms | p99 ms | mean ms | vs StreamPredictor (p50) |", "|---|---|---|---|---|---|"]
+        base = np.percentile(times["onnxruntime"], 50)
+        for name, t in times.items():
+            q = np.percentile(t, [50, 90, 99]) * 1e3
+            lines.append(f"| {name} | {q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {t.mean() * 1e3:.3f} |"
+                         f" {np.percentile(t, 50) / base:.2f}× |")
+        lines += ["", "| what runs | import + load s | peak resident MiB |", "|---|---|---|"]
+        lines += [f"| {k} | {s:.2f} | {m:.0f} |" for k, (s, m) in cost.items()]
+        if args.hugadb is not None and args.hugadb_ckpt is not None:
+            lines += ["", "## HuGaDB: a deployed model on a person it never saw", ""]
+            lines += hugadb_check(args.hugadb, args.hugadb_ckpt, args.hugadb_subject, tmp)
+    emit(lines, args.write)
+
+
+if __name__ == "__main__":
+    main()
