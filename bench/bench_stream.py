@@ -11,7 +11,9 @@ a ring buffer, one thread each (onnxruntime intra-op 1, torch.set_num_threads(1)
 - ``bare onnxruntime``: ``session.run`` on the same graph with a ready window (the floor under the wrapper);
 - ``eager torch``: the training pipeline (numpy) and one pass of the multi-task module (both heads);
 - ``eager torch, two models``: a gait-phase model (blocks 1-9 + head) and a terrain model (blocks 1-2 + head),
-  each with its own pipeline pass: what a user without a shared backbone would run.
+  each with its own pipeline pass: what a user without a shared backbone would run;
+- ``eager torch, module only``: the multi-task module on a prepared window (no pipeline, no decoding), a
+  yardstick for comparing machines.
 
 Without ``--ckpt`` the model is trained here on the synthetic default (1 epoch; latency does not depend on the
 weights) with the shipped heads' sizes. Paths are timed in alternation, in one process, on a quiet machine.
@@ -112,7 +114,9 @@ def latency_paths(ckpt: Path, onnx: Path, updates: int, warmup: int = 500) -> di
         predictor.update(s)
         for r in rings.values():
             r.push(s)
-    times = {k: np.zeros(total) for k in ("onnxruntime", "bare onnxruntime", "eager torch", "eager torch, two models")}
+    times = {k: np.zeros(total) for k in ("onnxruntime", "bare onnxruntime", "eager torch", "eager torch, two models",
+                                          "eager torch, module only")}
+    ready = torch.from_numpy(build_windows(stream[:n], end, span, pipeline))  # a prepared input: the module alone
     clock = time.perf_counter
     with torch.inference_mode():
         for i in range(total):
@@ -125,6 +129,8 @@ def latency_paths(ckpt: Path, onnx: Path, updates: int, warmup: int = 500) -> di
             times["eager torch"][i] = t1 - t0
             t0 = clock(); two_models(rings["two"].push(s)); t1 = clock()  # noqa: E702
             times["eager torch, two models"][i] = t1 - t0
+            t0 = clock(); module(ready, names); t1 = clock()  # noqa: E702
+            times["eager torch, module only"][i] = t1 - t0
     return {k: v[warmup:] for k, v in times.items()}
 
 
@@ -153,65 +159,72 @@ def import_cost(onnx: Path, ckpt: Path) -> dict[str, tuple[float, float]]:
 
 
 def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
-    """Stream one recording of ``subject`` (whom the checkpoint never saw) through the exported model; score it
-    against the recording's labels, beside ``exotask evaluate`` on the same recording."""
+    """Stream every `various` recording of ``subject`` (whom the checkpoint never saw) through the exported model,
+    sample by sample; score the streamed outputs against the recordings' labels, beside ``exotask evaluate`` on
+    the same recordings."""
     from exotask.contracts.reader import open_data
     from exotask.workflows.evaluate import evaluate
     from exotask.workflows.predict import predict
-    from exotask_plugins.gait_phase import vector_to_phase  # noqa: F401  (the plugin must be installed)
 
     loaded = load_model(ckpt)
     onnx = tmp / "hugadb.onnx"
     export_model(ckpt, onnx, say=lambda m: None)
-    opts = {"side": "left", "rate_hz": 58.8, "activities": ["various"]}
+    opts = {"side": "left", "rate_hz": 58.8, "activities": ["various"],
+            "corrupted_list": str((data / "corrupted_gyro.csv").resolve())}  # the published list, in any folder
     recs, _ = open_data(data, "hugadb", opts)
-    mine = [r for r in recs if r.subject == subject and "stair_descent" in set(r.labels.get("terrain", []))]
+    mine = [r for r in recs if r.subject == subject]
     if not mine:
-        return [f"No `various` recording of subject {subject} with stairs in {data}."]
-    rec = max(mine, key=lambda r: r.n_samples)
-    folder = tmp / "one"
+        return [f"No `various` recording of subject {subject} in {data}."]
+    folder = tmp / "subject"
     folder.mkdir()
-    src = Path(rec.source)
-    (folder / src.name).symlink_to(src)
+    for r in mine:
+        (folder / Path(r.source).name).symlink_to(Path(r.source).resolve())
     predictor = StreamPredictor(onnx)
-    outputs = [predictor.update(s) for s in rec.imu]
     gp, tc = loaded.module.tasks["gait_phase"], loaded.module.tasks["terrain"]
-    phase_lab, terr_lab = gp.labels(rec), tc.labels(rec)
-    true_phase = gp.decode_target(torch.from_numpy(phase_lab.target))
     names = tc.class_names()
-    rows, d, hit, cls_n = [], [], [], {c: [0, 0] for c in names}
-    for i, o in enumerate(outputs):
-        if o is None or (rec.input_valid is not None and not rec.input_valid[max(0, i - predictor.window + 1): i + 1].all()):
-            continue
-        if phase_lab.valid[i]:
-            d.append((o["gait_phase"] - true_phase[i] + 50) % 100 - 50)
-        if terr_lab.valid[i]:
-            c = names[terr_lab.target[i]]
-            hit.append(o["terrain"] == c)
-            cls_n[c][0] += o["terrain"] == c
-            cls_n[c][1] += 1
+    d, confusion, updates, t0 = [], np.zeros((len(names), len(names))), 0, time.perf_counter()
+    for rec in mine:
+        predictor.reset()
+        phase_lab, terr_lab = gp.labels(rec), tc.labels(rec)
+        true_phase = gp.decode_target(torch.from_numpy(phase_lab.target))
+        ok = np.ones(rec.n_samples, bool) if rec.input_valid is None else rec.input_valid
+        bad = np.concatenate(([0], np.cumsum(~ok)))
+        for i, s in enumerate(rec.imu):
+            o = predictor.update(s)
+            updates += 1
+            if o is None or bad[i + 1] - bad[max(0, i + 1 - predictor.window)]:  # as predict: no faulty input
+                continue
+            if phase_lab.valid[i]:
+                d.append((o["gait_phase"] - true_phase[i] + 50) % 100 - 50)
+            if terr_lab.valid[i]:
+                confusion[terr_lab.target[i], names.index(o["terrain"])] += 1
+    stream_s = time.perf_counter() - t0
     d = np.array(d)
-    recalls = [h / t for h, t in cls_n.values() if t]
+    support = confusion.sum(1)
+    recall = np.diag(confusion)[support > 0] / support[support > 0]
     ev = evaluate(ckpt, str(folder), say=lambda m: None, data_format="hugadb", data_options=opts)
+    windows = sum(p["windows"] for p in ev["parts"])
     t = time.perf_counter()
     predict(ckpt, data, tmp / "pred", "hugadb", opts, say=lambda m: None)
     pred_s = time.perf_counter() - t
     n_samples = sum(r.n_samples for r in recs)
-    rows += [f"Recording `{rec.recording_id}` of subject {subject} (not in the checkpoint's training data),"
-             f" {rec.duration:.0f} s at {rec.rate:g} Hz; model `{ckpt}` exported at {predictor.rate:g} Hz,"
-             f" window {predictor.window} samples.", "",
-             "| | gait phase RMSE (% of cycle) | terrain accuracy | terrain balanced accuracy | samples / windows |",
-             "|---|---|---|---|---|",
-             f"| streamed, every labelled sample (window {loaded.pipeline.deployed_seconds():g} s) |"
-             f" {np.sqrt(np.mean(d ** 2)):.2f} | {100 * np.mean(hit):.1f} % | {100 * np.mean(recalls):.1f} % |"
-             f" {d.size} / {len(hit)} |",
-             f"| `exotask evaluate --data` on the same file (windows of {', '.join(map(str, loaded.pipeline.window_seconds))} s,"
-             f" every {loaded.pipeline.stride}th sample) | {ev['test']['gait_phase/rmse']:.2f} |"
-             f" {100 * ev['test']['terrain/accuracy']:.1f} % | {100 * ev['test']['terrain/balanced_accuracy']:.1f} % |"
-             f" {ev['parts'][0]['windows']} windows |", "",
-             f"`exotask predict` on all {len(recs)} `various` recordings ({n_samples} samples, one window per sample):"
-             f" {pred_s:.1f} s, **{n_samples / pred_s:.0f} samples/s** (CSV writing included)."]
-    return rows
+    per = ", ".join(f"{c} {100 * confusion[k, k] / support[k]:.1f} %" for k, c in enumerate(names) if support[k])
+    return [f"All {len(mine)} `various` recordings of subject {subject} ({sum(r.n_samples for r in mine)} samples,"
+            f" {sum(r.duration for r in mine) / 60:.1f} min at 58.8 Hz; subject {subject} is in neither head's training"
+            f" data), streamed sample by sample through the model exported from `{ckpt}` (window"
+            f" {predictor.window} samples = {loaded.pipeline.deployed_seconds():g} s): {updates} updates in"
+            f" {stream_s:.1f} s.", "",
+            "| | gait phase RMSE (% of cycle) | terrain accuracy | terrain balanced accuracy | scored |",
+            "|---|---|---|---|---|",
+            f"| streamed, every labelled sample | {np.sqrt(np.mean(d ** 2)):.2f} | {100 * np.trace(confusion) / support.sum():.1f} % |"
+            f" {100 * recall.mean():.1f} % | {d.size} phase / {int(support.sum())} terrain samples |",
+            f"| `exotask evaluate --data` on the same recordings (windows of"
+            f" {', '.join(map(str, loaded.pipeline.window_seconds))} s, every {loaded.pipeline.stride}th sample) |"
+            f" {ev['test']['gait_phase/rmse']:.2f} | {100 * ev['test']['terrain/accuracy']:.1f} % |"
+            f" {100 * ev['test']['terrain/balanced_accuracy']:.1f} % | {windows} windows |", "",
+            f"Streamed terrain recall per class: {per}.", "",
+            f"`exotask predict` on all {len(recs)} `various` recordings of the folder ({n_samples} samples, one window"
+            f" per sample, CSV writing included): {pred_s:.1f} s, **{n_samples / pred_s:.0f} samples/s**."]
 
 
 def main() -> None:

@@ -101,6 +101,15 @@ class StreamPredictor:
         self._decoders = [(t, spec["class_names"]) for t, spec in self.tasks.items()]
         self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
+        # outputs of one window are written into arrays allocated once (onnxruntime's I/O binding)
+        self._binding = self.session.io_binding()
+        self._outputs = []
+        shapes = {o.name: o.shape for o in self.session.get_outputs()}
+        for name in self._names:
+            shape = [1] + [d if isinstance(d, int) else 1 for d in shapes[name][1:]]
+            value = ort.OrtValue.ortvalue_from_shape_and_type(shape, np.float32)
+            self._binding.bind_ortvalue_output(name, value)
+            self._outputs.append(value)
         self.reset()
 
     def reset(self) -> None:
@@ -128,18 +137,21 @@ class StreamPredictor:
         """Push one sample ``(6,)`` or a block ``(k, 6)``; the decoded outputs for the newest sample, or None
         until the buffer holds a full window."""
         x = np.asarray(sample, dtype=np.float32)
-        if x.ndim == 1:
-            x = x[None, :]
-        if x.ndim != 2 or x.shape[1] != self.channels:
+        if x.shape == (self.channels,):
+            self._push(x, bool(np.isfinite(x).all()))
+        elif x.ndim == 2 and x.shape[1] == self.channels:
+            finite = bool(np.isfinite(x).all())  # the common case: one check for the whole block
+            for row in x:
+                self._push(row, finite)
+        else:
             raise StreamError(f"a sample must have {self.channels} values ({', '.join(self.meta['input']['channels'])}),"
                               f" got shape {tuple(np.shape(sample))}")
-        finite = bool(np.isfinite(x).all())  # the common case: one check for the whole block
-        for row in x:
-            self._push(row, finite)
         if self.seen < self.window:
             return None
-        window = self._buffer[self._pos : self._pos + self.window][None]  # oldest first, contiguous
-        return self._decode(self.session.run(self._names, {"imu": window}), 0)
+        window = self._buffer[self._pos : self._pos + self.window][None]  # oldest first, contiguous, no copy
+        self._binding.bind_cpu_input("imu", window)
+        self.session.run_with_iobinding(self._binding)
+        return self._decode([v.numpy() for v in self._outputs], 0)
 
     def _decode(self, results: list[np.ndarray], i: int) -> dict[str, Any]:
         out: dict[str, Any] = {}

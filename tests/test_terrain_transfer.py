@@ -266,3 +266,10 @@ def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
     again = data_efficiency(cfg, out, say=lambda m: None)  # resumes: nothing is retrained
     assert {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.json")} == stamp
     assert again["summary"] == res["summary"]
+
+
+def test_balanced_accuracy_averages_over_the_classes_present():
+    m = TerrainTask().metrics()["balanced_accuracy"]
+    logits = torch.tensor([[5.0, 0, 0], [5.0, 0, 0], [0, 0, 5.0], [5.0, 0, 0]])
+    m.update(logits, torch.tensor([0, 0, 2, 2]))  # no stair ascent in the data
+    assert float(m.compute()) == pytest.approx((1.0 + 0.5) / 2)  # torchmetrics' macro average says 0.5

@@ -31,12 +31,13 @@ class DeployGraph(nn.Module):
 
     @staticmethod
     def minmax(w: torch.Tensor, eps: float = MINMAX_EPS) -> torch.Tensor:
-        """:func:`exotask.data.pipeline.minmax` in torch operations (records on axis 1)."""
+        """:func:`exotask.data.pipeline.minmax` in torch operations (records on axis 1): a constant channel
+        (range ≤ eps · max(1, |min|)) gives zeros, never NaN."""
         lo = w.amin(dim=1, keepdim=True)
         rng = w.amax(dim=1, keepdim=True) - lo
         flat = rng <= eps * torch.clamp(lo.abs(), min=1.0)
-        out = (w - lo) / torch.where(flat, torch.ones_like(rng), rng)
-        return torch.where(flat, torch.zeros_like(out), out)
+        scale = torch.where(flat, 0.0, 1.0 / rng)
+        return (w - lo) * scale
 
     def windows(self, imu: torch.Tensor) -> torch.Tensor:
         """The backbone's input ``(batch, 6, length)`` for raw windows ``(batch, n_samples, 6)``."""

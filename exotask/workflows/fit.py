@@ -41,7 +41,8 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     report_labels(windows, say)
     spec = config.split.spec(config.seed)
     split, _ = spec.make(windows)
-    say(f"Split '{split.kind}' (seed {config.seed}{spec.describe().removeprefix(f'{split.kind} split')}):"
+    fold = f", fold {spec.fold + 1}/{spec.folds}" if getattr(spec, "folds", None) else ""
+    say(f"Split '{split.kind}' (seed {config.seed}{fold}):"
         f" {split.train.size} / {split.val.size} / {split.test.size}"
         f" window ends for train / val / test, × {windows.n_copies} window lengths")
 

@@ -34,6 +34,17 @@ class TerrainOptions(BaseModel):
         return v
 
 
+class BalancedAccuracy(MulticlassConfusionMatrix):
+    """Mean recall over the classes present in the targets. (torchmetrics' class-averaged accuracy counts a
+    class absent from the data as recall 0: on a recording without stairs down it reports 2/3 of the truth.)"""
+
+    def compute(self) -> torch.Tensor:
+        cm = super().compute().double()
+        support = cm.sum(dim=1)
+        present = support > 0
+        return (cm.diagonal()[present] / support[present]).mean().float()
+
+
 class TerrainTask(Task):
     name = "terrain"
     description = "terrain class (level walking / stair ascent / stair descent by default) from per-sample labels"
@@ -60,7 +71,7 @@ class TerrainTask(Task):
         k = len(self.options.classes)
         return {
             "accuracy": MulticlassAccuracy(num_classes=k, average="micro"),
-            "balanced_accuracy": MulticlassAccuracy(num_classes=k, average="macro"),
+            "balanced_accuracy": BalancedAccuracy(num_classes=k),
             "macro_f1": MulticlassF1Score(num_classes=k, average="macro"),
             "confusion": MulticlassConfusionMatrix(num_classes=k),
         }
