@@ -40,10 +40,17 @@ class StreamError(ExotaskError):
     """A model file or a sample that a stream predictor cannot use."""
 
 
+def _onnxruntime():
+    try:
+        import onnxruntime
+    except ImportError:
+        raise StreamError("streaming needs onnxruntime: pip install onnxruntime (or 'exotask[deploy]')") from None
+    return onnxruntime
+
+
 def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
     """The description ``exotask export`` stored in an ONNX file (one-line error for any other file)."""
-    import onnxruntime as ort
-
+    ort = _onnxruntime()
     p = Path(path)
     if not p.is_file():
         raise StreamError(f"model file {p} does not exist")
@@ -75,8 +82,7 @@ class StreamPredictor:
     """
 
     def __init__(self, path: str | os.PathLike, threads: int = 1):
-        import onnxruntime as ort
-
+        ort = _onnxruntime()
         p = Path(path)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads

@@ -93,6 +93,14 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
     }
 
 
+def _require_deploy_extra() -> None:
+    import importlib.util
+
+    missing = [m for m in ("onnx", "onnxscript", "onnxruntime") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ConfigError(f"exporting needs {', '.join(missing)}: pip install 'exotask[deploy]'")
+
+
 @contextlib.contextmanager
 def _quiet_exporter():
     """torch.onnx prints its progress and warns about optional packages: not the user's business."""
@@ -118,6 +126,7 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     if window_seconds is not None and not (np.isfinite(window_seconds) and window_seconds > 0):
         raise ConfigError(f"--window-seconds must be a positive number of seconds, got {window_seconds:g}")
     out = Path(out)
+    _require_deploy_extra()
     loaded = load_model(ckpt)
     names = choose_tasks(loaded, tasks)
     trained_at = training_rate(loaded.meta)
