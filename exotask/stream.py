@@ -116,6 +116,9 @@ class StreamPredictor:
             value = ort.OrtValue.ortvalue_from_shape_and_type(shape, np.float32)
             self._binding.bind_ortvalue_output(name, value)
             self._outputs.append(value)
+        # one input value per ring position, each a view of the buffer (no copy): binding is then a pointer swap
+        self._inputs = [ort.OrtValue.ortvalue_from_numpy(self._buffer[p : p + self.window][None])
+                        for p in range(self.window)]
         self.reset()
 
     def reset(self) -> None:
@@ -154,8 +157,8 @@ class StreamPredictor:
                               f" got shape {tuple(np.shape(sample))}")
         if self.seen < self.window:
             return None
-        window = self._buffer[self._pos : self._pos + self.window][None]  # oldest first, contiguous, no copy
-        self._binding.bind_cpu_input("imu", window)
+        # the window starting at _pos, oldest first: a contiguous view of the buffer, bound without a copy
+        self._binding.bind_ortvalue_input("imu", self._inputs[self._pos])
         self.session.run_with_iobinding(self._binding)
         return self._decode([v.numpy() for v in self._outputs], 0)
 

@@ -240,3 +240,18 @@ def test_export_predict_and_stream_from_the_command_line(model, tmp_path):
     res = runner.invoke(app, ["stream", "--model", str(tmp_path / "m.onnx"), "--data", str(tmp_path / "d")])
     assert res.exit_code == 0, res.output
     assert "Update latency over" in res.output and "same class 1" in res.output
+
+
+def test_a_checkpoint_streams_directly_and_a_regression_plugin_exports(model, tmp_path, plugin_path, recordings):
+    ckpt, onnx_path, _ = model
+    a, b = StreamPredictor(ckpt), StreamPredictor(onnx_path)  # the checkpoint is exported in memory
+    for s in recordings[2].imu[:100]:
+        oa, ob = a.update(s), b.update(s)
+    assert oa == ob
+    plugin_path("cadence")
+    cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 3}})
+    transfer(ckpt, "cadence", cfg, None, tmp_path / "cad", say=quiet)
+    meta = export_model(tmp_path / "cad" / "model.ckpt", tmp_path / "cad.onnx", tasks=["cadence"], say=quiet)
+    assert meta["tasks"]["cadence"]["kind"] == "regression" and meta["plugins"] == ["exotask-cadence 0.1.0"]
+    out = StreamPredictor(tmp_path / "cad.onnx").update(recordings[0].imu[:100])
+    assert isinstance(out["cadence"], float) and np.isfinite(out["cadence"])
