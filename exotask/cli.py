@@ -269,6 +269,20 @@ def inspect_cmd(
         out_console.print(table)
 
 
+def _smoothing(pairs: list[str] | None) -> dict[str, float]:
+    """``["terrain=0.5"]`` → ``{"terrain": 0.5}`` (seconds)."""
+    out = {}
+    for pair in pairs or []:
+        task, sep, value = pair.partition("=")
+        try:
+            out[task.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not task.strip():
+            raise ConfigError(f"--smooth {pair!r}: expected TASK=SECONDS, e.g. --smooth terrain=0.5")
+    return out
+
+
 def _split_tasks(tasks: str) -> list[str]:
     names = [t.strip() for t in tasks.split(",") if t.strip()]
     if len(set(names)) != len(names):
@@ -398,6 +412,8 @@ def predict_cmd(
     out: Path = typer.Option(..., "--out", help="folder to create: one <recording>.csv (and .png) per recording"),
     tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
     plot: bool = typer.Option(False, "--plot", help="also draw predicted (and true) outputs over time per recording"),
+    smooth: Optional[List[str]] = typer.Option(None, "--smooth", metavar="TASK=SECONDS", help="causal exponential"
+                                               " average of a classification task's probabilities, e.g. terrain=0.5"),
 ) -> None:
     """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
     class and its probabilities, ...), with the recording's labels beside where it has them. Samples before
@@ -405,7 +421,7 @@ def predict_cmd(
     from .workflows.predict import predict
 
     predict(ckpt, data, out, data_format, reader_options(option), _split_tasks(tasks) if tasks else None, plot,
-            say=_say)
+            say=_say, smoothing=_smoothing(smooth))
     _say(f"Predictions: {out}")
 
 
@@ -437,12 +453,15 @@ def stream_cmd(
     recording: Optional[str] = typer.Option(None, "--recording", help="which recording of the folder to play"),
     ckpt: Optional[Path] = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
                                         " (default: the one the model was exported from, if it is there)"),
+    smooth: Optional[List[str]] = typer.Option(None, "--smooth", metavar="TASK=SECONDS", help="causal exponential"
+                                               " average of a classification task's probabilities, e.g. terrain=0.5"),
 ) -> None:
     """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
     print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`."""
     from .workflows.streaming import play
 
-    play(model, data, data_format, reader_options(option), realtime, recording, ckpt, console=out_console, say=_say)
+    play(model, data, data_format, reader_options(option), realtime, recording, ckpt, console=out_console, say=_say,
+         smoothing=_smoothing(smooth))
 
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)

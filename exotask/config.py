@@ -88,6 +88,8 @@ class TransferSettings(_Strict):
     train_seconds: float | None = Field(default=None, gt=0, description="seconds per class that train, instead of cycles")
     piece_seconds: float = Field(default=1.0, gt=0, description="length of each contiguous stretch with train_seconds")
     keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval (paper)")
+    stride: int | None = Field(default=None, ge=1, description="window-end stride of the new task's windows;"
+                               " null = the checkpoint's (1: a window at every sample of the few training cycles)")
     contact: ContactSettings = Field(default_factory=ContactSettings, description="how the gait cycles that"
                                      " train_cycles draws are found (transfer and the data-efficiency experiment)")
 

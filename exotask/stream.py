@@ -72,6 +72,36 @@ def _metadata(props: dict[str, str], p: Path) -> dict[str, Any]:
     return meta
 
 
+class ProbabilitySmoother:
+    """Causal exponential average of one classification task's class probabilities, sample by sample.
+
+    ``p̄[t] = p̄[t-1] + α (p[t] - p̄[t-1])`` with ``α = 1 - exp(-1 / (τ · rate))``: a time constant of ``tau``
+    seconds; the decision is the class of the largest ``p̄``. It looks at no future sample, and streaming
+    (:class:`StreamPredictor`) and offline prediction (``exotask predict --smooth``) run this same code, so they
+    agree. ``tau`` 0 passes the probabilities through unchanged.
+    """
+
+    def __init__(self, tau: float, rate: float, n_classes: int):
+        if not (np.isfinite(tau) and tau >= 0):
+            raise StreamError(f"smoothing time constant must be ≥ 0 s, got {tau!r}")
+        self.alpha = 1.0 if tau == 0 else float(1.0 - np.exp(-1.0 / (tau * rate)))
+        self.state = np.zeros(n_classes)
+        self.reset()
+
+    def reset(self) -> None:
+        self.state[:] = 0.0
+        self.started = False
+
+    def step(self, p) -> np.ndarray:
+        """The smoothed probabilities after the newest sample's probabilities ``p``."""
+        if not self.started:
+            self.state[:] = p
+            self.started = True
+        else:
+            self.state += self.alpha * (np.asarray(p) - self.state)
+        return self.state
+
+
 class StreamPredictor:
     """Decoded outputs per task for the newest sample of a stream (see the module's documentation).
 
@@ -79,9 +109,12 @@ class StreamPredictor:
         path: an ``.onnx`` file written by ``exotask export``, or an exotask checkpoint (exported in memory
             first, which needs exotask's training stack).
         threads: onnxruntime intra-op threads (1: predictable latency beside a control loop).
+        smoothing: per classification task, a time constant in seconds for a causal exponential average of its
+            class probabilities (:class:`ProbabilitySmoother`), e.g. ``{"terrain": 0.5}``; the task's decision and
+            ``<task>_p`` are then the smoothed ones.
     """
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1):
+    def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None):
         ort = _onnxruntime()
         p = Path(path)
         opts = ort.SessionOptions()
@@ -105,6 +138,13 @@ class StreamPredictor:
         self.tasks = dict(self.meta["tasks"])
         self._names = [self.tasks[t]["outputs"]["decoded"] for t in self.tasks]
         self._decoders = [(t, spec["class_names"]) for t, spec in self.tasks.items()]
+        self.smoothers: dict[str, ProbabilitySmoother] = {}
+        for task, tau in (smoothing or {}).items():
+            if task not in self.tasks or self.tasks[task]["class_names"] is None:
+                known = [t for t, spec in self.tasks.items() if spec["class_names"] is not None]
+                raise StreamError(f"smoothing: '{task}' is not a classification task of {p}; those are"
+                                  f" {', '.join(known) or 'none'}")
+            self.smoothers[task] = ProbabilitySmoother(tau, self.rate, len(self.tasks[task]["class_names"]))
         self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
         # outputs of one window are written into arrays allocated once (onnxruntime's I/O binding)
@@ -125,6 +165,8 @@ class StreamPredictor:
         """Forget every sample: the next output comes after a full window again."""
         self._buffer[:] = 0.0
         self._last[:] = 0.0
+        for smoother in getattr(self, "smoothers", {}).values():
+            smoother.reset()
         self._pos = 0  # where the next sample goes (0 … window-1)
         self.seen = 0  # samples since the start (or reset)
         self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
@@ -166,6 +208,8 @@ class StreamPredictor:
         out: dict[str, Any] = {}
         for (name, classes), value in zip(self._decoders, results):
             v = value[i].tolist()
+            if name in self.smoothers:
+                v = self.smoothers[name].step(v).tolist()
             if classes is not None:
                 out[name] = classes[v.index(max(v))]
                 out[f"{name}_p"] = dict(zip(classes, v))

@@ -255,3 +255,29 @@ def test_a_checkpoint_streams_directly_and_a_regression_plugin_exports(model, tm
     assert meta["tasks"]["cadence"]["kind"] == "regression" and meta["plugins"] == ["exotask-cadence 0.1.0"]
     out = StreamPredictor(tmp_path / "cad.onnx").update(recordings[0].imu[:100])
     assert isinstance(out["cadence"], float) and np.isfinite(out["cadence"])
+
+
+def test_terrain_smoothing_is_causal_and_the_same_in_streaming_and_predict(model, recordings):
+    from exotask.stream import ProbabilitySmoother
+    from exotask.workflows.predict import smooth_probabilities
+
+    p = np.random.default_rng(0).dirichlet(np.ones(3), size=200)
+    q = p.copy()
+    q[120:] = np.roll(q[120:], 1, axis=1)  # a different future
+    a, b = smooth_probabilities(p, 0.5, 50.0), smooth_probabilities(q, 0.5, 50.0)
+    np.testing.assert_array_equal(a[:120], b[:120])  # nothing before sample 120 saw what came after it
+    assert not np.allclose(a[120:], b[120:])
+    np.testing.assert_allclose(smooth_probabilities(p, 0.0, 50.0), p)
+    alpha = ProbabilitySmoother(0.5, 50.0, 3).alpha
+    np.testing.assert_allclose(a[1], p[0] + alpha * (p[1] - p[0]))
+    ckpt, onnx_path, _ = model
+    rec = recordings[11]
+    offline, _ = predict_recording(load_model(ckpt), rec, ["terrain"], smoothing={"terrain": 0.4})
+    predictor = StreamPredictor(onnx_path, smoothing={"terrain": 0.4})
+    for i, sample in enumerate(rec.imu):
+        out = predictor.update(sample)
+        if out is not None:
+            assert out["terrain"] == offline["terrain"][i]
+            assert all(abs(v - offline[f"terrain_p_{c}"][i]) < PROB_TOL for c, v in out["terrain_p"].items())
+    with pytest.raises(StreamError, match="not a classification task"):
+        StreamPredictor(onnx_path, smoothing={"gait_phase": 0.5})

@@ -25,6 +25,7 @@ from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
 from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.recording import Recording
+from ..stream import ProbabilitySmoother
 from . import plots
 
 Say = Callable[[str], None]
@@ -55,10 +56,18 @@ def decoded_columns(name: str, task: Task, decoded: np.ndarray) -> dict[str, np.
     return {f"{name}_{i}": flat[:, i] for i in range(flat.shape[1])}
 
 
-def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str], batch_size: int = 2048
-                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def smooth_probabilities(values: np.ndarray, tau: float, rate: float) -> np.ndarray:
+    """Class probabilities ``(n, k)`` of consecutive samples through :class:`exotask.stream.ProbabilitySmoother`,
+    sample by sample: the code a :class:`~exotask.stream.StreamPredictor` runs."""
+    smoother = ProbabilitySmoother(tau, rate, values.shape[1])
+    return np.array([smoother.step(v).copy() for v in values]).reshape(values.shape)
+
+
+def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str], batch_size: int = 2048,
+                      smoothing: dict[str, float] | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Decoded columns (one value per sample; NaN/None before the first full window and where the window
-    touches faulty input) and the mask of samples that have a prediction."""
+    touches faulty input) and the mask of samples that have a prediction. ``smoothing``: per classification
+    task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``)."""
     module = loaded.module.eval()
     pipeline = loaded.pipeline
     span = pipeline.window_samples(rec.rate)
@@ -80,6 +89,10 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
     columns: dict[str, np.ndarray] = {}
     for t in tasks:
         values = np.concatenate(parts[t]) if parts[t] else np.zeros((0,) + _trailing(module, t, signal, span, pipeline))
+        if t in (smoothing or {}):
+            if module.tasks[t].class_names() is None:
+                raise ConfigError(f"--smooth: task '{t}' has no classes; smoothing averages class probabilities")
+            values = smooth_probabilities(values, smoothing[t], rec.rate)
         for col, v in decoded_columns(t, module.tasks[t], values).items():
             full = np.full(rec.n_samples, None if v.dtype == object else np.nan, dtype=v.dtype)
             full[ends] = v
@@ -159,7 +172,7 @@ def plot_predictions(path: Path, rec: Recording, columns: dict[str, np.ndarray],
 
 def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_format: str | None = None,
             data_options: dict | None = None, tasks: Sequence[str] | None = None, plot: bool = False,
-            say: Say = print) -> dict[str, Any]:
+            say: Say = print, smoothing: dict[str, float] | None = None) -> dict[str, Any]:
     """Write one ``<recording>.csv`` (and with ``plot`` a ``<recording>.png``) per recording into ``out``."""
     out = check_new_folder(out)
     loaded = load_model(ckpt)
@@ -169,7 +182,7 @@ def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_forma
     samples = 0
     with atomic_folder(out) as tmp:
         for rec in recordings:
-            columns, _ = predict_recording(loaded, rec, names)
+            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing)
             columns.update(true_columns(loaded, rec, names))
             stem = rec.recording_id.replace("/", "_").replace(":", "_")
             write_csv(tmp / f"{stem}.csv", rec, columns)

@@ -75,8 +75,8 @@ def agreement(predictor: StreamPredictor, outputs: list, offline: dict[str, np.n
 
 
 def play(model: Path, data: str, data_format: str | None, options: dict, realtime: bool, recording: str | None,
-         ckpt: Path | None, console=None, say: Say = print) -> dict[str, Any]:
-    predictor = StreamPredictor(model)
+         ckpt: Path | None, console=None, say: Say = print, smoothing: dict[str, float] | None = None) -> dict[str, Any]:
+    predictor = StreamPredictor(model, smoothing=smoothing)
     recs, _ = open_data(data, data_format, options)
     if recording is not None:
         recs = [r for r in recs if r.recording_id == recording]
@@ -111,7 +111,7 @@ def play(model: Path, data: str, data_format: str | None, options: dict, realtim
 
         loaded = load_model(ckpt)
         if abs(rec.rate - predictor.rate) <= 1e-6 * predictor.rate:
-            offline, _ = predict_recording(loaded, rec, list(predictor.tasks))
+            offline, _ = predict_recording(loaded, rec, list(predictor.tasks), smoothing=smoothing)
             report["agreement"] = agreement(predictor, outputs, offline)
             for name, a in report["agreement"].items():
                 say(f"Against `exotask predict` ({ckpt}), {name}: " + ", ".join(

@@ -120,7 +120,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         data_desc = meta["data"]
         recordings = recordings_from_desc(data_desc)
     say(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data: {describe_data(data_desc)}")
-    windows = WindowSet(recordings, {task_name: new.task}, loaded.pipeline)
+    pipeline = loaded.pipeline if ts.stride is None else loaded.pipeline.model_copy(update={"stride": ts.stride})
+    windows = WindowSet(recordings, {task_name: new.task}, pipeline)
     report_labels(windows, say)
     spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
                            user.seed, ts.keep_overlap, ts.contact)
