@@ -44,8 +44,10 @@ def main() -> None:
     ap.add_argument("--subject", default="07")
     ap.add_argument("--seeds", default="0,1,2,3,4")
     ap.add_argument("--data", type=Path, default=None)
+    ap.add_argument("--settings", default=None, help="which rows of SETTINGS to run, e.g. 0,5 (default: all)")
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
+    chosen = [SETTINGS[int(i)] for i in args.settings.split(",")] if args.settings else SETTINGS
     data = args.data or Path(__file__).resolve().parents[2] / "shared" / "data" / "hugadb"
     if not data.is_dir():
         raise SystemExit(f"HuGaDB not found at {data}; pass --data")
@@ -53,7 +55,7 @@ def main() -> None:
     rows = []
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp, quiet_lightning():
-        for name, ts, train, attach in SETTINGS:
+        for name, ts, train, attach in chosen:
             scores = []
             for seed in seeds:
                 cfg = parse_config({

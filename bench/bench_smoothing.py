@@ -1,0 +1,101 @@
+"""Terrain decisions over time (issue 10, hypothesis 5): what a causal exponential average of the terrain
+probabilities gains in accuracy and costs in delay at terrain changes, on one person the model never saw.
+
+    python bench/bench_smoothing.py --ckpt runs/hugadb_tc_user07/model.ckpt --subject 07 [--write FILE]
+
+``--ckpt``: a gait-phase + terrain model whose terrain head was calibrated on that person (see
+bench/bench_calibration.py). Every recording of the person is predicted sample by sample (one window per
+sample, as streaming), the probabilities pass through ``ProbabilitySmoother`` with each time constant, and
+the decisions are scored on the terrain-labelled samples that did **not** train the head. The delay at a change
+between two labelled terrains is the time from the labelled change to the first sample decided as the new
+terrain (changes whose new terrain is never reached within 3 s count as missed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit  # noqa: E402
+
+from exotask.contracts.reader import open_data  # noqa: E402
+from exotask.data.fewshot import cycle_intervals, draw  # noqa: E402
+from exotask.data.specs import parse_split  # noqa: E402
+from exotask.data.windowset import WindowSet  # noqa: E402
+from exotask.model.checkpoint import load_model  # noqa: E402
+from exotask.workflows.predict import predict_recording, smooth_probabilities  # noqa: E402
+
+TAUS = [0.0, 0.25, 0.5, 1.0, 2.0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ckpt", type=Path, required=True)
+    ap.add_argument("--subject", default="07")
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    start = time.perf_counter()
+    loaded = load_model(args.ckpt)
+    rec_meta = loaded.meta["tasks"]["terrain"]
+    desc = rec_meta["data"]
+    recs, _ = open_data(desc["path"], desc["format"], desc["options"])
+    recs = [r for r in recs if r.subject == args.subject]
+    task = loaded.module.tasks["terrain"]
+    names = task.class_names()
+    # the samples whose windows trained the head or overlap a training cycle: the transfer's own draw, rebuilt
+    # from the checkpoint's split record (the draw does not depend on the window stride)
+    ws = WindowSet(recs, {"terrain": task}, loaded.pipeline.model_copy(update={"stride": 1}))
+    spec = parse_split(rec_meta["split"])
+    chosen = draw(cycle_intervals(ws, "terrain", spec.contact), spec.per_class, names, spec.seed, "gait cycles")
+    span = int(ws.spans.max())
+    unscored = np.zeros(int(ws.offsets[-1]), dtype=bool)
+    for s0, e0 in zip(chosen.start, chosen.end):
+        unscored[s0 : e0 + span - 1] = True  # window ends inside a training cycle or overlapping one
+    offset = {r.recording_id: int(ws.offsets[i]) for i, r in enumerate(ws.recordings)}
+    results = {tau: {"conf": np.zeros((len(names), len(names))), "delays": [], "missed": 0} for tau in TAUS}
+    for rec in recs:
+        cols, has = predict_recording(loaded, rec, ["terrain"])
+        probs = np.stack([cols[f"terrain_p_{c}"] for c in names], 1)
+        labels = task.labels(rec)
+        idx = np.flatnonzero(has)
+        runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)  # stretches of consecutive predictions
+        for tau in TAUS:
+            decided = np.full(rec.n_samples, -1)
+            for run in runs:
+                if run.size:
+                    decided[run] = smooth_probabilities(probs[run], tau, rec.rate).argmax(1)
+            score = labels.valid & (decided >= 0)
+            score &= ~unscored[offset[rec.recording_id] : offset[rec.recording_id] + rec.n_samples]
+            np.add.at(results[tau]["conf"], (labels.target[score], decided[score]), 1)
+            lab = np.where(labels.valid, labels.target, -1)
+            changes = np.flatnonzero((lab[1:] != lab[:-1]) & (lab[1:] >= 0) & (lab[:-1] >= 0)) + 1
+            for c in changes:
+                new = lab[c]
+                ahead = decided[c : c + int(3 * rec.rate)]
+                hit = np.flatnonzero(ahead == new)
+                if hit.size:
+                    results[tau]["delays"].append(1000 * hit[0] / rec.rate)
+                else:
+                    results[tau]["missed"] += 1
+    lines = [f"Command: `{command()}` ({time.perf_counter() - start:.0f} s). Subject {args.subject}, model"
+             f" `{args.ckpt}` (terrain head calibrated on that person; its training cycles and the windows overlapping"
+             " them are not scored).", "",
+             "| time constant s | balanced accuracy % | accuracy % | delay at a terrain change, median ms |"
+             " p90 ms | changes missed (3 s) |", "|---|---|---|---|---|---|"]
+    for tau, r in results.items():
+        conf = r["conf"]
+        support = conf.sum(1)
+        recall = np.diag(conf)[support > 0] / support[support > 0]
+        d = np.array(r["delays"]) if r["delays"] else np.array([np.nan])
+        lines.append(f"| {tau:g} | {100 * recall.mean():.1f} | {100 * np.trace(conf) / support.sum():.1f} |"
+                     f" {np.median(d):.0f} | {np.percentile(d, 90):.0f} | {r['missed']} of {len(r['delays']) + r['missed']} |")
+    emit(lines, args.write)
+
+
+if __name__ == "__main__":
+    main()
