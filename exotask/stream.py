@@ -111,7 +111,9 @@ class StreamPredictor:
         threads: onnxruntime intra-op threads (1: predictable latency beside a control loop).
         smoothing: per classification task, a time constant in seconds for a causal exponential average of its
             class probabilities (:class:`ProbabilitySmoother`), e.g. ``{"terrain": 0.5}``; the task's decision and
-            ``<task>_p`` are then the smoothed ones.
+            ``<task>_p`` are then the smoothed ones. It steps once per :meth:`update` (feed single samples for
+            the per-sample average ``exotask predict --smooth`` computes). Measured on HuGaDB it costs more in
+            delay than it gains (docs/results-hugadb.md), so it is off by default.
     """
 
     def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None):
@@ -165,7 +167,7 @@ class StreamPredictor:
         """Forget every sample: the next output comes after a full window again."""
         self._buffer[:] = 0.0
         self._last[:] = 0.0
-        for smoother in getattr(self, "smoothers", {}).values():
+        for smoother in self.smoothers.values():
             smoother.reset()
         self._pos = 0  # where the next sample goes (0 … window-1)
         self.seen = 0  # samples since the start (or reset)
@@ -176,8 +178,11 @@ class StreamPredictor:
             self._since_bad += 1
         else:
             bad = ~np.isfinite(sample)
-            sample = np.where(bad, self._last, sample) if bad.any() else sample
-            self._since_bad = 0 if bad.any() else self._since_bad + 1
+            if bad.any():
+                sample = np.where(bad, self._last, sample)
+                self._since_bad = 0
+            else:
+                self._since_bad += 1
         self._last[:] = sample
         self._buffer[self._pos] = sample
         self._buffer[self._pos + self.window] = sample
