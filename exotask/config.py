@@ -99,6 +99,12 @@ class ExperimentSettings(_Strict):
 
     task: str = Field(default="terrain", description="the task learnt from K cycles per class (a task plugin)")
     pretrain_task: str = Field(default="gait_phase", description="the task Model 1's backbone is pretrained on")
+    protocol: Literal["pooled", "per_subject"] = Field(
+        default="pooled", description="pooled: K cycles per class drawn from all the data's people, the rest tests;"
+        " per_subject: per-user calibration, for each person K cycles of that person train and the rest of that"
+        " person tests, with a backbone pretrained without that person")
+    calibration_subjects: list[str] | None = Field(default=None, description="per_subject: the people calibrated"
+                                                   " (default: every subject in the data)")
 
     seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
     cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")

@@ -273,3 +273,28 @@ def test_balanced_accuracy_averages_over_the_classes_present():
     logits = torch.tensor([[5.0, 0, 0], [5.0, 0, 0], [0, 0, 5.0], [5.0, 0, 0]])
     m.update(logits, torch.tensor([0, 0, 2, 2]))  # no stair ascent in the data
     assert float(m.compute()) == pytest.approx((1.0 + 0.5) / 2)  # torchmetrics' macro average says 0.5
+
+
+def test_per_user_calibration_protocol_pretrains_without_each_person(tmp_path):
+    from exotask.experiments.data_efficiency import data_efficiency
+
+    cfg = parse_config({
+        "seed": 0, "data": {"synth": {"subjects": 3, "cadences": [100], "seconds": 12.0, "seed": 5}},
+        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3},
+        "transfer": {"epochs": 1}, "tasks": {"terrain": {}},
+        "experiment": {"protocol": "per_subject", "calibration_subjects": ["S01", "S02"], "seeds": [0], "cycles": [2],
+                       "pretrain_epochs": 1, "pretrain_stride": 8, "models": ["pretrained", "scratch"],
+                       "curve_windows": 100}})
+    out = tmp_path / "cal"
+    res = data_efficiency(cfg, out, say=lambda m: None)
+    for person in ("S01", "S02"):  # each backbone never saw the person it calibrates for
+        meta = torch.load(out / "pretrain" / f"subject{person}" / "model.ckpt", weights_only=True)["exotask"]
+        assert person in meta["data"]["exclude_subjects"]
+    assert {r["subject"] for r in res["runs"]} == {"S01", "S02"} and len(res["runs"]) == 4
+    block = res["per_subject"]["2"]
+    assert block["pretrained"]["people"] == 2 and set(block["pretrained"]["by_subject"]) == {"S01", "S02"}
+    assert block["model1_minus_model2"]["pairs"] == 2
+    assert "Per-user calibration" in (out / "results.md").read_text()
+    with pytest.raises(ConfigError, match="no recordings of S09"):
+        data_efficiency(cfg.model_copy(update={"experiment": cfg.experiment.model_copy(
+            update={"calibration_subjects": ["S09"]})}), tmp_path / "bad", say=lambda m: None)

@@ -118,65 +118,51 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     say(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class {exp.cycles},"
         f" models {', '.join(exp.models)}")
     out.mkdir(parents=True, exist_ok=True)
-    windows = WindowSet(recordings, {task_name: task}, config.pipeline)
-    names = list(task.class_names())
-
-    units = [(s, k, m) for s in exp.seeds for k in exp.cycles for m in exp.models]
     needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned"} & set(exp.models)) and pretrained is None
-    total = len(units) + (len(exp.seeds) if needs_pretrain else 0)
+    if exp.protocol == "per_subject":
+        people = exp.calibration_subjects or sorted({r.subject for r in recordings})
+        missing = sorted(set(people) - {r.subject for r in recordings})
+        if missing:
+            raise ConfigError(f"{config.source}: experiment.calibration_subjects: no recordings of {', '.join(missing)}")
+        groups = [(p, WindowSet([r for r in recordings if r.subject == p], {task_name: task}, config.pipeline))
+                  for p in people]
+        pretrains = len(people) if needs_pretrain else 0
+    else:
+        groups = [(None, WindowSet(recordings, {task_name: task}, config.pipeline))]
+        pretrains = len(exp.seeds) if needs_pretrain else 0
+    names = list(task.class_names())
+    total = len(groups) * len(exp.seeds) * len(exp.cycles) * len(exp.models) + pretrains
     runs: list[dict[str, Any]] = []
     with quiet_lightning(), Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                      TimeElapsedColumn(), disable=not progress, transient=False) as bar:
         job = bar.add_task("data-efficiency", total=total)
         quiet = lambda msg: None  # noqa: E731  (per-epoch lines would drown the sweep's own progress)
-        for seed in exp.seeds:
+        for person, windows in groups:
             ckpt = pretrained
-            if needs_pretrain:
-                ckpt = _pretrain(config, seed, out / "pretrain" / f"seed{seed}", quiet)
+            if needs_pretrain and person is not None:  # one backbone per person, from everyone else
+                ckpt = _pretrain(config, exp.seeds[0], out / "pretrain" / f"subject{person}", quiet, exclude=[person])
                 bar.advance(job)
-                say(f"[seed {seed}] gait-phase backbone: {ckpt}")
-            for k in exp.cycles:
-                spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact)
-                split, _ = spec.make(windows, task_name)
-                train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
-                rng = np.random.default_rng(seed)
-                curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
-                spans = _span_kind(windows, task_name, split.test)
-                counts = np.bincount(windows.targets[task_name][windows.ends[split.test]], minlength=len(names))
-                majority = float(counts.max() / counts.sum())
-                for model in exp.models:
-                    path = out / "runs" / f"seed{seed}" / f"cycles{k}" / f"{model}.json"
-                    if path.is_file():
-                        runs.append(json.loads(path.read_text()))
-                        bar.advance(job)
-                        continue
-                    L.seed_everything(seed, workers=True, verbose=False)
-                    module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone)
-                    curve = CurveRecorder(task_name)
-                    res, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs,
-                                                   config.train.batch_size, seed, None, False, quiet,
-                                                   [*callbacks, curve], curve_idx, config.train.accelerator)
-                    run = {
-                        "seed": seed, "cycles": k, "model": model,
-                        "accuracy": res[f"{task_name}/accuracy"], "balanced_accuracy": res[f"{task_name}/balanced_accuracy"],
-                        "macro_f1": res[f"{task_name}/macro_f1"], "cross_entropy": res[f"{task_name}/loss"],
-                        "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
-                        "curve": curve.epochs, "confusion": matrices.get(f"{task_name}/confusion"),
-                        "by_window_span": metrics_by_group(module, windows, split.test, {"span": spans})["span"],
-                    }
-                    atomic_write_text(path, json.dumps(run, indent=1) + "\n")
-                    runs.append(run)
+                say(f"[subject {person}] gait-phase backbone without {person}: {ckpt}")
+            for seed in exp.seeds:
+                if needs_pretrain and person is None:
+                    ckpt = _pretrain(config, seed, out / "pretrain" / f"seed{seed}", quiet)
                     bar.advance(job)
-                    say(f"[seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
-                        f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
+                    say(f"[seed {seed}] gait-phase backbone: {ckpt}")
+                for k in exp.cycles:
+                    runs += _run_models(config, windows, task_name, task, attach, backbone, ckpt, seed, k, person,
+                                        out, names, bar, job, quiet, say)
     protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact)
     summary = _summarise(runs, exp.cycles, exp.models, task_name)
     results = {
         "task": task_name,
+        "calibration": exp.protocol,
+        **({"per_subject": _per_subject(runs, exp.cycles, exp.models)} if exp.protocol == "per_subject" else {}),
         "data": data_desc,
         "protocol": {**protocol.record(), "seed": "per run", "description": protocol.describe().replace(
             f"(seed {exp.seeds[0]})", f"(seeds {', '.join(map(str, exp.seeds))})")},
-        "pretrained_from": str(pretrained) if pretrained else "one gait-phase model per seed (pretrain/seed*/)",
+        "pretrained_from": str(pretrained) if pretrained else (
+            "one gait-phase model per person, trained without that person (pretrain/subject*/)"
+            if exp.protocol == "per_subject" else "one gait-phase model per seed (pretrain/seed*/)"),
         "class_names": names,
         "summary": summary,
         "runs": runs,
@@ -185,6 +171,77 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     atomic_write_text(out / "results.md", _markdown(results, exp.models, exp.cycles))
     _figures(out, runs, exp.models, exp.cycles, names, task_name)
     return results
+
+
+def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task, attach: str, backbone: BackboneSpec,
+                ckpt: Path | None, seed: int, k: int, person: str | None, out: Path, names: list[str], bar, job,
+                quiet: Say, say: Say) -> list[dict[str, Any]]:
+    """Every model on one K-cycle training set (seed ``seed``; of ``person`` only, when calibrating per user)."""
+    exp, ts = config.experiment, config.transfer
+    spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact)
+    split, _ = spec.make(windows, task_name)
+    train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
+    rng = np.random.default_rng(seed)
+    curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
+    spans = _span_kind(windows, task_name, split.test)
+    counts = np.bincount(windows.targets[task_name][windows.ends[split.test]], minlength=len(names))
+    majority = float(counts.max() / counts.sum())
+    where = out / "runs" / (f"subject{person}" if person is not None else "") / f"seed{seed}" / f"cycles{k}"
+    runs = []
+    for model in exp.models:
+        path = where / f"{model}.json"
+        if path.is_file():
+            runs.append(json.loads(path.read_text()))
+            bar.advance(job)
+            continue
+        L.seed_everything(seed, workers=True, verbose=False)
+        module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone)
+        curve = CurveRecorder(task_name)
+        res, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, config.train.batch_size,
+                                       seed, None, False, quiet, [*callbacks, curve], curve_idx,
+                                       config.train.accelerator)
+        run = {
+            "seed": seed, "cycles": k, "model": model, **({"subject": person} if person is not None else {}),
+            "accuracy": res[f"{task_name}/accuracy"], "balanced_accuracy": res[f"{task_name}/balanced_accuracy"],
+            "macro_f1": res[f"{task_name}/macro_f1"], "cross_entropy": res[f"{task_name}/loss"],
+            "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
+            "curve": curve.epochs, "confusion": matrices.get(f"{task_name}/confusion"),
+            "by_window_span": metrics_by_group(module, windows, split.test, {"span": spans})["span"],
+        }
+        atomic_write_text(path, json.dumps(run, indent=1) + "\n")
+        runs.append(run)
+        bar.advance(job)
+        who = f"subject {person}, " if person is not None else ""
+        say(f"[{who}seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
+            f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
+    return runs
+
+
+def _per_subject(runs, cycles, models) -> dict[str, Any]:
+    """Per-user calibration: each person's mean balanced accuracy over seeds, the mean ± std over people, the
+    worst person, per-terrain recall is in the runs; and Model 1 − Model 2 paired on the same cycles."""
+    out: dict[str, Any] = {}
+    for k in cycles:
+        block: dict[str, Any] = {}
+        for m in models:
+            people = sorted({r["subject"] for r in runs if r["cycles"] == k and r["model"] == m})
+            means = {p: mean_std([r["balanced_accuracy"] for r in runs if r["cycles"] == k and r["model"] == m
+                                  and r["subject"] == p])[0] for p in people}
+            if means:
+                mean, std = mean_std(list(means.values()))
+                worst = min(means, key=means.get)
+                block[m] = {"people": len(means), "balanced_accuracy": {"mean": mean, "std": std},
+                            "worst": {"subject": worst, "balanced_accuracy": means[worst]}, "by_subject": means}
+        if {"pretrained", "scratch"} <= set(block):
+            pairs = {(r["subject"], r["seed"]): r["balanced_accuracy"] for r in runs if r["cycles"] == k
+                     and r["model"] == "pretrained"}
+            diffs = [pairs[(r["subject"], r["seed"])] - r["balanced_accuracy"] for r in runs
+                     if r["cycles"] == k and r["model"] == "scratch" and (r["subject"], r["seed"]) in pairs]
+            if diffs:
+                mean, std = mean_std(diffs)
+                block["model1_minus_model2"] = {"mean": mean, "std": std, "pairs": len(diffs)}
+        out[str(k)] = block
+    return out
 
 
 def _span_kind(windows: WindowSet, task: str, end_positions: np.ndarray) -> np.ndarray:
@@ -199,7 +256,9 @@ def _span_kind(windows: WindowSet, task: str, end_positions: np.ndarray) -> np.n
     return np.where(pure, "one terrain", "terrain change")
 
 
-def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say) -> Path:
+def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: list[str] | None = None) -> Path:
+    """A gait-phase backbone from the config's data, without ``experiment.pretrain_exclude_subjects`` and
+    ``exclude`` (per-user calibration: the person calibrated)."""
     ckpt = out / "model.ckpt"
     if ckpt.is_file():
         return ckpt
@@ -210,9 +269,10 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say) -> Path:
     raw["train"]["epochs"] = config.experiment.pretrain_epochs
     raw["pipeline"]["stride"] = config.experiment.pretrain_stride
     raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
-    if config.experiment.pretrain_exclude_subjects:  # pretrain on everyone else, not on the TC subjects
+    left_out = set(config.experiment.pretrain_exclude_subjects) | set(exclude or [])
+    if left_out:  # pretrain on everyone else, not on the TC subjects
         raw["data"]["subjects"] = None
-    raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | set(config.experiment.pretrain_exclude_subjects))
+    raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | left_out)
     fit(ExotaskConfig.model_validate(raw), [pretrain], out, progress=False, say=say)
     return ckpt
 
@@ -271,6 +331,23 @@ def _markdown(results, models, cycles) -> str:
                             f"{100 * w[g]['balanced_accuracy']['mean']:.2f} ± {100 * w[g]['balanced_accuracy']['std']:.2f}"
                             f" ({w[g]['windows']:.0f})" if g in w else "-" for g in spans) + " |")
                 lines.append("")
+    for k, block in results.get("per_subject", {}).items():
+        people = sorted({p for m in models if m in block for p in block[m]["by_subject"]})
+        lines += [f"## Per-user calibration, {k} gait cycles per class of each person", "",
+                  "Balanced accuracy % per person (mean over seeds), the mean ± std over people and the worst person:", "",
+                  "| model | " + " | ".join(people) + " | mean ± std | worst |", "|---|" + "---|" * (len(people) + 2)]
+        for m in models:
+            if m in block:
+                e = block[m]
+                lines.append(f"| {MODEL_TITLES[m]} | " + " | ".join(
+                    f"{100 * e['by_subject'][p]:.1f}" if p in e["by_subject"] else "-" for p in people) +
+                    f" | {100 * e['balanced_accuracy']['mean']:.1f} ± {100 * e['balanced_accuracy']['std']:.1f} |"
+                    f" {e['worst']['subject']} ({100 * e['worst']['balanced_accuracy']:.1f}) |")
+        if "model1_minus_model2" in block:
+            d = block["model1_minus_model2"]
+            lines += ["", f"Model 1 − Model 2, paired on the same cycles: {100 * d['mean']:+.1f} ± {100 * d['std']:.1f}"
+                      f" points over {d['pairs']} (person, seed) pairs."]
+        lines.append("")
     own = results["pretrained_from"].startswith("one gait-phase model per seed")
     lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles"
                  + (" and, for Model 1, pretrains its own gait-phase backbone." if own else
