@@ -496,6 +496,8 @@ def data_efficiency_cmd(
     models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
                                          " (Model 2), mlp (Model 3), and the diagnostics finetuned, pretrained_bn"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs (each model's training)"),
+    subjects: Optional[str] = typer.Option(None, "--subjects", help="per-user calibration (experiment.protocol"
+                                           " per_subject): the people to calibrate, e.g. 06,07"),
 ) -> None:
     """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
     terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
@@ -510,6 +512,8 @@ def data_efficiency_cmd(
         raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
     if epochs is not None:
         raw["transfer"]["epochs"] = epochs
+    if subjects is not None:
+        raw["experiment"]["calibration_subjects"] = [p.strip() for p in subjects.split(",") if p.strip()]
     data_efficiency(parse_config(raw, source), out, from_ckpt, progress=_progress(), say=_say)
     _say((out / "results.md").read_text())
     _say(f"Results: {out}/results.json, results.md and PNG figures")
