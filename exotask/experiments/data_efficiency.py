@@ -45,10 +45,10 @@ from ..workflows.transfer import KeepFrozenInEval, freeze, train_and_test
 from .summary import mean_std
 
 MODEL_TITLES = {
-    "pretrained": "Model 1: frozen pretrained blocks 1-2 + TC head",
-    "pretrained_bn": "Model 1, BatchNorm statistics adapting to the TC data",
-    "finetuned": "pretrained blocks 1-2 fine-tuned with the TC head",
-    "scratch": "Model 2: blocks 1-2 + TC head from scratch",
+    "pretrained": "Model 1: frozen pretrained blocks + head at the attach block",
+    "pretrained_bn": "Model 1, BatchNorm statistics adapting to the new task's data",
+    "finetuned": "pretrained blocks fine-tuned with the head",
+    "scratch": "Model 2: the same blocks + head from scratch",
     "mlp": "Model 3: MLP on the raw input",
 }
 
@@ -349,9 +349,11 @@ def _markdown(results, models, cycles) -> str:
                       f" points over {d['pairs']} (person, seed) pairs."]
         lines.append("")
     own = results["pretrained_from"].startswith("one gait-phase model per seed")
+    per_person = results.get("calibration") == "per_subject"
     lines.append("Mean ± sample standard deviation over seeds; each seed draws its own training cycles"
                  + (" and, for Model 1, pretrains its own gait-phase backbone." if own else
-                    "; Model 1 reuses the one backbone named above."))
+                    "; Model 1 uses each person's backbone (pretrained without them) for every seed." if per_person
+                    else "; Model 1 reuses the one backbone named above."))
     return "\n".join(lines) + "\n"
 
 
