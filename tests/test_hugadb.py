@@ -320,3 +320,31 @@ def test_evaluate_a_checkpoint_on_any_folder_of_hugadb_files(tmp_path):
     assert out["parts"][0]["data"]["format"] == "auto" and out["parts"][0]["windows"] > 1000
     assert 0 < out["test"]["gait_phase/rmse"] < 50
     assert "level_walking" in out["parts"][0]["test_by_terrain"]
+
+
+@needs_shared
+def test_evaluate_on_a_new_folder_reads_it_as_the_model_was_trained(tmp_path):
+    import shutil
+
+    from exotask.config import load_config
+    from exotask.model.checkpoint import annotate_checkpoint
+    from exotask.workflows.evaluate import evaluate
+    from exotask.workflows.fit import fit
+
+    from .conftest import tiny_config
+
+    fit(load_config(tiny_config(tmp_path)), ["gait_phase"], tmp_path / "run", say=lambda m: None)
+    ckpt = tmp_path / "run" / "model.ckpt"
+    # as if it had been trained on HuGaDB walking files
+    annotate_checkpoint(ckpt, data={"kind": "path", "path": str(SHARED), "format": "hugadb",
+                                    "options": {"side": "left", "activities": ["walking"]}, "recordings": 1})
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    for name in ("HuGaDB_v1_walking_01_00.txt.xz", "HuGaDB_v1_various_01_00.txt.xz"):
+        shutil.copy(SHARED / name, folder / name)
+    said = []
+    out = evaluate(ckpt, str(folder), say=said.append)
+    assert out["parts"][0]["data"]["recordings"] == 1  # the walking file only, as trained
+    assert any("as the model's training data was read" in m and "activities=['walking']" in m for m in said)
+    out = evaluate(ckpt, str(folder), say=said.append, data_options={"activities": None})  # the user overrides
+    assert out["parts"][0]["data"]["recordings"] == 2

@@ -7,6 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import DataSettings
+from ..contracts.reader import choose_format
+from ..contracts.registry import discover_readers
 from ..data.loaders import batch_loader
 from ..data.specs import AllWindows, parse_split
 from ..data.windowset import WindowSet
@@ -18,6 +20,31 @@ from .reports import grouped_test_metrics, test_results
 from .trainer import Say, make_trainer, quiet_lightning
 
 
+def _deep_merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None, data_options: dict | None,
+                   say: Say) -> tuple[str | None, dict]:
+    """New data is read as the model's training data was: when the folder is of the checkpoint's format, the
+    checkpoint's reader options apply (e.g. HuGaDB's side, rate and activities), under the user's own."""
+    trained = meta.get("data", {})
+    options = dict(data_options or {})
+    if trained.get("kind") != "path" or not trained.get("options"):
+        return data_format, options
+    fmt = data_format or choose_format(Path(data_path).expanduser(), discover_readers())
+    if fmt != trained.get("format"):
+        return data_format, options
+    merged = _deep_merge(trained["options"], options)
+    shown = ", ".join(f"{k}={v}" for k, v in trained["options"].items() if k not in options)
+    say(f"Reading {data_path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
+        " override with --option KEY=VALUE")
+    return fmt, merged
+
+
 def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print,
              data_format: str | None = None, data_options: dict | None = None) -> dict[str, Any]:
     """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
@@ -25,6 +52,8 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
     every window of new data."""
     loaded = load_model(ckpt_path)
     meta, module, config = loaded.meta, loaded.module, loaded.config
+    if data_path is not None:
+        data_format, data_options = trained_reader(meta, data_path, data_format, data_options, say)
     groups: dict[str, tuple[dict, dict, list[str]]] = {}
     for name, rec in meta["tasks"].items():
         if data_path is None:
@@ -44,7 +73,8 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
                     DataSettings(path=data_path, format=data_format, options=data_options or {}))[0])
             recordings = cache[dkey]
             desc = data if data_path is None else {"kind": "path", "path": str(Path(data_path).resolve()),
-                                                   "format": data_format or "auto", "recordings": len(recordings)}
+                                                   "format": data_format or "auto", "options": data_options or {},
+                                                   "recordings": len(recordings)}
             usable = [n for n in names if any(set(module.tasks[n].requires) <= r.provides() for r in recordings)]
             for n in sorted(set(names) - set(usable)):
                 say(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")
