@@ -99,18 +99,11 @@ def reader_options(pairs: list[str] | None) -> dict[str, Any]:
     return options
 
 
-def _merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
-    for k, v in extra.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
 def _raw_config(config: Path | None, data: str | None, data_format: str | None,
                 options: list[str] | None = None) -> tuple[dict, str]:
     """A config file's settings as plain data with ``--data`` / ``--format`` / ``--option`` applied, and the
     source that errors name (the file, or ``command-line options``)."""
-    from .config import load_config
+    from .config import load_config, merge_settings
 
     raw = load_config(config).model_dump(mode="json")
     if data is not None:
@@ -118,7 +111,7 @@ def _raw_config(config: Path | None, data: str | None, data_format: str | None,
     if data_format is not None:
         raw["data"]["format"] = data_format
     if options:
-        raw["data"]["options"] = _merge(raw["data"]["options"], reader_options(options))
+        raw["data"]["options"] = merge_settings(raw["data"]["options"], reader_options(options))
     return raw, str(config) if config is not None else "command-line options"
 
 

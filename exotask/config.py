@@ -176,5 +176,14 @@ def load_config(path: str | os.PathLike | None) -> ExotaskConfig:
     return parse_config(data, str(p))
 
 
+def merge_settings(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``extra`` on top, nested mappings merged key by key (``{"faults": {"flat_s": 2}}`` changes one
+    fault setting, not all of them)."""
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = merge_settings(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def dump_config(config: ExotaskConfig) -> str:
     return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

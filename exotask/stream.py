@@ -32,6 +32,7 @@ import numpy as np
 
 from .errors import ExotaskError
 
+#: what ``exotask export`` writes: the format name, and the ONNX metadata property holding its JSON description
 FORMAT = "exotask-onnx"
 METADATA_KEY = "exotask"
 

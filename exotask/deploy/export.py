@@ -20,13 +20,11 @@ from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
 from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.recording import IMU_CHANNELS
+from ..stream import FORMAT, METADATA_KEY  # one definition, where the files are read
 from ..workflows.predict import choose_tasks
 from .graph import DeployGraph
 
-FORMAT = "exotask-onnx"
 FORMAT_VERSION = 1
-#: the ONNX metadata property holding the JSON description
-METADATA_KEY = "exotask"
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
 
 Say = Callable[[str], None]

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..config import DataSettings
+from ..config import DataSettings, merge_settings
 from ..contracts.reader import choose_format
 from ..contracts.registry import discover_readers
 from ..data.loaders import batch_loader
@@ -20,13 +20,6 @@ from .reports import grouped_test_metrics, test_results
 from .trainer import Say, make_trainer, quiet_lightning
 
 
-def _deep_merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
-    for k, v in extra.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
 def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None, data_options: dict | None,
                    say: Say) -> tuple[str | None, dict]:
     """New data is read as the model's training data was: when the folder is of the checkpoint's format, the
@@ -38,7 +31,7 @@ def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None
     fmt = data_format or choose_format(Path(data_path).expanduser(), discover_readers())
     if fmt != trained.get("format"):
         return data_format, options
-    merged = _deep_merge(trained["options"], options)
+    merged = merge_settings(trained["options"], options)
     shown = ", ".join(f"{k}={v}" for k, v in trained["options"].items() if k not in options)
     say(f"Reading {data_path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
         " override with --option KEY=VALUE")
