@@ -338,6 +338,9 @@ def transfer_cmd(
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (the paper's protocol); excluded by default"),
     replace: bool = typer.Option(False, "--replace", help="retrain the task if the checkpoint already has it"),
+    calibrate: bool = typer.Option(False, "--calibrate", help="per-user calibration: train the checkpoint's own head"
+                                   " of --task further on these recordings (e.g. one trained on other people), with"
+                                   " its attach block and options, instead of a new head"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
 ) -> None:
@@ -362,10 +365,12 @@ def transfer_cmd(
         t["bn_fixed"] = False
     if keep_overlap:
         t["keep_overlap"] = True
+    if calibrate:
+        t["calibrate"] = True
     if seed is not None:
         raw["seed"] = seed
     given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
-        or update_bn_stats or keep_overlap or bool(option)
+        or update_bn_stats or keep_overlap or calibrate or bool(option)
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
     result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from .data.pipeline import PipelineSettings
 from .data.specs import GroupSplit, RandomSplit
@@ -39,6 +39,8 @@ class TaskSettings(_Strict):
     attach: str | None = Field(default=None, description="backbone block the head reads; null = the plugin's default")
     loss_weight: float = Field(default=1.0, ge=0, description="weight of this task's loss in the sum")
     options: dict[str, Any] = Field(default_factory=dict, description="the plugin's own options (its Options model)")
+    window_scale: bool = Field(default=False, description="also hand the head each window's per-channel minimum and"
+                               " maximum before min–max scaling (the offset and range the scaling removes)")
 
 
 class SplitSettings(_Strict):
@@ -82,6 +84,8 @@ class TransferSettings(_Strict):
     """Frozen-backbone transfer of a new task onto a trained model (``exotask transfer``)."""
 
     epochs: int = Field(default=10, ge=1, description="training epochs of the new head (the paper's TC: 10)")
+    lr: float | None = Field(default=None, gt=0, description="learning rate of the new head; null = train.lr")
+    schedule: Literal["constant", "cosine"] | None = Field(default=None, description="its schedule; null = train.schedule")
     freeze: str = Field(default="all", description="blocks kept fixed: all, none, N (blocks 1..N) or block1,block2,...")
     bn_fixed: bool = Field(default=True, description="keep BatchNorm statistics of frozen blocks fixed")
     train_cycles: int | None = Field(default=5, ge=1, description="gait cycles per class that train (needs contact)")
@@ -92,6 +96,22 @@ class TransferSettings(_Strict):
                                " null = the checkpoint's (1: a window at every sample of the few training cycles)")
     contact: ContactSettings = Field(default_factory=ContactSettings, description="how the gait cycles that"
                                      " train_cycles draws are found (transfer and the data-efficiency experiment)")
+    calibrate: bool = Field(default=False, description="train the checkpoint's own head of the task further (per-user"
+                            " calibration of a head trained on other people) instead of a new head")
+    train_windows: Literal["all", "one_class"] = Field(
+        default="all", description="all: every window ending in a training interval trains (labelled by its end);"
+        " one_class: only those lying wholly in one class (not the ones starting on the previous terrain)")
+
+
+def head_optim(train: TrainSettings, transfer: TransferSettings) -> dict:
+    """The optimiser settings of a transferred head: ``train``'s, with ``transfer.lr`` / ``transfer.schedule``
+    where set (so a config can pretrain and calibrate with different learning rates)."""
+    optim = train.optim()
+    if transfer.lr is not None:
+        optim["lr"] = transfer.lr
+    if transfer.schedule is not None:
+        optim["schedule"] = transfer.schedule
+    return optim
 
 
 class ExperimentSettings(_Strict):
@@ -105,17 +125,52 @@ class ExperimentSettings(_Strict):
         " person tests, with a backbone pretrained without that person")
     calibration_subjects: list[str] | None = Field(default=None, description="per_subject: the people calibrated"
                                                    " (default: every subject in the data)")
+    calibration_folds: int | None = Field(default=None, ge=1, description="per_subject: pretrain one backbone per"
+                                          " fold of the calibrated people (consecutive groups in their listed order),"
+                                          " without that fold's people; null = one backbone per person")
+    pretrain_dir: str | None = Field(default=None, description="where pretrained backbones are written and reused"
+                                     " (several experiments can share them); null = <out>/pretrain")
 
     seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
     cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
     pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
     pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
     curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
+    test_lengths: Literal["all", "deployed"] = Field(
+        default="all", description="test windows: every window length of each test end (all), or only the one a"
+        " deployed model uses, the middle of pipeline.window_seconds (deployed: a third of the cost)")
     pretrain_exclude_subjects: list[str] = Field(default_factory=list, description="subjects kept out of GPR"
                                                  " pretraining (so Model 1's backbone never saw them)")
-    models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp"]] = Field(
+    models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp", "population",
+                         "population_calibrated"]] = Field(
         default=["pretrained", "scratch", "mlp"], min_length=1,
-        description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are diagnostics")
+        description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are"
+        " diagnostics; per_subject only: population = Model 1's structure with a head trained on the other people's"
+        " labelled windows (no calibration), population_calibrated = that head then trained on the person's K cycles")
+    models_at: dict[str, list[int]] = Field(default_factory=dict, description="the K (of cycles) a model runs at, by"
+                                            " model name (e.g. {scratch: [5]}); models not named run at every K")
+    population_stride: int = Field(default=4, ge=1, description="population heads: a window every this many samples"
+                                   " of the other people's data")
+    population_epochs: int = Field(default=10, ge=1, description="population heads: training epochs")
+
+
+    def runs_at(self, model: str, k: int) -> bool:
+        """Whether ``model`` runs at ``k`` training cycles per class."""
+        return k in self.models_at.get(model, self.cycles)
+
+    @model_validator(mode="after")
+    def _models_at_known(self):
+        population = sorted({"population", "population_calibrated"} & set(self.models))
+        if population and self.protocol != "per_subject":
+            raise ValueError(f"models {', '.join(population)}: population heads need protocol: per_subject")
+        unknown = sorted(set(self.models_at) - set(self.models))
+        if unknown:
+            raise ValueError(f"models_at names {', '.join(unknown)}, which experiment.models does not run")
+        for m, ks in self.models_at.items():
+            extra = sorted(set(ks) - set(self.cycles))
+            if extra:
+                raise ValueError(f"models_at.{m}: {extra} not in experiment.cycles {self.cycles}")
+        return self
 
 
 class ReportSettings(_Strict):

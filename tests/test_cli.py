@@ -152,3 +152,9 @@ def test_transfer_cli_adds_terrain_and_reports_missing_classes(fitted, tmp_path)
     res = runner.invoke(app, ["transfer", "--from", str(tmp_path / "tc" / "model.ckpt"), "--task", "terrain",
                               "--config", str(cfg), "--out", str(tmp_path / "again")])
     assert res.exit_code == 2 and "--replace" in res.output
+    res = run_ok("transfer", "--from", tmp_path / "tc" / "model.ckpt", "--task", "terrain", "--config", cfg,
+                 "--train-seconds", "2", "--epochs", "1", "--calibrate", "--out", tmp_path / "cal")
+    assert "Calibrating the checkpoint's 'terrain' head" in res.output
+    res = runner.invoke(app, ["transfer", "--from", str(ckpt), "--task", "terrain", "--calibrate",
+                              "--out", str(tmp_path / "nothing")])
+    assert res.exit_code == 2 and "no task 'terrain' to calibrate" in res.output and "Traceback" not in res.output

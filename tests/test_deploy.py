@@ -147,7 +147,7 @@ def test_metadata_in_the_model_and_beside_it(model):
     assert meta["input"]["units"] == ["m/s^2"] * 3 + ["rad/s"] * 3
     assert meta["outputs"] == ["gait_phase", "gait_phase_raw", "terrain", "terrain_raw"]
     assert meta["tasks"]["terrain"]["class_names"] == ["level_walking", "stair_ascent", "stair_descent"]
-    assert meta["tasks"]["terrain"]["attach"] == "block2" and meta["tasks"]["gait_phase"]["attach"] == "block9"
+    assert meta["tasks"]["terrain"]["attach"] == "block4" and meta["tasks"]["gait_phase"]["attach"] == "block9"
     assert meta["plugins"] == [f"exotask {meta['exotask_version']}"]
     assert {"gait_phase/rmse", "terrain/accuracy"} <= set(meta["test"]) and meta["training_rate_hz"] == 50.0
     import onnx

@@ -128,7 +128,7 @@ def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_p
     result = transfer(gpr, "terrain", config(), None, out, say=lambda m: None)
     after = load_model(out / "model.ckpt")
     assert set(after.module.tasks) == {"gait_phase", "terrain"}
-    assert after.meta["tasks"]["terrain"]["attach"] == "block2"
+    assert after.meta["tasks"]["terrain"]["attach"] == "block4"  # the plugin's default
     sd0, sd1 = before.state_dict(), after.module.state_dict()
     for key, value in sd0.items():
         if not key.startswith(("val_metrics", "test_metrics")):
@@ -229,7 +229,7 @@ def test_shipped_configs_parse():
 def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
     import dataclasses
 
-    from exotask.experiments.data_efficiency import _span_kind
+    from exotask.data.fewshot import one_class_windows
 
     rec = recordings[0]
     half = rec.n_samples // 2
@@ -237,7 +237,7 @@ def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
     terrain[half + 300 : half + 310] = ""  # a short unlabelled activity
     rec = dataclasses.replace(rec, labels={"terrain": terrain})
     ws = WindowSet([rec], {"terrain": TerrainTask()}, PipelineSettings(stride=1))
-    kind = _span_kind(ws, "terrain", np.arange(ws.ends.size))
+    kind = np.where(one_class_windows(ws, "terrain", np.arange(ws.ends.size)), "one terrain", "terrain change")
     span = int(ws.spans.max())
     start = ws.ends - span + 1
     crosses = (start < half) & (ws.ends >= half) | ((start < half + 310) & (ws.ends >= half + 300))

@@ -28,7 +28,7 @@ from exotask.model.module import MultiTaskModule
 from exotask.model.specs import BackboneSpec
 from exotask.workflows.evaluate import evaluate
 from exotask.workflows.fit import fit
-from exotask.workflows.reports import _class_summary
+from exotask.workflows.reports import class_summary
 from exotask.workflows.trainer import quiet_lightning
 from exotask.workflows.transfer import transfer
 
@@ -97,12 +97,12 @@ def test_task_loss_is_not_logged_for_batches_without_its_labels(tiny_recordings)
 
 def test_balanced_accuracy_per_group_is_over_the_classes_present():
     one_class = np.array([[0, 0, 0], [0, 0, 0], [1, 0, 499]])  # every window stair descent, one mistaken
-    s = _class_summary(one_class, ["level_walking", "stair_ascent", "stair_descent"])
+    s = class_summary(one_class, ["level_walking", "stair_ascent", "stair_descent"])
     assert s["accuracy"] == pytest.approx(0.998) and s["balanced_accuracy"] == pytest.approx(0.998)
     assert s == {"accuracy": pytest.approx(0.998), "balanced_accuracy": pytest.approx(0.998),
                  "recall/stair_descent": pytest.approx(0.998)}
     two = np.array([[8, 2, 0], [0, 0, 0], [5, 0, 5]])
-    assert _class_summary(two, ["a", "b", "c"])["balanced_accuracy"] == pytest.approx((0.8 + 0.5) / 2)
+    assert class_summary(two, ["a", "b", "c"])["balanced_accuracy"] == pytest.approx((0.8 + 0.5) / 2)
 
 
 def test_fit_of_another_task_saves_the_config_of_that_run_and_reports_terrain_per_group(tmp_path):
@@ -111,7 +111,7 @@ def test_fit_of_another_task_saves_the_config_of_that_run_and_reports_terrain_pe
                        "tiny.yaml")
     res = fit(cfg, ["terrain"], tmp_path / "tc", say=quiet)
     saved = load_config(tmp_path / "tc" / "config.yaml")
-    assert list(saved.tasks) == ["terrain"] and saved.tasks["terrain"].attach == "block2"
+    assert list(saved.tasks) == ["terrain"] and saved.tasks["terrain"].attach == "block4"
     meta = torch.load(tmp_path / "tc" / "model.ckpt", weights_only=True)["exotask"]
     assert list(meta["config"]["tasks"]) == ["terrain"]
     for group in res.metrics["test_by_terrain"].values():  # one class per group: balanced = accuracy

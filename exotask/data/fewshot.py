@@ -116,8 +116,26 @@ def draw(candidates: Intervals, per_class: int, class_names: list[str] | None, s
     return candidates.take(np.concatenate(chosen))
 
 
-def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool) -> tuple[Split, int]:
+def one_class_windows(windows, task: str, end_positions: np.ndarray) -> np.ndarray:
+    """Per end position: True when its whole (longest) window lies in one class of ``task``, labelled
+    throughout; False when it starts in another class or in unlabelled data (it spans a change)."""
+    end_positions = np.asarray(end_positions, dtype=np.int64)
+    target, valid = windows.targets[task], windows.valid[task]
+    ends = windows.ends[end_positions]
+    starts = ends - windows.spans.max(axis=1)[windows.end_recording[end_positions]] + 1
+    if target.ndim > 1:  # regression: only "labelled throughout" can be asked
+        changes = np.zeros(target.shape[0] + 1, dtype=np.int64)
+    else:
+        changes = np.concatenate(([0], np.cumsum((np.diff(target) != 0) | (np.diff(valid.astype(np.int8)) != 0))))
+    unlabelled = np.concatenate(([0], np.cumsum(~valid)))
+    return (changes[ends] == changes[starts]) & (unlabelled[ends + 1] == unlabelled[starts])
+
+
+def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool,
+                       train_windows: str = "all") -> tuple[Split, int]:
     """Train = window ends inside a chosen interval; test = the other labelled ends (minus overlapping ones).
+    ``train_windows="one_class"`` trains only on the windows that lie wholly in their end's class (a window that
+    starts on the previous terrain is left out of training; it is not tested either).
 
     Returns the split and how many test windows were excluded for overlapping a training interval.
     """
@@ -137,6 +155,8 @@ def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool
         test &= ~overlaps
     pos = np.arange(ends.size)
     train = pos[inside & labelled]
+    if train_windows == "one_class":
+        train = train[one_class_windows(windows, task, train)]
     if train.size == 0:
         raise DataError("no window ends inside the chosen training intervals; recordings too short for the windows?")
     return Split("few-shot", train, np.zeros(0, dtype=np.int64), pos[test]), excluded
@@ -151,4 +171,15 @@ def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
         candidates = piece_intervals(windows, task, spec.piece_seconds)
         unit = f"{spec.piece_seconds:g}-s pieces"
     chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
-    return split_by_intervals(windows, task, chosen, spec.keep_overlap)
+    return split_by_intervals(windows, task, chosen, spec.keep_overlap, spec.train_windows or "all")
+
+
+def balanced_ends(windows, task: str, seed: int) -> np.ndarray:
+    """Positions of as many labelled window ends of every class of ``task`` as its rarest class has, drawn at
+    random (seeded): a training set with balanced classes, like K cycles per class."""
+    rng = np.random.default_rng(seed)
+    valid = windows.valid[task][windows.ends]
+    target = windows.targets[task][windows.ends]
+    pools = [np.flatnonzero(valid & (target == c)) for c in np.unique(target[valid])]
+    n = min(p.size for p in pools)
+    return np.sort(np.concatenate([rng.choice(p, size=n, replace=False) for p in pools]))

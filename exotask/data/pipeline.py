@@ -1,8 +1,9 @@
 """The input pipeline (Kim et al., four steps): causal windows of the last T seconds, resampled to a fixed
-number of records, smoothed by a moving average, min–max scaled per window and channel.
+number of records, smoothed by a moving average, min–max scaled per window and channel. Beside the scaled window, each window's
+per-channel minimum and maximum (its *scale*) are kept for the heads that ask for them (``window_scale``).
 
 Everything here works on a batch of window *ends* at once (vectorised gather + interpolation), so a data set
-never materialises all its windows: :class:`exotask.data.windowset.WindowSet` calls :func:`build_windows` per batch.
+never materialises all its windows: :class:`exotask.data.windowset.WindowSet` calls :func:`build_inputs` per batch.
 """
 
 from __future__ import annotations
@@ -88,11 +89,20 @@ def minmax(windows: np.ndarray, eps: float = MINMAX_EPS) -> np.ndarray:
     return out
 
 
+def build_inputs(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray,
+                 settings: PipelineSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The whole pipeline for a batch of window ends: float32 windows ``(B, C, length)`` ready for the backbone,
+    and each window's **scale** ``(B, 2C)``: the per-channel minimum then maximum of the smoothed window before
+    min–max scaling (the offset and range the scaling removes; heads with ``window_scale`` read it)."""
+    w = smooth(resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length), settings.smoothing)
+    scale = np.concatenate([w.min(axis=1), w.max(axis=1)], axis=1)
+    x = np.ascontiguousarray(minmax(w).transpose(0, 2, 1), dtype=np.float32)
+    return x, np.ascontiguousarray(scale, dtype=np.float32)
+
+
 def build_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, settings: PipelineSettings) -> np.ndarray:
-    """The whole pipeline for a batch of window ends: returns float32 ``(B, C, length)`` ready for the backbone."""
-    w = resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length)
-    w = minmax(smooth(w, settings.smoothing))
-    return np.ascontiguousarray(w.transpose(0, 2, 1), dtype=np.float32)
+    """The backbone's input alone (:func:`build_inputs` without the scale): float32 ``(B, C, length)``."""
+    return build_inputs(signal, ends, spans, settings)[0]
 
 
 def linear_map(n_samples: int, settings: PipelineSettings) -> np.ndarray:

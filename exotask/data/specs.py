@@ -72,16 +72,20 @@ class FewShotSplit(_Spec):
     seed: int = 0
     keep_overlap: bool = False
     contact: ContactSettings | None = None
+    train_windows: Literal["one_class"] | None = None  # None: every window ending in a training interval
 
     @classmethod
     def of(cls, train_cycles: int | None, train_seconds: float | None, piece_seconds: float, seed: int,
-           keep_overlap: bool, contact: ContactSettings) -> "FewShotSplit":
-        """The spec for K cycles (``train_cycles``) or S seconds (``train_seconds``, which wins when given)."""
+           keep_overlap: bool, contact: ContactSettings, train_windows: str = "all") -> "FewShotSplit":
+        """The spec for K cycles (``train_cycles``) or S seconds (``train_seconds``, which wins when given);
+        ``train_windows``: ``all`` or ``one_class`` (:func:`exotask.data.fewshot.split_by_intervals`)."""
+        train_windows = None if train_windows == "all" else train_windows
         if train_seconds is not None:
             per_class = max(int(np.ceil(train_seconds / piece_seconds)), 1)
             return cls(by="seconds", seconds=float(train_seconds), piece_seconds=piece_seconds, per_class=per_class,
-                       seed=seed, keep_overlap=keep_overlap)
-        return cls(by="cycles", per_class=int(train_cycles), seed=seed, keep_overlap=keep_overlap, contact=contact)
+                       seed=seed, keep_overlap=keep_overlap, train_windows=train_windows)
+        return cls(by="cycles", per_class=int(train_cycles), seed=seed, keep_overlap=keep_overlap, contact=contact,
+                   train_windows=train_windows)
 
     def make(self, windows, task: str | None = None) -> tuple[Split, int]:
         if task is None:
@@ -93,7 +97,8 @@ class FewShotSplit(_Spec):
         amount = (f"{self.per_class} gait cycles {each}" if self.by == "cycles"
                   else f"{self.seconds:g} s {each} in {self.piece_seconds:g}-s stretches")
         overlap = "kept (the paper's protocol)" if self.keep_overlap else "excluded"
-        return f"{amount} (seed {self.seed}); test windows overlapping a training interval {overlap}"
+        pure = "; only windows lying wholly in one class train" if self.train_windows == "one_class" else ""
+        return f"{amount} (seed {self.seed}); test windows overlapping a training interval {overlap}{pure}"
 
 
 class AllWindows(_Spec):

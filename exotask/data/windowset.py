@@ -2,7 +2,7 @@
 
 Data flows one way: recordings → (task labels, window ends) → batches of windows built on demand.
 Only the concatenated raw signal and per-sample targets are kept in memory; a window exists only while its
-batch is being assembled (:func:`exotask.data.pipeline.build_windows`).
+batch is being assembled (:func:`exotask.data.pipeline.build_inputs`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import torch
 from ..contracts.task import Task
 from ..errors import DataError
 from ..recordings.recording import Recording
-from .pipeline import PipelineSettings, build_windows
+from .pipeline import PipelineSettings, build_inputs
 from .splits import Split, make_split
 
 
@@ -144,14 +144,16 @@ class WindowSet:
                           test_fraction, val_fraction, seed, folds, fold)
 
     def batch(self, windows: np.ndarray) -> dict:
-        """Inputs ``x`` (B, 6, length) and per-task ``target``/``valid`` for window indices ``windows``."""
+        """Inputs ``x`` (B, 6, length), their ``scale`` (B, 12) and per-task ``target``/``valid`` for window
+        indices ``windows``."""
         windows = np.asarray(windows, dtype=np.int64)
         e, copy = np.divmod(windows, self.n_copies)
         ends = self.ends[e]
         spans = self.spans[self.end_recording[e], copy]
-        x = build_windows(self.signal, ends, spans, self.pipeline)
+        x, scale = build_inputs(self.signal, ends, spans, self.pipeline)
         return {
             "x": torch.from_numpy(x),
+            "scale": torch.from_numpy(scale),
             "target": {n: torch.from_numpy(self.targets[n][ends]) for n in self.tasks},
             "valid": {n: torch.from_numpy(self.valid[n][ends]) for n in self.tasks},
             "window": torch.from_numpy(windows),

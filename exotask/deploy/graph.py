@@ -41,12 +41,20 @@ class DeployGraph(nn.Module):
 
     def windows(self, imu: torch.Tensor) -> torch.Tensor:
         """The backbone's input ``(batch, 6, length)`` for raw windows ``(batch, n_samples, 6)``."""
-        return self.minmax(torch.matmul(self.window_map, imu)).transpose(1, 2)
+        return self.inputs(imu)[0]
+
+    def inputs(self, imu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The backbone's input and each window's scale ``(batch, 12)`` (:func:`exotask.data.pipeline.build_inputs`)."""
+        w = torch.matmul(self.window_map, imu)
+        scale = torch.cat([w.amin(dim=1), w.amax(dim=1)], dim=1)
+        return self.minmax(w).transpose(1, 2), scale
 
     def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        feats = self.module.backbone(self.windows(imu), set(self.attach.values()))
+        x, scale = self.inputs(imu)
+        feats = self.module.backbone(x, set(self.attach.values()))
         out: list[torch.Tensor] = []
         for t in self.tasks:
-            raw = self.module.heads[t](feats[self.attach[t]])
+            head = self.module.heads[t]
+            raw = head(feats[self.attach[t]], scale) if t in self.module.window_scale else head(feats[self.attach[t]])
             out += [self.module.tasks[t].export_decode(raw), raw]
         return tuple(out)

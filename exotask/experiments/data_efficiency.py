@@ -23,25 +23,28 @@ from typing import Any
 
 import lightning as L
 import numpy as np
+import torch
 from lightning.pytorch.callbacks import Callback
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from ..config import ExotaskConfig
+from ..config import ExotaskConfig, TaskSettings, head_optim
 from ..contracts.registry import discover_tasks
 from ..data.specs import FewShotSplit
+from ..data.fewshot import balanced_ends, one_class_windows
 from ..data.windowset import WindowSet
 from ..errors import ConfigError
-from ..fileio import atomic_write_text
+from ..fileio import atomic_path, atomic_write_text
 from ..model.backbone import TABLE1, BackboneSpec
 from ..model.checkpoint import load_model
 from ..model.module import MultiTaskModule
 from ..workflows import plots
 from ..workflows.fit import fit
 from ..workflows.recordings import describe_data, load_recordings
-from ..workflows.reports import metrics_by_group
+from ..workflows.reports import class_summary
 from ..workflows.tasks import require_tasks, resolve_task
 from ..workflows.trainer import Say, quiet_lightning
-from ..workflows.transfer import KeepFrozenInEval, freeze, train_and_test
+from ..workflows.transfer import KeepFrozenInEval, freeze, train_only
+from .frozen import frozen_for, train_head_on_features
 from .summary import mean_std
 
 MODEL_TITLES = {
@@ -50,7 +53,12 @@ MODEL_TITLES = {
     "finetuned": "pretrained blocks fine-tuned with the head",
     "scratch": "Model 2: the same blocks + head from scratch",
     "mlp": "Model 3: MLP on the raw input",
+    "population": "Model 1's structure, head trained on the other people only (no calibration)",
+    "population_calibrated": "Model 1's structure, head trained on the other people, then on the person's cycles",
 }
+POPULATION = ("population", "population_calibrated")
+SHORT_TITLES = {"pretrained": "Model 1", "scratch": "Model 2", "mlp": "Model 3", "population": "population head",
+                "population_calibrated": "population head calibrated"}
 
 
 class CurveRecorder(Callback):
@@ -67,23 +75,27 @@ class CurveRecorder(Callback):
 
 
 def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str, task, attach: str,
-           backbone: BackboneSpec):
-    optim = config.train.optim()
-    if model in ("pretrained", "pretrained_bn", "finetuned"):
+           backbone: BackboneSpec, head_state: dict | None = None):
+    optim = head_optim(config.train, config.transfer)  # every model trains what it trains with the head's settings
+    scaled = (config.tasks.get(name) or TaskSettings()).window_scale  # every model gets the same inputs
+    if model in ("pretrained", "pretrained_bn", "finetuned", *POPULATION):
         loaded = load_model(pretrained)
         module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
         blocks = [] if model == "finetuned" else list(module.backbone.names)
         old = list(module.tasks)
-        keep_eval = freeze(module, blocks, model == "pretrained" and config.transfer.bn_fixed, old)
-        module.add_task(name, task, attach)
+        bn_fixed = model in ("pretrained", *POPULATION) and config.transfer.bn_fixed
+        keep_eval = freeze(module, blocks, bn_fixed, old)
+        module.add_task(name, task, attach, window_scale=scaled)
+        if head_state is not None:
+            module.heads[name].load_state_dict(head_state)
         module.optim = optim
         return module, [KeepFrozenInEval(keep_eval)]
     if model == "scratch":  # Model 1's structure up to the attach block, from random weights
         depth = int(attach.removeprefix("block"))
         spec = BackboneSpec(blocks=list(backbone.blocks[:depth]))
-        return MultiTaskModule(spec, {name: task}, {name: attach}, optim=optim), []
+        return MultiTaskModule(spec, {name: task}, {name: attach}, optim=optim, window_scale={name} if scaled else set()), []
     spec = BackboneSpec(blocks=[TABLE1[0]])  # unused by the head, which reads the input itself
-    return MultiTaskModule(spec, {name: task}, {name: "input"}, optim=optim), []
+    return MultiTaskModule(spec, {name: task}, {name: "input"}, optim=optim, window_scale={name} if scaled else set()), []
 
 
 def _check_against(config: ExotaskConfig, pretrained: Path) -> BackboneSpec:
@@ -118,40 +130,59 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     say(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class {exp.cycles},"
         f" models {', '.join(exp.models)}")
     out.mkdir(parents=True, exist_ok=True)
-    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned"} & set(exp.models)) and pretrained is None
+    pretrain_dir = Path(exp.pretrain_dir) if exp.pretrain_dir else out / "pretrain"
+    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned", *POPULATION} & set(exp.models)) and pretrained is None
+    folds: list[list[str]] = []
     if exp.protocol == "per_subject":
         people = exp.calibration_subjects or sorted({r.subject for r in recordings})
         missing = sorted(set(people) - {r.subject for r in recordings})
         if missing:
             raise ConfigError(f"{config.source}: experiment.calibration_subjects: no recordings of {', '.join(missing)}")
-        groups = [(p, WindowSet([r for r in recordings if r.subject == p], {task_name: task}, config.pipeline))
-                  for p in people]
-        pretrains = len(people) if needs_pretrain else 0
+        folds = calibration_folds(people, exp.calibration_folds)
+        groups = [(p, _person_windows(config, recordings, p, task_name, task)) for p in people]
+        pretrains = len(folds) if needs_pretrain else 0
     else:
         groups = [(None, WindowSet(recordings, {task_name: task}, config.pipeline))]
         pretrains = len(exp.seeds) if needs_pretrain else 0
     names = list(task.class_names())
-    total = len(groups) * len(exp.seeds) * len(exp.cycles) * len(exp.models) + pretrains
+    total = len(groups) * len(exp.seeds) * sum(exp.runs_at(m, k) for m in exp.models for k in exp.cycles) + pretrains
     runs: list[dict[str, Any]] = []
     with quiet_lightning(), Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                      TimeElapsedColumn(), disable=not progress, transient=False) as bar:
         job = bar.add_task("data-efficiency", total=total)
         quiet = lambda msg: None  # noqa: E731  (per-epoch lines would drown the sweep's own progress)
+        backbones: dict[str, Path] = {}
+        heads: dict[str, dict] = {}
         for person, windows in groups:
-            ckpt = pretrained
-            if needs_pretrain and person is not None:  # one backbone per person, from everyone else
-                ckpt = _pretrain(config, exp.seeds[0], out / "pretrain" / f"subject{person}", quiet, exclude=[person])
-                bar.advance(job)
-                say(f"[subject {person}] gait-phase backbone without {person}: {ckpt}")
+            ckpt, population = pretrained, None
+            if needs_pretrain and person is not None:  # one backbone per fold of people, from everyone else
+                fold = next(f for f in folds if person in f)
+                key = "+".join(fold)
+                if key not in backbones:
+                    backbones[key] = _pretrain(config, exp.seeds[0], pretrain_dir / _fold_dir(fold), quiet,
+                                               exclude=fold)
+                    bar.advance(job)
+                    say(f"[{key}] gait-phase backbone without {', '.join(fold)}: {backbones[key]}")
+                ckpt = backbones[key]
+            if person is not None and set(POPULATION) & set(exp.models):
+                fold = next(f for f in folds if person in f)
+                key = "+".join(fold)
+                if key not in heads:
+                    heads[key] = _population_head(config, recordings, fold, ckpt, task_name, task, attach, backbone,
+                                                  out / "population" / f"{_fold_dir(fold)}.pt")
+                    say(f"[{key}] {task_name} head of everyone but {', '.join(fold)}:"
+                        f" {out / 'population' / (_fold_dir(fold) + '.pt')}")
+                population = heads[key]
             for seed in exp.seeds:
                 if needs_pretrain and person is None:
-                    ckpt = _pretrain(config, seed, out / "pretrain" / f"seed{seed}", quiet)
+                    ckpt = _pretrain(config, seed, pretrain_dir / f"seed{seed}", quiet)
                     bar.advance(job)
                     say(f"[seed {seed}] gait-phase backbone: {ckpt}")
                 for k in exp.cycles:
                     runs += _run_models(config, windows, task_name, task, attach, backbone, ckpt, seed, k, person,
-                                        out, names, bar, job, quiet, say)
-    protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact)
+                                        out, names, bar, job, quiet, say, population)
+    protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact,
+                               ts.train_windows)
     summary = _summarise(runs, exp.cycles, exp.models, task_name)
     results = {
         "task": task_name,
@@ -161,8 +192,9 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         "protocol": {**protocol.record(), "seed": "per run", "description": protocol.describe().replace(
             f"(seed {exp.seeds[0]})", f"(seeds {', '.join(map(str, exp.seeds))})")},
         "pretrained_from": str(pretrained) if pretrained else (
-            "one gait-phase model per person, trained without that person (pretrain/subject*/)"
-            if exp.protocol == "per_subject" else "one gait-phase model per seed (pretrain/seed*/)"),
+            _fold_description(folds, pretrain_dir) if exp.protocol == "per_subject"
+            else f"one gait-phase model per seed ({pretrain_dir}/seed*/)"),
+        **({"folds": folds} if folds else {}),
         "class_names": names,
         "summary": summary,
         "runs": runs,
@@ -173,40 +205,107 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     return results
 
 
+def _population_head(config: ExotaskConfig, recordings, fold: list[str], ckpt: Path, task_name: str, task,
+                     attach: str, backbone: BackboneSpec, path: Path) -> dict:
+    """The head of Model 1's structure trained on every labelled window of the people outside ``fold`` (a window
+    every ``experiment.population_stride`` samples, as many of each class as the rarest has), on the fold's
+    backbone; stored at ``path`` (weights only) so that a rerun reuses it."""
+    if path.is_file():
+        return torch.load(path, map_location="cpu", weights_only=True)
+    exp = config.experiment
+    others = [r for r in recordings if r.subject not in fold and set(task.requires) <= r.provides()]
+    windows = WindowSet(others, {task_name: task}, config.pipeline.model_copy(update={"stride": exp.population_stride}))
+    L.seed_everything(config.seed, workers=True, verbose=False)
+    module, _ = _build("pretrained", config, ckpt, task_name, copy.deepcopy(task), attach, backbone)
+    train = windows.windows_of(balanced_ends(windows, task_name, config.seed))
+    train_head_on_features(module, task_name, windows, train, exp.population_epochs, config.train.batch_size,
+                           config.seed, accelerator=config.train.accelerator)
+    state = {k: v.detach().clone() for k, v in module.heads[task_name].state_dict().items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+    return state
+
+
+def _person_windows(config: ExotaskConfig, recordings, person: str, task_name: str, task) -> WindowSet:
+    """One person's windows; a person without labels of every class cannot be calibrated (one line naming them)."""
+    mine = [r for r in recordings if r.subject == person]
+    names = list(task.class_names())
+    have = set()
+    for r in mine:
+        if set(task.requires) <= r.provides():
+            lab = task.labels(r)
+            have |= set(np.unique(np.asarray(lab.target)[np.asarray(lab.valid, dtype=bool)]).tolist())
+    lacking = [n for i, n in enumerate(names) if i not in have]
+    if lacking:
+        raise ConfigError(f"{config.source}: experiment.calibration_subjects: subject {person} has no samples of"
+                          f" {', '.join(lacking)} in the data ({len(mine)} recordings); every class is calibrated")
+    return WindowSet(mine, {task_name: task}, config.pipeline)
+
+
+def calibration_folds(people: list[str], n_folds: int | None) -> list[list[str]]:
+    """The people in ``n_folds`` consecutive groups of their listed order, sizes differing by at most one (None:
+    one group per person); each group's backbone is pretrained without the group's people."""
+    if n_folds is None or n_folds >= len(people):
+        return [[p] for p in people]
+    sizes = [len(people) // n_folds + (i < len(people) % n_folds) for i in range(n_folds)]
+    bounds = np.concatenate(([0], np.cumsum(sizes)))
+    return [list(people[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _fold_dir(fold: list[str]) -> str:
+    return f"subject{fold[0]}" if len(fold) == 1 else "subjects" + "+".join(fold)
+
+
+def _fold_description(folds: list[list[str]], where: Path) -> str:
+    if all(len(f) == 1 for f in folds):
+        return f"one gait-phase model per person, trained without that person ({where}/subject*/)"
+    return (f"one gait-phase model per fold of people ({'; '.join(', '.join(f) for f in folds)}), trained without"
+            f" that fold's people ({where}/subjects*/)")
+
+
 def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task, attach: str, backbone: BackboneSpec,
                 ckpt: Path | None, seed: int, k: int, person: str | None, out: Path, names: list[str], bar, job,
-                quiet: Say, say: Say) -> list[dict[str, Any]]:
-    """Every model on one K-cycle training set (seed ``seed``; of ``person`` only, when calibrating per user)."""
+                quiet: Say, say: Say, population: dict | None = None) -> list[dict[str, Any]]:
+    """Every model on one K-cycle training set (seed ``seed``; of ``person`` only, when calibrating per user);
+    ``population``: the weights of the head trained on the other people (models ``population*``)."""
     exp, ts = config.experiment, config.transfer
-    spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact)
+    spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact, ts.train_windows)
     split, _ = spec.make(windows, task_name)
-    train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
+    train_idx, test_idx = windows.windows_of(split.train), scored_windows(windows, split.test, exp.test_lengths)
     rng = np.random.default_rng(seed)
     curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
-    spans = _span_kind(windows, task_name, split.test)
+    spans = np.where(one_class_windows(windows, task_name, test_idx // windows.n_copies), "one terrain", "terrain change")
     counts = np.bincount(windows.targets[task_name][windows.ends[split.test]], minlength=len(names))
     majority = float(counts.max() / counts.sum())
     where = out / "runs" / (f"subject{person}" if person is not None else "") / f"seed{seed}" / f"cycles{k}"
     runs = []
-    for model in exp.models:
+    for model in (m for m in exp.models if exp.runs_at(m, k)):
         path = where / f"{model}.json"
         if path.is_file():
             runs.append(json.loads(path.read_text()))
             bar.advance(job)
             continue
         L.seed_everything(seed, workers=True, verbose=False)
-        module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone)
+        module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
+                                   population if model in POPULATION else None)
         curve = CurveRecorder(task_name)
-        res, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, config.train.batch_size,
-                                       seed, None, False, quiet, [*callbacks, curve], curve_idx,
-                                       config.train.accelerator)
+        if model == "population":
+            pass  # trained on the other people only: nothing of this person trains it
+        elif (model in ("mlp", "population_calibrated") or (model == "pretrained" and ts.bn_fixed)) \
+                and frozen_for(module, task_name):
+            # what the head reads cannot change while it trains: computed once per window, not once per epoch
+            train_head_on_features(module, task_name, windows, train_idx, ts.epochs, config.train.batch_size, seed,
+                                   [curve], curve_idx, config.train.accelerator)
+        else:
+            train_only(module, windows, train_idx, ts.epochs, config.train.batch_size, seed, [*callbacks, curve],
+                       curve_idx, config.train.accelerator)
+        scores = score_windows(module, task_name, windows, test_idx, {"span": spans})
         run = {
             "seed": seed, "cycles": k, "model": model, **({"subject": person} if person is not None else {}),
-            "accuracy": res[f"{task_name}/accuracy"], "balanced_accuracy": res[f"{task_name}/balanced_accuracy"],
-            "macro_f1": res[f"{task_name}/macro_f1"], "cross_entropy": res[f"{task_name}/loss"],
+            **{key: scores.get(key) for key in ("accuracy", "balanced_accuracy", "macro_f1", "cross_entropy", "recall")},
             "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
-            "curve": curve.epochs, "confusion": matrices.get(f"{task_name}/confusion"),
-            "by_window_span": metrics_by_group(module, windows, split.test, {"span": spans})["span"],
+            "curve": curve.epochs, "confusion": scores["confusion"], "by_window_span": scores["by"]["span"],
         }
         atomic_write_text(path, json.dumps(run, indent=1) + "\n")
         runs.append(run)
@@ -215,6 +314,72 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
         say(f"[{who}seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
             f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
     return runs
+
+
+def scored_windows(windows: WindowSet, end_positions: np.ndarray, lengths: str) -> np.ndarray:
+    """Window indices that test: every window length of each end (``all``), or only the one a deployed model
+    uses (``deployed``: :meth:`PipelineSettings.deployed_seconds`)."""
+    if lengths == "all":
+        return windows.windows_of(end_positions)
+    copy = windows.pipeline.window_seconds.index(windows.pipeline.deployed_seconds())
+    return np.asarray(end_positions, dtype=np.int64) * windows.n_copies + copy
+
+
+def score_windows(module: MultiTaskModule, name: str, windows: WindowSet, idx: np.ndarray,
+                  groupings: dict[str, np.ndarray] | None = None, batch_size: int = 1024) -> dict[str, Any]:
+    """One prediction pass over windows ``idx`` (all labelled for classification task ``name``): the task's own
+    scalar metrics, the mean cross-entropy (the task's loss), the confusion matrix, recall per class, and per
+    group of each grouping (one value per window) accuracy, balanced accuracy and recall per class present."""
+    task = module.tasks[name]
+    classes = list(task.class_names())
+    k = len(classes)
+    metrics = {m: v for m, v in task.metrics().items()}
+    groups = {g: (np.unique(v), v) for g, v in (groupings or {}).items()}
+    conf = {g: np.zeros((len(vals), k, k), dtype=np.int64) for g, (vals, _) in groups.items()}
+    loss_sum = 0.0
+    module.eval()
+    with torch.no_grad():
+        for i in range(0, idx.size, batch_size):
+            b = windows.batch(idx[i : i + batch_size])
+            out = module(b["x"], [name], b["scale"])[name]
+            target = b["target"][name]
+            for m in metrics.values():
+                m.update(out, target)
+            loss_sum += float(task.loss(out, target).sum())
+            pred, true = out.argmax(dim=-1).numpy(), target.numpy()
+            for g, (vals, per_window) in groups.items():
+                gi = np.searchsorted(vals, per_window[i : i + batch_size])
+                np.add.at(conf[g], (gi, true, pred), 1)
+    values = {m: v.compute() for m, v in metrics.items()}
+    scalars = {m: float(v) for m, v in values.items() if v.numel() == 1}
+    confusion = next((v for v in values.values() if v.numel() == k * k), None)
+    matrix = confusion.numpy() if confusion is not None else sum(c.sum(axis=0) for c in conf.values())
+    summary = class_summary(np.asarray(matrix), classes)
+    return {
+        **scalars, "cross_entropy": loss_sum / max(idx.size, 1),
+        "recall": {c[len("recall/"):]: v for c, v in summary.items() if c.startswith("recall/")},
+        "confusion": np.asarray(matrix).tolist(),
+        "by": {g: {str(v): {"windows": int(conf[g][j].sum()),
+                            **{f"{name}/{key}": val for key, val in class_summary(conf[g][j], classes).items()}}
+                   for j, v in enumerate(vals)} for g, (vals, _) in groups.items()},
+    }
+
+
+#: paired differences the per-user report gives (same person, seed and cycles): Model 1 − 2, Model 2 − 3, and what
+#: starting from a head trained on other people adds
+PAIRED = [("pretrained", "scratch"), ("scratch", "mlp"), ("population_calibrated", "pretrained"),
+          ("population_calibrated", "population")]
+
+
+def _paired(runs, k: int, a: str, b: str) -> dict[str, Any] | None:
+    """Mean ± std of ``a − b`` balanced accuracy over (person, seed) pairs trained on the same cycles."""
+    first = {(r["subject"], r["seed"]): r["balanced_accuracy"] for r in runs if r["cycles"] == k and r["model"] == a}
+    diffs = [first[(r["subject"], r["seed"])] - r["balanced_accuracy"] for r in runs
+             if r["cycles"] == k and r["model"] == b and (r["subject"], r["seed"]) in first]
+    if not diffs:
+        return None
+    mean, std = mean_std(diffs)
+    return {"mean": mean, "std": std, "pairs": len(diffs)}
 
 
 def _per_subject(runs, cycles, models) -> dict[str, Any]:
@@ -232,28 +397,23 @@ def _per_subject(runs, cycles, models) -> dict[str, Any]:
                 worst = min(means, key=means.get)
                 block[m] = {"people": len(means), "balanced_accuracy": {"mean": mean, "std": std},
                             "worst": {"subject": worst, "balanced_accuracy": means[worst]}, "by_subject": means}
-        if {"pretrained", "scratch"} <= set(block):
-            pairs = {(r["subject"], r["seed"]): r["balanced_accuracy"] for r in runs if r["cycles"] == k
-                     and r["model"] == "pretrained"}
-            diffs = [pairs[(r["subject"], r["seed"])] - r["balanced_accuracy"] for r in runs
-                     if r["cycles"] == k and r["model"] == "scratch" and (r["subject"], r["seed"]) in pairs]
-            if diffs:
-                mean, std = mean_std(diffs)
-                block["model1_minus_model2"] = {"mean": mean, "std": std, "pairs": len(diffs)}
+        for a, b in PAIRED:
+            if {a, b} <= set(block):
+                d = _paired(runs, k, a, b)
+                if d:
+                    block.setdefault("paired", {})[f"{a} - {b}"] = d
+                    if (a, b) == ("pretrained", "scratch"):
+                        block["model1_minus_model2"] = d
+        for m in models:
+            if m in block:
+                recalls = [r["recall"] for r in runs if r["cycles"] == k and r["model"] == m and r.get("recall")]
+                people = sorted({r["subject"] for r in runs if r["cycles"] == k and r["model"] == m})
+                if recalls:  # per terrain: each person's mean over seeds, then the mean over people
+                    block[m]["recall"] = {c: float(np.mean([np.mean([r["recall"][c] for r in runs if r["cycles"] == k
+                                                                      and r["model"] == m and r["subject"] == p])
+                                                            for p in people])) for c in recalls[0]}
         out[str(k)] = block
     return out
-
-
-def _span_kind(windows: WindowSet, task: str, end_positions: np.ndarray) -> np.ndarray:
-    """Per test end: ``one terrain`` when its whole (longest) window lies in one class, else ``terrain change``
-    (the window starts in another class or in an unlabelled activity)."""
-    target, valid = windows.targets[task], windows.valid[task]
-    ends = windows.ends[np.asarray(end_positions, dtype=np.int64)]
-    starts = ends - windows.spans.max(axis=1)[windows.end_recording[end_positions]] + 1
-    changes = np.concatenate(([0], np.cumsum((np.diff(target) != 0) | (np.diff(valid.astype(np.int8)) != 0))))
-    unlabelled = np.concatenate(([0], np.cumsum(~valid)))
-    pure = (changes[ends] == changes[starts]) & (unlabelled[ends + 1] == unlabelled[starts])
-    return np.where(pure, "one terrain", "terrain change")
 
 
 def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: list[str] | None = None) -> Path:
@@ -333,20 +493,27 @@ def _markdown(results, models, cycles) -> str:
                 lines.append("")
     for k, block in results.get("per_subject", {}).items():
         people = sorted({p for m in models if m in block for p in block[m]["by_subject"]})
+        classes = results["class_names"]
         lines += [f"## Per-user calibration, {k} gait cycles per class of each person", "",
-                  "Balanced accuracy % per person (mean over seeds), the mean ± std over people and the worst person:", "",
-                  "| model | " + " | ".join(people) + " | mean ± std | worst |", "|---|" + "---|" * (len(people) + 2)]
+                  "Balanced accuracy % per person (mean over seeds), the mean ± std over people, the worst person and"
+                  " the recall per class (mean over people):", "",
+                  "| model | " + " | ".join(people) + " | mean ± std | worst | " + " | ".join(f"recall {c}" for c in classes)
+                  + " |", "|---|" + "---|" * (len(people) + 2 + len(classes))]
         for m in models:
             if m in block:
                 e = block[m]
+                rec = e.get("recall", {})
                 lines.append(f"| {MODEL_TITLES[m]} | " + " | ".join(
                     f"{100 * e['by_subject'][p]:.1f}" if p in e["by_subject"] else "-" for p in people) +
                     f" | {100 * e['balanced_accuracy']['mean']:.1f} ± {100 * e['balanced_accuracy']['std']:.1f} |"
-                    f" {e['worst']['subject']} ({100 * e['worst']['balanced_accuracy']:.1f}) |")
-        if "model1_minus_model2" in block:
-            d = block["model1_minus_model2"]
-            lines += ["", f"Model 1 − Model 2, paired on the same cycles: {100 * d['mean']:+.1f} ± {100 * d['std']:.1f}"
-                      f" points over {d['pairs']} (person, seed) pairs."]
+                    f" {e['worst']['subject']} ({100 * e['worst']['balanced_accuracy']:.1f}) | "
+                    + " | ".join(f"{100 * rec[c]:.1f}" if c in rec else "-" for c in classes) + " |")
+        if block.get("paired"):
+            lines += ["", "Paired on the same cycles (balanced accuracy points, mean ± std over (person, seed) pairs):", ""]
+            for key, d in block["paired"].items():
+                a, b = key.split(" - ")
+                lines.append(f"- {SHORT_TITLES.get(a, a)} − {SHORT_TITLES.get(b, b)}: {100 * d['mean']:+.1f} ±"
+                             f" {100 * d['std']:.1f} ({d['pairs']} pairs)")
         lines.append("")
     own = results["pretrained_from"].startswith("one gait-phase model per seed")
     per_person = results.get("calibration") == "per_subject"

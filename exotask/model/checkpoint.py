@@ -144,6 +144,7 @@ def build_module(meta: dict[str, Any], registry: PluginRegistry | None = None, s
     return MultiTaskModule(
         BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
         optim=TrainSettings.model_validate(meta["config"]["train"]).optim(), description=meta,
+        window_scale={n for n, rec in meta["tasks"].items() if rec.get("window_scale", False)},
     )
 
 

@@ -17,6 +17,7 @@ from torchmetrics import MetricCollection
 
 from ..contracts.task import Task
 from .backbone import Backbone, BackboneSpec
+from .scale import WindowScaleHead
 
 
 class MultiTaskModule(L.LightningModule):
@@ -27,6 +28,8 @@ class MultiTaskModule(L.LightningModule):
         tasks: task instances by name.
         attach: attach block per task name.
         loss_weights: weight per task name (missing = 1).
+        window_scale: task names whose head also reads each window's per-channel minimum and maximum
+            (:class:`~exotask.model.scale.WindowScaleHead`; ``forward`` then needs ``scale``).
         optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float,
             "schedule": "constant"|"cosine"}`` (cosine: decay to 0 over the run's steps).
         description: the self-description stored in every checkpoint under ``"exotask"``.
@@ -34,13 +37,14 @@ class MultiTaskModule(L.LightningModule):
 
     def __init__(self, backbone: BackboneSpec, tasks: Mapping[str, Task], attach: Mapping[str, str],
                  loss_weights: Mapping[str, float] | None = None, optim: Mapping[str, Any] | None = None,
-                 description: Mapping[str, Any] | None = None):
+                 description: Mapping[str, Any] | None = None, window_scale: set[str] | frozenset[str] = frozenset()):
         super().__init__()
         self.backbone = Backbone(backbone)
         self.tasks = dict(tasks)
         self.attach = {n: attach[n] for n in self.tasks}
+        self.window_scale = {n for n in self.tasks if n in window_scale}
         shapes = {n: self.backbone.check_attach(self.attach[n], f"task '{n}'") for n in self.tasks}
-        self.heads = nn.ModuleDict({n: t.build_head(shapes[n]) for n, t in self.tasks.items()})
+        self.heads = nn.ModuleDict({n: self._head(n, t, shapes[n]) for n, t in self.tasks.items()})
         self.loss_weights = {n: float((loss_weights or {}).get(n, 1.0)) for n in self.tasks}
         self.optim = dict(optim or {"optimizer": "adam", "lr": 1e-4, "weight_decay": 0.0})
         self.description = dict(description or {})
@@ -52,13 +56,20 @@ class MultiTaskModule(L.LightningModule):
             n: MetricCollection(dict(t.metrics()), prefix=f"{stage}/{n}/") for n, t in self.tasks.items()
         })
 
-    def add_task(self, name: str, task: Task, attach: str, loss_weight: float = 1.0) -> None:
+    def _head(self, name: str, task: Task, shape: tuple[int, int]) -> nn.Module:
+        if name in self.window_scale:
+            return WindowScaleHead(task.build_head, shape, 2 * self.backbone.spec.in_channels)
+        return task.build_head(shape)
+
+    def add_task(self, name: str, task: Task, attach: str, loss_weight: float = 1.0, window_scale: bool = False) -> None:
         """Attach a new head (used by transfer); its metrics are created alongside."""
         shape = self.backbone.check_attach(attach, f"task '{name}'")
         self.tasks[name] = task
         self.attach[name] = attach
         self.loss_weights[name] = float(loss_weight)
-        self.heads[name] = task.build_head(shape)
+        if window_scale:
+            self.window_scale.add(name)
+        self.heads[name] = self._head(name, task, shape)
         for stage, md in (("val", self.val_metrics), ("test", self.test_metrics)):
             md[name] = MetricCollection(dict(task.metrics()), prefix=f"{stage}/{name}/")
 
@@ -66,19 +77,31 @@ class MultiTaskModule(L.LightningModule):
         """Drop a task's head and metrics (``transfer --replace``)."""
         for d in (self.tasks, self.attach, self.loss_weights):
             d.pop(name)
+        self.window_scale.discard(name)
         del self.heads[name]
         del self.val_metrics[name]
         del self.test_metrics[name]
 
-    def forward(self, x: torch.Tensor, tasks: list[str] | None = None) -> dict[str, torch.Tensor]:
+    def forward(self, x: torch.Tensor, tasks: list[str] | None = None,
+                scale: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Raw head outputs of ``tasks`` (default: all) for windows ``x`` ``(B, C, length)``; ``scale``
+        ``(B, 2C)`` (:func:`exotask.data.pipeline.build_inputs`) is needed by heads with ``window_scale``."""
         names = list(self.tasks) if tasks is None else tasks
         feats = self.backbone(x, {self.attach[n] for n in names})
-        return {n: self.heads[n](feats[self.attach[n]]) for n in names}
+        out = {}
+        for n in names:
+            if n in self.window_scale:
+                if scale is None:
+                    raise ValueError(f"task '{n}' reads the window scale (window_scale); pass scale=")
+                out[n] = self.heads[n](feats[self.attach[n]], scale)
+            else:
+                out[n] = self.heads[n](feats[self.attach[n]])
+        return out
 
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
         """Masked, weighted sum of the losses of the tasks the batch has targets for."""
         names = [n for n in self.tasks if n in batch["target"]]
-        outputs = self(batch["x"], names)
+        outputs = self(batch["x"], names, batch.get("scale"))
         total = batch["x"].new_zeros(())
         size = batch["x"].shape[0]
         for name in names:
@@ -137,19 +160,25 @@ class MultiTaskModule(L.LightningModule):
         self._log_scalars("test")
 
     def configure_optimizers(self):
-        params = [p for p in self.parameters() if p.requires_grad]
-        kind, lr, wd = self.optim["optimizer"], self.optim["lr"], self.optim.get("weight_decay", 0.0)
-        if kind == "adam":
-            optimizer = torch.optim.Adam(params, lr=lr, weight_decay=wd)
-        elif kind == "adamw":
-            optimizer = torch.optim.AdamW(params, lr=lr, weight_decay=wd)
-        else:
-            optimizer = torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
-        if self.optim.get("schedule", "constant") == "constant":
-            return optimizer
-        steps = max(int(self.trainer.estimated_stepping_batches), 1)
-        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=steps)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+        return make_optimizers(self, self.optim)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["exotask"] = self.description
+
+
+def make_optimizers(module: L.LightningModule, optim: Mapping[str, Any]):
+    """What ``configure_optimizers`` returns for the trainable parameters of ``module`` under the settings
+    ``optim`` (see :class:`MultiTaskModule`); the cosine schedule spans the trainer's steps."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    kind, lr, wd = optim["optimizer"], optim["lr"], optim.get("weight_decay", 0.0)
+    if kind == "adam":
+        optimizer = torch.optim.Adam(params, lr=lr, weight_decay=wd)
+    elif kind == "adamw":
+        optimizer = torch.optim.AdamW(params, lr=lr, weight_decay=wd)
+    else:
+        optimizer = torch.optim.SGD(params, lr=lr, weight_decay=wd, momentum=0.9)
+    if optim.get("schedule", "constant") == "constant":
+        return optimizer
+    steps = max(int(module.trainer.estimated_stepping_batches), 1)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=steps)
+    return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

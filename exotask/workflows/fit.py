@@ -50,7 +50,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     meta = describe(config, {n: r.record() for n, r in resolved.items()}, data_desc, spec.record())
     module = MultiTaskModule(config.backbone, tasks, {n: r.attach for n, r in resolved.items()},
                              {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
-                             description=meta)
+                             description=meta, window_scale={n for n, r in resolved.items() if r.window_scale})
     dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers)
     with quiet_lightning(), run.writing() as tmp:
         monitor = "val/loss" if split.val.size else None

@@ -1,7 +1,7 @@
 """``exotask predict``: a trained model on any recordings (no labels or foot contact needed), one CSV per
 recording with every task's decoded output at every sample, the labels beside where the recording has them.
 
-Windows are built by the training pipeline itself (:func:`exotask.data.pipeline.build_windows`), one causal
+Windows are built by the training pipeline itself (:func:`exotask.data.pipeline.build_inputs`), one causal
 window of the deployed length (the middle of ``window_seconds``) ending at every sample, and outputs are decoded
 by each task's :meth:`~exotask.contracts.task.Task.export_decode`, the function the exported graph runs, so
 ``exotask predict``, the ONNX file and :class:`exotask.stream.StreamPredictor` agree.
@@ -20,7 +20,7 @@ import torch
 
 from ..contracts.reader import open_data
 from ..contracts.task import Task
-from ..data.pipeline import build_windows
+from ..data.pipeline import build_inputs
 from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
 from ..model.checkpoint import LoadedModel, load_model
@@ -80,8 +80,8 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
     with torch.no_grad():
         for i in range(0, ends.size, batch_size):
             e = ends[i : i + batch_size]
-            x = torch.from_numpy(build_windows(signal, e, np.full(e.size, span), pipeline))
-            raw = module(x, list(tasks))
+            x, scale = build_inputs(signal, e, np.full(e.size, span), pipeline)
+            raw = module(torch.from_numpy(x), list(tasks), torch.from_numpy(scale))
             for t in tasks:
                 parts[t].append(module.tasks[t].export_decode(raw[t]).numpy())
     has = np.zeros(rec.n_samples, dtype=bool)
@@ -102,10 +102,11 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
 
 def _trailing(module, task: str, signal, span, pipeline) -> tuple[int, ...]:
     """The trailing shape of a task's decoded output (for recordings too short for any window)."""
-    x = torch.from_numpy(build_windows(np.zeros((span, signal.shape[1]), np.float32), np.array([span - 1]),
-                                       np.array([span]), pipeline))
+    x, scale = build_inputs(np.zeros((span, signal.shape[1]), np.float32), np.array([span - 1]), np.array([span]),
+                            pipeline)
     with torch.no_grad():
-        return tuple(module.tasks[task].export_decode(module(x, [task])[task]).shape[1:])
+        raw = module(torch.from_numpy(x), [task], torch.from_numpy(scale))[task]
+        return tuple(module.tasks[task].export_decode(raw).shape[1:])
 
 
 def true_columns(loaded: LoadedModel, rec: Recording, tasks: Sequence[str]) -> dict[str, np.ndarray]:

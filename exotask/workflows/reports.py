@@ -32,7 +32,7 @@ def test_results(module: MultiTaskModule, logged: Mapping[str, Any]) -> tuple[di
     return scalar_metrics(logged), matrix_metrics(module.epoch_values("test"))
 
 
-def _class_summary(confusion: np.ndarray, class_names: Sequence[str]) -> dict[str, float]:
+def class_summary(confusion: np.ndarray, class_names: Sequence[str]) -> dict[str, float]:
     """Accuracy, balanced accuracy (mean recall over the classes present) and per-class recall, from counts.
     On a group holding one class these are all that class's recall; macro averages over absent classes (which
     torchmetrics' class-averaged metrics include) would mean nothing there."""
@@ -69,7 +69,7 @@ def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions:
     with torch.no_grad():
         for i in range(0, idx.size, batch_size):
             b = windows.batch(idx[i : i + batch_size])
-            outputs = module(b["x"], list(windows.tasks))
+            outputs = module(b["x"], list(windows.tasks), b["scale"])
             for name, groups in metrics.items():
                 g = per_window[name][i : i + batch_size]
                 for value, by_task in groups.items():
@@ -90,7 +90,7 @@ def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions:
                 if not any(m.update_called for m in ms.values()):
                     continue
                 if names[n] is not None:
-                    summary = _class_summary(ms["confusion"].compute().numpy(), names[n])
+                    summary = class_summary(ms["confusion"].compute().numpy(), names[n])
                     row.update({f"{n}/{k}": v for k, v in summary.items()})
                     continue
                 for k, m in ms.items():

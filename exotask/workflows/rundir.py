@@ -74,7 +74,7 @@ def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Sp
     batch = windows.batch(pos * windows.n_copies + copy)
     module.eval()
     with torch.no_grad():
-        outputs = module(batch["x"], list(tasks))
+        outputs = module(batch["x"], list(tasks), batch["scale"])
     t = (windows.ends[pos] - windows.offsets[rec_i]) / rec.rate
     note = {"random": " (random split: neighbouring windows were trained on)",
             "few-shot": " (few-shot split: training windows included)"}.get(split.kind, "")

@@ -20,19 +20,20 @@ class ResolvedTask:
     task: Task
     attach: str
     loss_weight: float
+    window_scale: bool
     distribution: str
     version: str
     target: str
 
     def record(self) -> dict[str, Any]:
         """What a checkpoint stores of the task (``exotask.tasks`` entry in its description)."""
-        return {"attach": self.attach, "loss_weight": float(self.loss_weight),
+        return {"attach": self.attach, "loss_weight": float(self.loss_weight), "window_scale": self.window_scale,
                 "options": self.task.options.model_dump(mode="json"), "distribution": self.distribution,
                 "version": self.version, "class": self.target}
 
     def settings(self) -> TaskSettings:
         """The resolved settings, as a run's saved config lists them."""
-        return TaskSettings(attach=self.attach, loss_weight=self.loss_weight,
+        return TaskSettings(attach=self.attach, loss_weight=self.loss_weight, window_scale=self.window_scale,
                             options=self.task.options.model_dump(mode="json"))
 
 
@@ -42,8 +43,8 @@ def resolve_task(config: ExotaskConfig, name: str, registry: PluginRegistry) -> 
     entry = registry.get(name)
     ts = config.tasks.get(name) or TaskSettings()
     task = registry.build(name, ts.options, config.source, prefix=f"tasks.{name}.options.")
-    return ResolvedTask(name, task, ts.attach or entry.cls.attach, ts.loss_weight, entry.distribution, entry.version,
-                        entry.target)
+    return ResolvedTask(name, task, ts.attach or entry.cls.attach, ts.loss_weight, ts.window_scale, entry.distribution,
+                        entry.version, entry.target)
 
 
 def resolve_tasks(config: ExotaskConfig, names: Sequence[str], registry: PluginRegistry) -> dict[str, ResolvedTask]:

@@ -15,7 +15,7 @@ import lightning as L
 from lightning.pytorch.callbacks import Callback
 from torch import nn
 
-from ..config import DataSettings, ExotaskConfig, TaskSettings
+from ..config import DataSettings, ExotaskConfig, TaskSettings, head_optim
 from ..contracts.registry import discover_tasks
 from ..data.loaders import batch_loader
 from ..data.specs import FewShotSplit
@@ -76,15 +76,23 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
     return keep_eval
 
 
-def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
-                   seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
-                   curve_idx=None, accelerator: str = "cpu") -> tuple[dict[str, float], dict[str, list]]:
-    """Train ``module`` on ``train_idx`` windows (optionally scoring ``curve_idx`` after every epoch as
-    validation), then test on ``test_idx``; returns the scalar test metrics and the matrices."""
+def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
+               callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
+               progress: bool = False, say: Say = lambda m: None) -> L.Trainer:
+    """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation."""
     L.seed_everything(seed, workers=True, verbose=False)
     trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks))
     val = batch_loader(windows, curve_idx, batch_size, False, seed) if curve_idx is not None else None
     trainer.fit(module, train_dataloaders=batch_loader(windows, train_idx, batch_size, True, seed), val_dataloaders=val)
+    return trainer
+
+
+def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
+                   seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
+                   curve_idx=None, accelerator: str = "cpu") -> tuple[dict[str, float], dict[str, list]]:
+    """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices."""
+    trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
+                         root, progress, say)
     logged = trainer.test(module, batch_loader(windows, test_idx, batch_size, False, seed), verbose=False)[0]
     return test_results(module, logged)
 
@@ -101,10 +109,21 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     loaded = load_model(ckpt)
     module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
     registry = discover_tasks()
+    head_state = None
+    if ts.calibrate:  # the checkpoint's head, with its own settings, is where training starts
+        if task_name not in module.tasks:
+            raise CheckpointError(f"{ckpt} has no task '{task_name}' to calibrate (it has: {', '.join(module.tasks) or 'none'});"
+                                  " train one first, e.g. with `exotask transfer` on other people's recordings")
+        rec = meta["tasks"][task_name]
+        head_state = {k: v.detach().clone() for k, v in module.heads[task_name].state_dict().items()}
+        user = user.model_copy(update={"tasks": {**user.tasks, task_name: TaskSettings(
+            attach=rec["attach"], loss_weight=rec["loss_weight"], options=rec["options"],
+            window_scale=rec.get("window_scale", False))}})
     new = resolve_task(user, task_name, registry)
     if task_name in module.tasks:
-        if not replace:
-            raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again")
+        if not (replace or ts.calibrate):
+            raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again"
+                                  " (or --calibrate to train its head further)")
         module.remove_task(task_name)
         meta["tasks"].pop(task_name)
     module.backbone.check_attach(new.attach, f"task '{task_name}'")
@@ -124,7 +143,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     windows = WindowSet(recordings, {task_name: new.task}, pipeline)
     report_labels(windows, say)
     spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
-                           user.seed, ts.keep_overlap, ts.contact)
+                           user.seed, ts.keep_overlap, ts.contact, ts.train_windows)
     split, excluded = spec.make(windows, task_name)
     protocol = spec.describe(new.task.class_names() is not None)
     say(f"Few-shot split: {protocol}: {split.train.size} training / {split.test.size} test window"
@@ -139,15 +158,20 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     if not ts.bn_fixed and frozen and old:
         say("Warning: BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
     keep_eval = freeze(module, frozen, ts.bn_fixed, old)
-    module.add_task(task_name, new.task, new.attach, new.loss_weight)
-    module.optim = user.train.optim()
+    module.add_task(task_name, new.task, new.attach, new.loss_weight, new.window_scale)
+    if head_state is not None:
+        module.heads[task_name].load_state_dict(head_state)
+        say(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
+    module.optim = head_optim(user.train, user.transfer)
     meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
     meta.setdefault("history", []).append({
         "transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.bn_fixed,
-        "epochs": ts.epochs, "train": user.train.model_dump(mode="json"),
+        "epochs": ts.epochs, "train": user.train.model_dump(mode="json"), "optim": dict(module.optim),
+        "calibrated": ts.calibrate,
     })
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
-    served = {n: TaskSettings(attach=r["attach"], loss_weight=r["loss_weight"], options=r["options"])
+    served = {n: TaskSettings(attach=r["attach"], loss_weight=r["loss_weight"], options=r["options"],
+                              window_scale=r.get("window_scale", False))
               for n, r in meta["tasks"].items()}
     meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}
     module.description = meta
