@@ -27,25 +27,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit  # noqa: E402
 
-from exotask.config import head_optim, load_config  # noqa: E402
+from exotask.config import load_config  # noqa: E402
 from exotask.contracts.registry import discover_tasks  # noqa: E402
 from exotask.data.fewshot import balanced_ends  # noqa: E402
 from exotask.data.windowset import WindowSet  # noqa: E402
-from exotask.experiments.data_efficiency import _fold_dir, calibration_folds, score_windows, scored_windows  # noqa: E402
+from exotask.experiments.data_efficiency import (  # noqa: E402
+    _build, _fold_dir, calibration_folds, score_windows, scored_windows)
 from exotask.experiments.frozen import train_head_on_features  # noqa: E402
-from exotask.model.checkpoint import load_model  # noqa: E402
 from exotask.workflows.recordings import load_recordings  # noqa: E402
 from exotask.workflows.tasks import resolve_task  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
-from exotask.workflows.transfer import freeze  # noqa: E402
-
-
-def head_on(ckpt: Path, cfg, resolved):
-    module = load_model(ckpt).module.train()
-    freeze(module, list(module.backbone.names), True, list(module.tasks))
-    module.add_task("terrain", resolved.task, resolved.attach, window_scale=resolved.window_scale)
-    module.optim = head_optim(cfg.train, cfg.transfer)
-    return module
 
 
 def split_recordings(recs, classes):
@@ -70,7 +61,7 @@ def train_and_score(ckpt, cfg, resolved, train_recs, test_recs, stride: int, epo
     tasks = {"terrain": resolved.task}
     train = WindowSet(train_recs, tasks, cfg.pipeline.model_copy(update={"stride": stride}))
     test = WindowSet(test_recs, tasks, cfg.pipeline.model_copy(update={"stride": 1}))
-    module = head_on(ckpt, cfg, resolved)
+    module, _ = _build("pretrained", cfg, ckpt, "terrain", resolved.task, resolved.attach, cfg.backbone)  # Model 1
     labelled = balanced_ends(train, "terrain", seed)
     train_head_on_features(module, "terrain", train, train.windows_of(labelled), epochs, cfg.train.batch_size, seed)
     ends = np.flatnonzero(test.valid["terrain"][test.ends])

@@ -42,6 +42,12 @@ class TaskSettings(_Strict):
     window_scale: bool = Field(default=False, description="also hand the head each window's per-channel minimum and"
                                " maximum before min–max scaling (the offset and range the scaling removes)")
 
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> "TaskSettings":
+        """The settings a checkpoint's task record (``exotask.tasks.<name>``) was trained with."""
+        return cls(attach=record["attach"], loss_weight=record["loss_weight"], options=record["options"],
+                   window_scale=record.get("window_scale", False))
+
 
 class SplitSettings(_Strict):
     kind: Literal["random", "recording", "subject"] = Field(

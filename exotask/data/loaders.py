@@ -26,13 +26,18 @@ class WindowBatches(Dataset):
         return self.windows.batch(self.indices[np.asarray(positions, dtype=np.int64)])
 
 
-def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
-                 num_workers: int = 0) -> DataLoader:
-    """A DataLoader that asks the window set for whole batches (vectorised window building)."""
-    ds = WindowBatches(windows, indices)
+def batches_of(ds: Dataset, batch_size: int, shuffle: bool, seed: int, num_workers: int = 0) -> DataLoader:
+    """A DataLoader over a dataset indexed by a list of positions (one item = one whole batch), in seeded
+    random or sequential order."""
     base = RandomSampler(ds, generator=torch.Generator().manual_seed(seed)) if shuffle else SequentialSampler(ds)
     return DataLoader(ds, sampler=BatchSampler(base, batch_size, drop_last=False), batch_size=None,
                       num_workers=num_workers, persistent_workers=num_workers > 0)
+
+
+def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
+                 num_workers: int = 0) -> DataLoader:
+    """A DataLoader that asks the window set for whole batches (vectorised window building)."""
+    return batches_of(WindowBatches(windows, indices), batch_size, shuffle, seed, num_workers)
 
 
 class WindowDataModule(L.LightningDataModule):

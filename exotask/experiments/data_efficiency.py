@@ -32,7 +32,7 @@ from ..contracts.registry import discover_tasks
 from ..data.specs import FewShotSplit
 from ..data.fewshot import balanced_ends, one_class_windows
 from ..data.windowset import WindowSet
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..fileio import atomic_path, atomic_write_text
 from ..model.backbone import TABLE1, BackboneSpec
 from ..model.checkpoint import load_model
@@ -155,18 +155,16 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         heads: dict[str, dict] = {}
         for person, windows in groups:
             ckpt, population = pretrained, None
-            if needs_pretrain and person is not None:  # one backbone per fold of people, from everyone else
-                fold = next(f for f in folds if person in f)
-                key = "+".join(fold)
+            fold = next((f for f in folds if person in f), None)  # per_subject: the person's fold of people
+            key = "+".join(fold or [])
+            if needs_pretrain and fold is not None:  # one backbone per fold of people, from everyone else
                 if key not in backbones:
                     backbones[key] = _pretrain(config, exp.seeds[0], pretrain_dir / _fold_dir(fold), quiet,
                                                exclude=fold)
                     bar.advance(job)
                     say(f"[{key}] gait-phase backbone without {', '.join(fold)}: {backbones[key]}")
                 ckpt = backbones[key]
-            if person is not None and set(POPULATION) & set(exp.models):
-                fold = next(f for f in folds if person in f)
-                key = "+".join(fold)
+            if fold is not None and set(POPULATION) & set(exp.models):
                 if key not in heads:
                     heads[key] = _population_head(config, recordings, fold, ckpt, task_name, task, attach, backbone,
                                                   out / "population" / f"{_fold_dir(fold)}.pt")
@@ -230,17 +228,16 @@ def _population_head(config: ExotaskConfig, recordings, fold: list[str], ckpt: P
 def _person_windows(config: ExotaskConfig, recordings, person: str, task_name: str, task) -> WindowSet:
     """One person's windows; a person without labels of every class cannot be calibrated (one line naming them)."""
     mine = [r for r in recordings if r.subject == person]
-    names = list(task.class_names())
-    have = set()
-    for r in mine:
-        if set(task.requires) <= r.provides():
-            lab = task.labels(r)
-            have |= set(np.unique(np.asarray(lab.target)[np.asarray(lab.valid, dtype=bool)]).tolist())
-    lacking = [n for i, n in enumerate(names) if i not in have]
+    try:
+        windows = WindowSet(mine, {task_name: task}, config.pipeline)
+        have = set(np.unique(windows.targets[task_name][windows.valid[task_name]]).tolist())
+    except DataError:  # no labelled sample of the task at all
+        windows, have = None, set()
+    lacking = [n for i, n in enumerate(task.class_names()) if i not in have]
     if lacking:
         raise ConfigError(f"{config.source}: experiment.calibration_subjects: subject {person} has no samples of"
                           f" {', '.join(lacking)} in the data ({len(mine)} recordings); every class is calibrated")
-    return WindowSet(mine, {task_name: task}, config.pipeline)
+    return windows
 
 
 def calibration_folds(people: list[str], n_folds: int | None) -> list[list[str]]:
@@ -336,6 +333,7 @@ def score_windows(module: MultiTaskModule, name: str, windows: WindowSet, idx: n
     metrics = {m: v for m, v in task.metrics().items()}
     groups = {g: (np.unique(v), v) for g, v in (groupings or {}).items()}
     conf = {g: np.zeros((len(vals), k, k), dtype=np.int64) for g, (vals, _) in groups.items()}
+    matrix = np.zeros((k, k), dtype=np.int64)
     loss_sum = 0.0
     module.eval()
     with torch.no_grad():
@@ -347,18 +345,16 @@ def score_windows(module: MultiTaskModule, name: str, windows: WindowSet, idx: n
                 m.update(out, target)
             loss_sum += float(task.loss(out, target).sum())
             pred, true = out.argmax(dim=-1).numpy(), target.numpy()
+            np.add.at(matrix, (true, pred), 1)
             for g, (vals, per_window) in groups.items():
                 gi = np.searchsorted(vals, per_window[i : i + batch_size])
                 np.add.at(conf[g], (gi, true, pred), 1)
-    values = {m: v.compute() for m, v in metrics.items()}
-    scalars = {m: float(v) for m, v in values.items() if v.numel() == 1}
-    confusion = next((v for v in values.values() if v.numel() == k * k), None)
-    matrix = confusion.numpy() if confusion is not None else sum(c.sum(axis=0) for c in conf.values())
-    summary = class_summary(np.asarray(matrix), classes)
+    scalars = {m: float(v) for m, v in ((m, v.compute()) for m, v in metrics.items()) if v.numel() == 1}
+    summary = class_summary(matrix, classes)
     return {
         **scalars, "cross_entropy": loss_sum / max(idx.size, 1),
         "recall": {c[len("recall/"):]: v for c, v in summary.items() if c.startswith("recall/")},
-        "confusion": np.asarray(matrix).tolist(),
+        "confusion": matrix.tolist(),
         "by": {g: {str(v): {"windows": int(conf[g][j].sum()),
                             **{f"{name}/{key}": val for key, val in class_summary(conf[g][j], classes).items()}}
                    for j, v in enumerate(vals)} for g, (vals, _) in groups.items()},

@@ -14,17 +14,19 @@ import lightning as L
 import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback
-from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
+from torch.utils.data import Dataset
 from torchmetrics import MetricCollection
 
+from ..data.loaders import batches_of  # the batches batch_loader draws, in the same order
 from ..data.windowset import WindowSet
 from ..model.module import MultiTaskModule, make_optimizers
 from ..workflows.trainer import make_trainer
 
 
 def frozen_for(module: MultiTaskModule, name: str) -> bool:
-    """True when the features task ``name`` reads cannot change while its head trains: every block up to its
-    attach point is frozen and in eval mode for good (``KeepFrozenInEval``; ``bn_fixed``)."""
+    """True when no weight of the blocks task ``name`` reads can train (every block up to its attach point is
+    frozen). Its features are then fixed only if those blocks also stay in eval mode (``KeepFrozenInEval`` with
+    ``bn_fixed``): the caller's part."""
     blocks = module.backbone.depends_on(module.attach[name])
     return all(not any(p.requires_grad for p in module.backbone.blocks[module.backbone.names.index(b)].parameters())
                for b in blocks)
@@ -42,12 +44,6 @@ class _Features(Dataset):
     def __getitem__(self, positions):
         idx = torch.as_tensor(np.asarray(positions, dtype=np.int64))
         return self.features[idx], self.scale[idx], self.target[idx]
-
-
-def _loader(ds: _Features, batch_size: int, shuffle: bool, seed: int) -> DataLoader:
-    # the sampler of exotask.data.loaders.batch_loader: the same batches, in the same order
-    base = RandomSampler(ds, generator=torch.Generator().manual_seed(seed)) if shuffle else SequentialSampler(ds)
-    return DataLoader(ds, sampler=BatchSampler(base, batch_size, drop_last=False), batch_size=None)
 
 
 def attached_features(module: MultiTaskModule, name: str, windows: WindowSet, idx: np.ndarray,
@@ -117,5 +113,5 @@ def train_head_on_features(module: MultiTaskModule, name: str, windows: WindowSe
     trainer, _ = make_trainer(None, epochs, accelerator, False, lambda m: None, None, "last",
                               extra_callbacks=list(callbacks))
     head = _HeadOnFeatures(module, name)
-    trainer.fit(head, train_dataloaders=_loader(train, batch_size, True, seed),
-                val_dataloaders=_loader(val, batch_size, False, seed) if val is not None else None)
+    trainer.fit(head, train_dataloaders=batches_of(train, batch_size, True, seed),
+                val_dataloaders=batches_of(val, batch_size, False, seed) if val is not None else None)

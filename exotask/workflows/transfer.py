@@ -116,9 +116,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
                                   " train one first, e.g. with `exotask transfer` on other people's recordings")
         rec = meta["tasks"][task_name]
         head_state = {k: v.detach().clone() for k, v in module.heads[task_name].state_dict().items()}
-        user = user.model_copy(update={"tasks": {**user.tasks, task_name: TaskSettings(
-            attach=rec["attach"], loss_weight=rec["loss_weight"], options=rec["options"],
-            window_scale=rec.get("window_scale", False))}})
+        user = user.model_copy(update={"tasks": {**user.tasks, task_name: TaskSettings.of_record(rec)}})
     new = resolve_task(user, task_name, registry)
     if task_name in module.tasks:
         if not (replace or ts.calibrate):
@@ -170,9 +168,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         "calibrated": ts.calibrate,
     })
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
-    served = {n: TaskSettings(attach=r["attach"], loss_weight=r["loss_weight"], options=r["options"],
-                              window_scale=r.get("window_scale", False))
-              for n, r in meta["tasks"].items()}
+    served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}
     meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}
     module.description = meta
     saved = user.model_copy(update={"tasks": served})
