@@ -18,6 +18,9 @@ _HOME = {
     "mlp_head": "exotask.contracts.task",
     "contract_violations": "exotask.contracts.task",
     "NoOptions": "exotask.contracts.options",
+    # the loss-weighting contract
+    "LossWeighting": "exotask.contracts.weighting",
+    "weighting_violations": "exotask.contracts.weighting",
     # the dataset-reader contract
     "DatasetReader": "exotask.contracts.reader",
     "reader_violations": "exotask.contracts.reader",
@@ -47,6 +50,7 @@ _HOME = {
     "FootEventSettings": "exotask.gait.foot_imu",
     # metrics
     "CircularRMSE": "exotask.model.metrics",
+    "BalancedAccuracy": "exotask.model.metrics",
     "circular_rmse": "exotask.model.metrics",
     "circular_difference": "exotask.model.metrics",
     # errors a plugin raises
@@ -78,10 +82,11 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .contracts.options import NoOptions
     from .contracts.reader import DatasetReader, reader_violations
     from .contracts.task import Task, TaskLabels, contract_violations, mlp_head
+    from .contracts.weighting import LossWeighting, weighting_violations
     from .errors import ConfigError, DataError, ExotaskError, PluginError
     from .gait.contact import ContactSettings, GaitCycles, phase_labels, recording_contact, recording_cycles
     from .gait.foot_imu import FootEventSettings
-    from .model.metrics import CircularRMSE, circular_difference, circular_rmse
+    from .model.metrics import BalancedAccuracy, CircularRMSE, circular_difference, circular_rmse
     from .recordings.cache import cached
     from .recordings.csvformat import read_folder as read_csv_folder
     from .recordings.faults import FaultSettings, apply_faults, find_faults

@@ -132,8 +132,9 @@ def _progress() -> bool:
 
 @app.command("tasks")
 def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-readable JSON")) -> None:
-    """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones."""
-    from .contracts.registry import discover_tasks
+    """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones; then the loss
+    weightings of `exotask.weightings`."""
+    from .contracts.registry import discover_tasks, discover_weightings
 
     reg = discover_tasks()
     rows = []
@@ -163,6 +164,13 @@ def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-
     for r in rows:
         if r["status"] == "ok":
             _say(f"  {r['name']}: {r['description']} (needs: {', '.join(r['requires']) or 'imu only'})")
+    weightings = discover_weightings()
+    _say("Loss weightings (train.weighting, entry-point group exotask.weightings):")
+    for name in weightings.names():
+        e = weightings.entries[name]
+        _say(f"  {name}: {e.cls.description} ({e.distribution} {e.version})")
+    for e in weightings.broken:
+        _say(f"  {e.name}: broken: {e.error} ({e.distribution} {e.version})")
 
 
 @data_app.command("synth")

@@ -58,15 +58,44 @@ class SplitSettings(_Strict):
     folds: int | None = Field(default=None, ge=2, description="recording/subject splits: partition the groups into"
                               " this many folds and test on fold `fold` (leave-groups-out cross-validation)")
     fold: int = Field(default=0, ge=0)
+    test_subjects: list[str] | None = Field(default=None, description="subject split: exactly these people test"
+                                            " (instead of test_fraction), so fits of different tasks share them")
+    val_subjects: list[str] | None = Field(default=None, description="with test_subjects: these people validate")
+
+    @model_validator(mode="after")
+    def _named_subjects(self):
+        if (self.test_subjects is not None or self.val_subjects is not None) and self.kind != "subject":
+            raise ValueError(f"test_subjects/val_subjects need kind: subject (got kind: {self.kind})")
+        if self.val_subjects is not None and self.test_subjects is None:
+            raise ValueError("val_subjects needs test_subjects")
+        if self.test_subjects is not None and self.folds is not None:
+            raise ValueError("give either folds or test_subjects, not both")
+        return self
 
     def spec(self, seed: int) -> RandomSplit | GroupSplit:
         """The typed split this setting asks for (what checkpoints and metrics record)."""
         common = dict(seed=seed, test_fraction=self.test_fraction, val_fraction=self.val_fraction)
         if self.kind == "random":
             return RandomSplit(**common)
+        if self.test_subjects is not None:
+            return GroupSplit(kind=self.kind, test_subjects=self.test_subjects, val_subjects=self.val_subjects, **common)
         if self.folds is None:
             return GroupSplit(kind=self.kind, **common)
         return GroupSplit(kind=self.kind, folds=self.folds, fold=self.fold, **common)
+
+
+class WeightingSettings(_Strict):
+    """How the tasks' losses of a joint fit are combined: a strategy of the entry-point group
+    ``exotask.weightings`` (``exotask tasks`` lists them) and its options. ``train.weighting: dwa`` is short for
+    ``{name: dwa}``."""
+
+    name: str = Field(default="sum", description="sum, fixed, uncertainty, dwa, or a third party's strategy")
+    options: dict[str, Any] = Field(default_factory=dict, description="the strategy's own options")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_name(cls, value: Any) -> Any:
+        return {"name": value} if isinstance(value, str) else value
 
 
 class TrainSettings(_Strict):
@@ -80,6 +109,10 @@ class TrainSettings(_Strict):
     checkpoint: Literal["best", "last"] = Field(default="best", description="keep the best-val-loss or the last epoch")
     accelerator: str = Field(default="cpu", description="Lightning accelerator: cpu, gpu, auto")
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
+    weighting: WeightingSettings = Field(default_factory=WeightingSettings,
+                                         description="how the tasks' losses are combined in joint training")
+    balance: str | None = Field(default=None, description="a classification task whose classes training windows are"
+                                " drawn balanced over (each class as often, with replacement); null = uniform")
 
     def optim(self) -> dict:
         """What the module's ``configure_optimizers`` needs."""
@@ -141,6 +174,9 @@ class ExperimentSettings(_Strict):
     cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
     pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
     pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
+    pretrain_data_options: dict[str, Any] = Field(
+        default_factory=dict, description="reader options merged over data.options for the backbone's pretraining"
+        " only (e.g. {side: both}: both legs of the other people train the backbone, the heads still read data.options)")
     curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
     test_lengths: Literal["all", "deployed"] = Field(
         default="all", description="test windows: every window length of each test end (all), or only the one a"

@@ -96,7 +96,8 @@ def test_the_core_names_no_plugin():
 
 def test_api_names_resolve_and_data_tools_need_no_torch():
     code = ("import sys, exotask.api as a; [getattr(a, n) for n in a.__all__ if n not in ('Task', 'TaskLabels', "
-            "'mlp_head', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference')];"
+            "'mlp_head', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference', 'BalancedAccuracy',"
+            " 'LossWeighting', 'weighting_violations')];"
             " import exotask.workflows.inspect, exotask.config, exotask_plugins.datasets.hugadb, exotask_plugins.datasets.csv;"
             " assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)

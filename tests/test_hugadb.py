@@ -141,6 +141,25 @@ def test_listed_corrupted_gyro_is_excluded(tmp_path):
     assert "rf gyroscope listed as corrupted" in reader_r.excluded["HuGaDB_v1_walking_03_01"]
 
 
+def test_foot_optional_keeps_thigh_only_recordings_for_thigh_tasks(tmp_path):
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_03_00.txt", rows_with())                      # foot listed
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_03_01.txt", rows_with(gyro_lf_x=np.full(300, 17)))  # foot dead
+    write_hugadb(tmp_path / "HuGaDB_v1_walking_03_02.txt", rows_with())                      # thigh listed
+    (tmp_path / "corrupted_gyro.csv").write_text(
+        "file,right_foot,left_foot,right_shin,left_shin,right_thigh,left_thigh\r\n"
+        "HuGaDB_v1_walking_03_00.txt,OK,Corrupted,OK,OK,OK,OK\r\n"
+        "HuGaDB_v1_walking_03_02.txt,OK,OK,OK,OK,OK,Corrupted\r\n")
+    with pytest.raises(DataError, match="all 3 were excluded"):  # the default: gait events need the foot
+        open_data(tmp_path, "hugadb")
+    recs, reader = open_data(tmp_path, "hugadb", {"foot_required": False})
+    by_id = {r.recording_id: r for r in recs}
+    assert sorted(by_id) == ["HuGaDB_v1_walking_03_00", "HuGaDB_v1_walking_03_01"]
+    assert all(r.foot_imu is None and "contact" not in r.provides() and "label:activity" in r.provides() for r in recs)
+    assert "lf gyroscope listed as corrupted" in by_id["HuGaDB_v1_walking_03_00"].notes[0]
+    assert "foot gyro_x is dead" in by_id["HuGaDB_v1_walking_03_01"].notes[0]
+    assert "lt gyroscope listed as corrupted" in reader.excluded["HuGaDB_v1_walking_03_02"]  # the input still counts
+
+
 def test_clipped_and_flat_channels_are_found_from_the_signal(tmp_path):
     gyro = np.random.default_rng(1).integers(-3000, 3000, 600)
     gyro[200:212] = 32767  # a gyro pinned at the rail for 12 samples

@@ -121,3 +121,20 @@ def test_subject_filters_on_data_settings():
     assert "S02" not in {r.subject for r in recs}
     with pytest.raises(DataError, match="no recordings left after the subject filter; subjects in the data: S01, S02, S03"):
         load_recordings(DataSettings(synth=synth, subjects=["P9"]))
+
+
+def test_named_test_subjects_are_the_test_part_whatever_else_is_there(windows):
+    from exotask.config import SplitSettings
+
+    subjects = windows.subjects_of_ends
+    names = sorted(set(subjects.tolist()))
+    spec = SplitSettings(kind="subject", test_subjects=[names[0], "nobody"], val_subjects=[names[1]]).spec(7)
+    split, _ = spec.make(windows)
+    assert set(subjects[split.test].tolist()) == {names[0]}  # "nobody" has no windows: ignored
+    assert set(subjects[split.val].tolist()) == {names[1]}
+    assert set(subjects[split.train].tolist()) == set(names[2:])
+    assert spec.record()["test_subjects"] == [names[0], "nobody"] and "test subjects" in spec.describe()
+    with pytest.raises(DataError, match="no such subject has labelled windows"):
+        SplitSettings(kind="subject", test_subjects=["nobody"]).spec(0).make(windows)
+    with pytest.raises(ValueError, match="need kind: subject"):
+        SplitSettings(kind="random", test_subjects=[names[0]])

@@ -1,5 +1,5 @@
-"""Plugin discovery through package metadata: task plugins (``exotask.tasks``) and dataset readers
-(``exotask.datasets``).
+"""Plugin discovery through package metadata: task plugins (``exotask.tasks``), dataset readers
+(``exotask.datasets``) and loss-weighting strategies (``exotask.weightings``).
 
 Built-in plugins and third-party ones are found the same way. A plugin that fails to import or violates its
 contract is recorded as broken with a one-line reason, and every other plugin keeps working. Two distributions
@@ -21,10 +21,13 @@ from ..errors import ConfigError, PluginError, format_validation_error
 TASKS_GROUP = "exotask.tasks"
 #: entry-point group of dataset readers (the contract is :class:`exotask.contracts.reader.DatasetReader`)
 DATASETS_GROUP = "exotask.datasets"
+#: entry-point group of loss-weighting strategies (the contract is :class:`exotask.contracts.weighting.LossWeighting`)
+WEIGHTINGS_GROUP = "exotask.weightings"
 
 #: Per group: the environment variable listing plugin names to ignore (comma-separated, like
 #: ``pytest -p no:NAME``), e.g. a broken third-party plugin that cannot be uninstalled.
-DISABLE_ENV = {TASKS_GROUP: "EXOTASK_DISABLE_TASKS", DATASETS_GROUP: "EXOTASK_DISABLE_READERS"}
+DISABLE_ENV = {TASKS_GROUP: "EXOTASK_DISABLE_TASKS", DATASETS_GROUP: "EXOTASK_DISABLE_READERS",
+               WEIGHTINGS_GROUP: "EXOTASK_DISABLE_WEIGHTINGS"}
 
 
 @dataclass(frozen=True)
@@ -78,14 +81,16 @@ class PluginRegistry:
     def plugin_class(self, name: str) -> Any:
         return self.get(name).cls
 
-    def build(self, name: str, options: Mapping[str, Any] | None, source: str, prefix: str = "") -> Any:
-        """An instance of plugin ``name`` with validated ``options``; invalid options are one line naming
-        ``source`` (a config file, ``command-line options``, a checkpoint) and the field under ``prefix``."""
+    def build(self, name: str, options: Mapping[str, Any] | None, source: str, prefix: str = "",
+              args: tuple = ()) -> Any:
+        """An instance of plugin ``name`` with validated ``options`` (``cls(*args, options)``; a loss weighting
+        takes its task names first); invalid options are one line naming ``source`` (a config file,
+        ``command-line options``, a checkpoint) and the field under ``prefix``."""
         cls = self.plugin_class(name)
         from pydantic import ValidationError
 
         try:
-            return cls(dict(options or {}))
+            return cls(*args, dict(options or {}))
         except ValidationError as exc:
             raise ConfigError(format_validation_error(exc, source, cls.Options, prefix=prefix)) from None
 
@@ -151,3 +156,10 @@ def discover_readers() -> PluginRegistry:
     from .reader import reader_violations
 
     return discover_group(DATASETS_GROUP, "data format", reader_violations)
+
+
+def discover_weightings() -> PluginRegistry:
+    """The loss-weighting strategies (entry-point group ``exotask.weightings``)."""
+    from .weighting import weighting_violations
+
+    return discover_group(WEIGHTINGS_GROUP, "loss weighting", weighting_violations)

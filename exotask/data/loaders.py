@@ -6,7 +6,7 @@ from __future__ import annotations
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
+from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler, WeightedRandomSampler
 
 from .splits import Split
 from .windowset import WindowSet
@@ -34,6 +34,25 @@ def batches_of(ds: Dataset, batch_size: int, shuffle: bool, seed: int, num_worke
                       num_workers=num_workers, persistent_workers=num_workers > 0)
 
 
+def balanced_weights(codes: np.ndarray) -> np.ndarray:
+    """Sampling weights that draw every class of ``codes`` (int labels; -1: no label) equally often, the
+    unlabelled windows counting as one more class: weight = 1 / (size of the window's class)."""
+    codes = np.asarray(codes, dtype=np.int64)
+    _, inverse, counts = np.unique(codes, return_inverse=True, return_counts=True)
+    return 1.0 / counts[inverse]
+
+
+def balanced_loader(windows: WindowSet, indices: np.ndarray, codes: np.ndarray, batch_size: int, seed: int,
+                    num_workers: int = 0) -> DataLoader:
+    """Training batches drawn with replacement so that each class of ``codes`` (one per window of ``indices``)
+    is drawn about equally often; an epoch draws ``len(indices)`` windows."""
+    ds = WindowBatches(windows, indices)
+    sampler = WeightedRandomSampler(torch.from_numpy(balanced_weights(codes)), num_samples=len(ds), replacement=True,
+                                    generator=torch.Generator().manual_seed(seed))
+    return DataLoader(ds, sampler=BatchSampler(sampler, batch_size, drop_last=False), batch_size=None,
+                      num_workers=num_workers, persistent_workers=num_workers > 0)
+
+
 def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
                  num_workers: int = 0) -> DataLoader:
     """A DataLoader that asks the window set for whole batches (vectorised window building)."""
@@ -43,13 +62,15 @@ def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuff
 class WindowDataModule(L.LightningDataModule):
     """Train/val/test loaders over one :class:`WindowSet` and one :class:`Split`."""
 
-    def __init__(self, windows: WindowSet, split: Split, batch_size: int, seed: int, num_workers: int = 0):
+    def __init__(self, windows: WindowSet, split: Split, batch_size: int, seed: int, num_workers: int = 0,
+                 balance: str | None = None):
         super().__init__()
         self.windows = windows
         self.split = split
         self.batch_size = batch_size
         self.seed = seed
         self.num_workers = num_workers
+        self.balance = balance  # a classification task: training windows drawn balanced over its classes
 
     def indices(self, part: str) -> np.ndarray:
         return self.windows.windows_of(self.split.part(part))
@@ -58,7 +79,11 @@ class WindowDataModule(L.LightningDataModule):
         return batch_loader(self.windows, self.indices(part), self.batch_size, shuffle, self.seed, self.num_workers)
 
     def train_dataloader(self) -> DataLoader:
-        return self._loader("train", True)
+        if self.balance is None:
+            return self._loader("train", True)
+        idx = self.indices("train")
+        return balanced_loader(self.windows, idx, self.windows.class_codes(self.balance, idx), self.batch_size,
+                               self.seed, self.num_workers)
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("val", False)

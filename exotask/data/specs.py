@@ -50,14 +50,17 @@ class GroupSplit(_Spec):
     val_fraction: float = 0.1
     folds: int | None = None
     fold: int | None = None
+    test_subjects: list[str] | None = None  # kind subject: exactly these people test
+    val_subjects: list[str] | None = None
 
     def make(self, windows, task: str | None = None) -> tuple[Split, int]:
         return windows.split(self.kind, self.test_fraction, self.val_fraction, self.seed, self.folds,
-                             self.fold or 0), 0
+                             self.fold or 0, self.test_subjects, self.val_subjects), 0
 
     def describe(self) -> str:
         fold = f", fold {(self.fold or 0) + 1}/{self.folds}" if self.folds else ""
-        return f"{self.kind} split{fold}"
+        named = f", test subjects {', '.join(self.test_subjects)}" if self.test_subjects else ""
+        return f"{self.kind} split{fold}{named}"
 
 
 class FewShotSplit(_Spec):

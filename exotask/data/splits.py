@@ -41,12 +41,26 @@ def random_split(n_ends: int, test_fraction: float, val_fraction: float, seed: i
 
 
 def group_split(groups: np.ndarray, kind: str, test_fraction: float, val_fraction: float, seed: int,
-                folds: int | None = None, fold: int = 0) -> Split:
+                folds: int | None = None, fold: int = 0, test_groups: list[str] | None = None,
+                val_groups: list[str] | None = None) -> Split:
     """Whole groups (recordings or subjects) go to one part; at least one group per non-empty part.
 
     With ``folds``, the groups are partitioned once (a fixed shuffle) into that many folds and fold ``fold``
-    tests; the validation groups are then drawn from the rest with ``seed``.
+    tests; the validation groups are then drawn from the rest with ``seed``. With ``test_groups`` (and
+    optionally ``val_groups``) those groups are the parts, whatever else the data holds, so fits of different
+    tasks on one data set test on the same people; named groups absent from the labelled windows are ignored.
     """
+    if test_groups is not None:
+        present = set(np.unique(groups).tolist())
+        test_g, val_g = set(test_groups) & present, set(val_groups or []) & present
+        if not test_g:
+            raise DataError(f"split.test_groups {', '.join(test_groups)}: no such {kind} has labelled windows"
+                            f" (found: {', '.join(sorted(map(str, present)))})")
+        if not present - test_g - val_g:
+            raise DataError(f"split.test_groups/val_groups leave no {kind} with labelled windows to train on")
+        pos = np.arange(groups.size)
+        is_test, is_val = np.isin(groups, list(test_g)), np.isin(groups, list(val_g))
+        return Split(kind, pos[~is_test & ~is_val], pos[is_val], pos[is_test])
     names = np.unique(groups)
     need = 2 + (val_fraction > 0)
     if names.size < need:
@@ -74,7 +88,8 @@ def group_split(groups: np.ndarray, kind: str, test_fraction: float, val_fractio
 
 
 def make_split(kind: str, n_ends: int, session_of_end: np.ndarray, subject_of_end: np.ndarray,
-               test_fraction: float, val_fraction: float, seed: int, folds: int | None = None, fold: int = 0) -> Split:
+               test_fraction: float, val_fraction: float, seed: int, folds: int | None = None, fold: int = 0,
+               test_groups: list[str] | None = None, val_groups: list[str] | None = None) -> Split:
     """The split ``kind`` over window ends; by recording, the groups are sessions (``Recording.session_id``),
     so recordings of one session stay on one side."""
     if kind == "random":
@@ -82,5 +97,6 @@ def make_split(kind: str, n_ends: int, session_of_end: np.ndarray, subject_of_en
     if kind == "recording":
         return group_split(session_of_end, "recording", test_fraction, val_fraction, seed, folds, fold)
     if kind == "subject":
-        return group_split(subject_of_end, "subject", test_fraction, val_fraction, seed, folds, fold)
+        return group_split(subject_of_end, "subject", test_fraction, val_fraction, seed, folds, fold, test_groups,
+                           val_groups)
     raise DataError(f"unknown split '{kind}'; allowed: random, recording, subject")

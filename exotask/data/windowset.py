@@ -131,17 +131,23 @@ class WindowSet:
         column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in self.recordings])
         return column[self.ends[np.asarray(end_positions, dtype=np.int64)]]
 
+    def class_codes(self, task: str, windows: np.ndarray) -> np.ndarray:
+        """Class index of classification task ``task`` at each of ``windows`` (-1 where it has no label)."""
+        ends = self.ends[np.asarray(windows, dtype=np.int64) // self.n_copies]
+        return np.where(self.valid[task][ends], self.targets[task][ends].astype(np.int64), -1)
+
     def windows_of(self, end_positions: np.ndarray) -> np.ndarray:
         """Window indices of every copy of the given end positions."""
         end_positions = np.asarray(end_positions, dtype=np.int64)
         return (end_positions[:, None] * self.n_copies + np.arange(self.n_copies)).ravel()
 
     def split(self, kind: str, test_fraction: float, val_fraction: float, seed: int,
-              folds: int | None = None, fold: int = 0) -> Split:
+              folds: int | None = None, fold: int = 0, test_subjects: list[str] | None = None,
+              val_subjects: list[str] | None = None) -> Split:
         first: dict[str, int] = {}  # a session's group number: the order of its first recording
         sessions = np.array([first.setdefault(r.session_id, len(first)) for r in self.recordings])
         return make_split(kind, self.ends.size, sessions[self.end_recording], self.subjects_of_ends,
-                          test_fraction, val_fraction, seed, folds, fold)
+                          test_fraction, val_fraction, seed, folds, fold, test_subjects, val_subjects)
 
     def batch(self, windows: np.ndarray) -> dict:
         """Inputs ``x`` (B, 6, length), their ``scale`` (B, 12) and per-task ``target``/``valid`` for window

@@ -413,8 +413,9 @@ def _per_subject(runs, cycles, models) -> dict[str, Any]:
 
 
 def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: list[str] | None = None) -> Path:
-    """A gait-phase backbone from the config's data, without ``experiment.pretrain_exclude_subjects`` and
-    ``exclude`` (per-user calibration: the person calibrated)."""
+    """A gait-phase backbone from the config's data (its reader options updated with
+    ``experiment.pretrain_data_options``), without ``experiment.pretrain_exclude_subjects`` and ``exclude``
+    (per-user calibration: the person calibrated)."""
     ckpt = out / "model.ckpt"
     if ckpt.is_file():
         return ckpt
@@ -424,6 +425,7 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: li
     raw["tasks"] = {pretrain: raw["tasks"].get(pretrain, {})}
     raw["train"]["epochs"] = config.experiment.pretrain_epochs
     raw["pipeline"]["stride"] = config.experiment.pretrain_stride
+    raw["data"]["options"] = {**raw["data"].get("options", {}), **config.experiment.pretrain_data_options}
     raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
     left_out = set(config.experiment.pretrain_exclude_subjects) | set(exclude or [])
     if left_out:  # pretrain on everyone else, not on the TC subjects

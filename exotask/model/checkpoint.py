@@ -25,6 +25,7 @@ from ..errors import CheckpointError, PluginError
 from ..fileio import atomic_path
 from .backbone import BackboneSpec
 from .module import MultiTaskModule
+from .weighting import weighting_of_record
 
 FORMAT = "exotask-checkpoint"
 FORMAT_VERSION = 1
@@ -43,8 +44,9 @@ def task_record(name: str, task: Task, attach: str, loss_weight: float, registry
 
 
 def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict[str, Any],
-             split: dict[str, Any]) -> dict[str, Any]:
-    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only)."""
+             split: dict[str, Any], weighting: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only); ``weighting``: the loss-weighting
+    strategy's record (:func:`exotask.model.weighting.build_weighting`)."""
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -55,6 +57,7 @@ def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict
         "config": config.model_dump(mode="json"),
         "data": data,
         "split": split,
+        "weighting": weighting,
     }
 
 
@@ -145,6 +148,7 @@ def build_module(meta: dict[str, Any], registry: PluginRegistry | None = None, s
         BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
         optim=TrainSettings.model_validate(meta["config"]["train"]).optim(), description=meta,
         window_scale={n for n, rec in meta["tasks"].items() if rec.get("window_scale", False)},
+        weighting=weighting_of_record(meta.get("weighting"), source),
     )
 
 

@@ -1,9 +1,11 @@
-"""Metrics shared by tasks: circular errors for periodic targets such as gait phase."""
+"""Metrics shared by tasks: circular errors for periodic targets such as gait phase, and balanced accuracy over
+the classes present for classification tasks."""
 
 from __future__ import annotations
 
 import torch
 from torchmetrics import Metric
+from torchmetrics.classification import MulticlassConfusionMatrix
 
 
 def circular_difference(pred: torch.Tensor, target: torch.Tensor, period: float = 100.0) -> torch.Tensor:
@@ -51,3 +53,15 @@ class CircularRMSE(Metric):
 
     def compute(self) -> torch.Tensor:
         return _circular_rmse_compute(self.sum_sq, self.total)
+
+
+class BalancedAccuracy(MulticlassConfusionMatrix):
+    """Mean recall over the classes **present** in the targets, for class scores ``(B, n_classes)`` (or class
+    indices) against class indices. torchmetrics' class-averaged accuracy counts a class absent from the data as
+    recall 0: on a test set without one of three classes it reports 2/3 of the truth; this one does not."""
+
+    def compute(self) -> torch.Tensor:
+        cm = super().compute().double()
+        support = cm.sum(dim=1)
+        present = support > 0
+        return (cm.diagonal()[present] / support[present]).mean().float()

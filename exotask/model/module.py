@@ -1,7 +1,10 @@
 """One LightningModule for any set of tasks: a shared backbone, one head per task at its attach block.
 
-Losses are masked per sample (a sample counts only for the tasks it has labels for), averaged per task,
-weighted and summed; a task's loss is logged only for batches that hold labels of it. Metrics are torchmetrics
+Losses are masked per sample (a sample counts only for the tasks it has labels for), averaged per task and
+multiplied by the task's ``loss_weight``; in training a loss-weighting strategy
+(:class:`~exotask.contracts.weighting.LossWeighting`, ``train.weighting``) combines them, in validation and
+test they are summed (so ``val/loss`` is comparable across strategies and epochs). A task's loss is logged only
+for batches that hold labels of it. Metrics are torchmetrics
 collections per task, logged as ``<stage>/<task>/<metric>``; they are reset when a val/test epoch starts, so
 after ``trainer.test`` :meth:`MultiTaskModule.epoch_values` gives every value of that epoch, matrices too.
 """
@@ -16,6 +19,7 @@ from torch import nn
 from torchmetrics import MetricCollection
 
 from ..contracts.task import Task
+from ..contracts.weighting import LossWeighting
 from .backbone import Backbone, BackboneSpec
 from .scale import WindowScaleHead
 
@@ -33,12 +37,17 @@ class MultiTaskModule(L.LightningModule):
         optim: ``{"optimizer": "adam"|"adamw"|"sgd", "lr": float, "weight_decay": float,
             "schedule": "constant"|"cosine"}`` (cosine: decay to 0 over the run's steps).
         description: the self-description stored in every checkpoint under ``"exotask"``.
+        weighting: combines the tasks' training losses (its parameters train with the model and are in the
+            state dict); tasks it was not built for (a head added by transfer) are added to its result.
+            None: the plain sum.
     """
 
     def __init__(self, backbone: BackboneSpec, tasks: Mapping[str, Task], attach: Mapping[str, str],
                  loss_weights: Mapping[str, float] | None = None, optim: Mapping[str, Any] | None = None,
-                 description: Mapping[str, Any] | None = None, window_scale: set[str] | frozenset[str] = frozenset()):
+                 description: Mapping[str, Any] | None = None, window_scale: set[str] | frozenset[str] = frozenset(),
+                 weighting: LossWeighting | None = None):
         super().__init__()
+        self.weighting = weighting
         self.backbone = Backbone(backbone)
         self.tasks = dict(tasks)
         self.attach = {n: attach[n] for n in self.tasks}
@@ -102,23 +111,37 @@ class MultiTaskModule(L.LightningModule):
         """Masked, weighted sum of the losses of the tasks the batch has targets for."""
         names = [n for n in self.tasks if n in batch["target"]]
         outputs = self(batch["x"], names, batch.get("scale"))
-        total = batch["x"].new_zeros(())
         size = batch["x"].shape[0]
+        weighted: dict[str, torch.Tensor] = {}
         for name in names:
             task = self.tasks[name]
             out, target, valid = outputs[name], batch["target"][name], batch["valid"][name]
             per_sample = task.loss(out, target)
             n_valid = int(valid.sum())
-            loss = (per_sample * valid).sum() / max(n_valid, 1)
-            total = total + self.loss_weights[name] * loss
-            if n_valid == 0:  # no labels of this task here: nothing to log (a 0 would bias the epoch mean)
+            if n_valid == 0:  # no labels of this task here: no loss, nothing logged (a 0 would bias the epoch mean)
                 continue
+            loss = (per_sample * valid).sum() / n_valid
+            weighted[name] = self.loss_weights[name] * loss
             self.log(f"{stage}/{name}/loss", loss, on_step=False, on_epoch=True, batch_size=n_valid)
             if stage != "train":
                 coll = (self.val_metrics if stage == "val" else self.test_metrics)[name]
                 coll.update(out[valid], target[valid])
+        if not weighted:  # no labels of any task in the batch: a zero that still backpropagates
+            total = sum(o.sum() for o in outputs.values()) * 0.0
+        elif stage == "train":
+            total = self.combine(weighted)
+        else:
+            total = torch.stack(list(weighted.values())).sum()
         self.log(f"{stage}/loss", total, on_step=False, on_epoch=True, prog_bar=True, batch_size=size)
         return total
+
+    def combine(self, losses: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """The training loss from the tasks' weighted losses: the weighting strategy over the tasks it knows,
+        plus the others."""
+        known = {n: l for n, l in losses.items() if self.weighting is not None and n in self.weighting.task_names}
+        parts = [self.weighting(known)] if known else []
+        parts += [l for n, l in losses.items() if n not in known]
+        return torch.stack(parts).sum()
 
     def epoch_values(self, stage: str) -> dict[str, torch.Tensor]:
         """Every metric value (``<stage>/<task>/<metric>``, scalars and matrices) of the last ``val`` or
@@ -140,6 +163,12 @@ class MultiTaskModule(L.LightningModule):
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         return self._step(batch, "train")
+
+    def on_train_epoch_end(self) -> None:
+        if self.weighting is not None:
+            self.weighting.on_train_epoch_end()
+            for name, w in self.weighting.weights().items():
+                self.log(f"train/{name}/weight", float(w), on_step=False, on_epoch=True)
 
     def on_validation_epoch_start(self) -> None:
         self._reset(self.val_metrics)

@@ -9,13 +9,15 @@ from typing import Sequence
 import lightning as L
 
 from ..config import ExotaskConfig
+from ..errors import ConfigError
 from ..contracts.registry import discover_tasks
 from ..data.loaders import WindowDataModule
 from ..data.windowset import WindowSet
 from ..model.checkpoint import annotate_checkpoint, describe
 from ..model.module import MultiTaskModule
+from ..model.weighting import build_weighting
 from .recordings import describe_data, load_recordings
-from .reports import grouped_test_metrics, report_labels, test_results
+from .reports import grouped_test_metrics, label_counts, report_labels, test_results
 from .rundir import RunFolder, RunResult
 from .tasks import resolve_tasks
 from .trainer import Say, make_trainer, quiet_lightning
@@ -30,6 +32,11 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     tasks = {n: r.task for n, r in resolved.items()}
     for n, r in resolved.items():  # before any data is read
         config.backbone.check_attach(r.attach, f"task '{n}'")
+    weighting, weighting_record = build_weighting(config.train.weighting, list(resolved), config.source)
+    balance = config.train.balance
+    if balance is not None and (balance not in resolved or resolved[balance].task.class_names() is None):
+        raise ConfigError(f"{config.source}: train.balance is '{balance}', which is not a classification task of this"
+                          f" fit (tasks: {', '.join(resolved)})")
     # the saved config lists exactly the tasks this run trains, as resolved (attach blocks, options)
     config = config.model_copy(update={"tasks": {n: r.settings() for n, r in resolved.items()}})
     recordings, data_desc = load_recordings(config.data, config.source)
@@ -47,11 +54,14 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
-    meta = describe(config, {n: r.record() for n, r in resolved.items()}, data_desc, spec.record())
+    meta = describe(config, {n: r.record() for n, r in resolved.items()}, data_desc, spec.record(), weighting_record)
     module = MultiTaskModule(config.backbone, tasks, {n: r.attach for n, r in resolved.items()},
                              {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
-                             description=meta, window_scale={n for n, r in resolved.items() if r.window_scale})
-    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers)
+                             description=meta, window_scale={n for n, r in resolved.items() if r.window_scale},
+                             weighting=weighting)
+    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers, balance)
+    if balance is not None:
+        say(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
     with quiet_lightning(), run.writing() as tmp:
         monitor = "val/loss" if split.val.size else None
         trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
@@ -64,6 +74,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
             "split": spec.record(),
             "data": data_desc,
             "windows": {p: int(split.part(p).size * windows.n_copies) for p in ("train", "val", "test")},
+            "labels": label_counts(windows, split),
             "test_subjects": sorted(set(windows.subjects_of_ends[split.test].tolist())),
             "test": test,
             **grouped_test_metrics(module, windows, split.test, config.report.group_by),

@@ -116,6 +116,17 @@ def grouped_test_metrics(module: MultiTaskModule, windows: WindowSet, end_positi
     return {f"test_by_{k}": v for k, v in metrics_by_group(module, windows, end_positions, groupings).items()}
 
 
+def label_counts(windows: WindowSet, split) -> dict[str, dict[str, int]]:
+    """Per task: labelled samples of the data, and the window ends of each split part labelled for it (each task's
+    loss and metrics count only these)."""
+    out = {}
+    for name, rep in windows.reports.items():
+        valid = windows.valid[name][windows.ends]
+        out[name] = {"samples": int(rep.valid_samples), "of_samples": int(rep.total_samples),
+                     **{f"{p}_ends": int(valid[split.part(p)].sum()) for p in ("train", "val", "test")}}
+    return out
+
+
 def report_labels(windows: WindowSet, say: Say) -> None:
     """One line per task: how many samples got labels, and which recordings lacked what it needs."""
     for name, rep in windows.reports.items():

@@ -73,6 +73,9 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
     for name in old_tasks:
         module.heads[name].requires_grad_(False)
         keep_eval.append(module.heads[name])
+    if module.weighting is not None:  # the joint fit's loss weights stay as trained (the new head trains alone)
+        module.weighting.requires_grad_(False)
+        keep_eval.append(module.weighting)
     return keep_eval
 
 

@@ -65,6 +65,10 @@ class HugadbOptions(BaseModel):
     use_corrupted_list: bool = True
     faults: FaultSettings = Field(default_factory=FaultSettings)
     activities: list[str] | None = Field(default=None, description="only files of these activities (file-name part)")
+    foot_required: bool = Field(
+        default=True, description="false: a recording whose foot gyroscope is listed as corrupted or found faulty is"
+        " kept without its foot IMU (no gait events, so no gait-phase labels; thigh-only tasks such as terrain and"
+        " activity still label it) instead of being excluded")
 
 
 def _open_text(path: Path) -> str:
@@ -210,14 +214,29 @@ class HugadbReader(DatasetReader):
         thigh, foot = f"{side[0]}t", f"{side[0]}f"
         session = base_name(f).removesuffix(".txt")
         rid = f"{session}:{side}" if self.options.side == "both" else session
+        keep_foot = True
         if listed and (listed.get(thigh) or listed.get(foot)):
             which = " and ".join(s for s in (thigh, foot) if listed.get(s))
-            self.excluded[rid] = f"excluded: {which} gyroscope listed as corrupted in corrupted_gyro.csv"
-            return None
+            if listed.get(thigh) or self.options.foot_required:
+                self.excluded[rid] = f"excluded: {which} gyroscope listed as corrupted in corrupted_gyro.csv"
+                return None
+            keep_foot = False
+            notes = [f"{foot} gyroscope listed as corrupted in corrupted_gyro.csv → foot IMU dropped (no gait events)"]
         cols = {c: i for i, c in enumerate(COLUMNS)}
         raw_thigh = data[:, [cols[f"{k}_{thigh}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
         raw_foot = data[:, [cols[f"{k}_{foot}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
-        faults = find_faults({"thigh": raw_thigh, "foot": raw_foot}, self.options.rate_hz, self.options.faults)
+        if self.options.foot_required:
+            faults = find_faults({"thigh": raw_thigh, "foot": raw_foot}, self.options.rate_hz, self.options.faults)
+        else:  # the foot judged on its own: its faults drop it, not the recording
+            faults = find_faults({"thigh": raw_thigh}, self.options.rate_hz, self.options.faults)
+            if keep_foot:
+                foot_faults = find_faults({"foot": raw_foot}, self.options.rate_hz, self.options.faults)
+                if foot_faults.exclude:
+                    keep_foot = False
+                    notes = [f"{'; '.join(foot_faults.exclude).replace('excluded: ', '')} → foot IMU dropped (no gait events)"]
+                else:
+                    faults.masks.update(foot_faults.masks)
+                    faults.found += foot_faults.found
         act = data[:, cols["act"]].astype(np.int64)
         unknown = sorted(set(np.unique(act)) - set(ACTIVITIES))
         if unknown:
@@ -231,11 +250,11 @@ class HugadbReader(DatasetReader):
             return (np.concatenate([raw[:, :3] * ACC_SCALE, raw[:, 3:] * GYRO_SCALE], axis=1) * flip).astype(np.float32)
 
         rec = Recording(
-            rate=self.options.rate_hz, imu=si(raw_thigh), foot_imu=si(raw_foot),
+            rate=self.options.rate_hz, imu=si(raw_thigh), foot_imu=si(raw_foot) if keep_foot else None,
             labels={"terrain": terrain, "activity": activity}, subject=m["subject"], recording_id=rid, source=str(f),
-            session=session, side=side,
+            session=session, side=side, notes=() if keep_foot else tuple(notes),
         )
-        out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"})
+        out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"} if keep_foot else {"thigh": "input"})
         if out is None:
             self.excluded[rid] = "; ".join(faults.exclude)
         return out

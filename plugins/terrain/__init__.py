@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from torch import nn
 from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score
 
-from exotask.api import Recording, Task, TaskLabels, label_capability, mlp_head
+from exotask.api import BalancedAccuracy, Recording, Task, TaskLabels, label_capability, mlp_head
 
 DEFAULT_CLASSES = ["level_walking", "stair_ascent", "stair_descent"]
 
@@ -32,17 +32,6 @@ class TerrainOptions(BaseModel):
         if len(set(v)) != len(v) or any(not c for c in v):
             raise ValueError(f"classes must be distinct non-empty names, got {v}")
         return v
-
-
-class BalancedAccuracy(MulticlassConfusionMatrix):
-    """Mean recall over the classes present in the targets. (torchmetrics' class-averaged accuracy counts a
-    class absent from the data as recall 0: on a recording without stairs down it reports 2/3 of the truth.)"""
-
-    def compute(self) -> torch.Tensor:
-        cm = super().compute().double()
-        support = cm.sum(dim=1)
-        present = support > 0
-        return (cm.diagonal()[present] / support[present]).mean().float()
 
 
 class TerrainTask(Task):

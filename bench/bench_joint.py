@@ -1,0 +1,178 @@
+"""Three tasks on one backbone (issue 12): gait phase, terrain and activity each trained alone, and jointly under
+each loss weighting, on the same data; then activity by transfer from the gait-phase backbone.
+
+    python bench/bench_joint.py [--splits subject,random] [--weightings sum,uncertainty,dwa] [--epochs 3]
+        [--stride 32] [--seconds 5,10,30] [--seeds 0,1,2] [--runs runs/bench-joint] [--write FILE]
+
+Needs ``pip install -e contrib/exotask-har``. Every fit is ``configs/hugadb_joint.yaml`` with ``--epochs`` and
+``--stride`` (the data: HuGaDB walking, various, running, standing and sitting files, left leg, thigh-only
+recordings kept for terrain and activity). Splits: ``subject`` holds the config's test people (07, 09, 13, 17;
+03 validates) out of every fit; ``random`` draws 10 % of each fit's own labelled window ends (seed 0) as test
+and 10 % of the rest for validation, so the alone and joint fits test on windows drawn alike from the same
+recordings, not on identical windows (a task trained alone has windows only where it has labels).
+Activity alone and the joint fits draw training windows balanced over the activities (``train.balance``); gait
+phase and terrain alone draw uniformly. Transfer: the activity head on the frozen backbone of the gait-phase-alone
+fit of the subject split, trained on S seconds per activity of the test people (1-s stretches, ``--seeds``), tested
+on the rest of their windows (a window every 4 samples, minus those overlapping a training stretch). Run folders are kept under ``--runs`` and
+reused, so a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit, hugadb_arguments  # noqa: E402
+
+from exotask.config import load_config, parse_config  # noqa: E402
+from exotask.workflows.fit import fit  # noqa: E402
+from exotask.workflows.transfer import transfer  # noqa: E402
+from exotask.workflows.trainer import quiet_lightning  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "hugadb_joint.yaml"
+TASKS = ["gait_phase", "terrain", "activity"]
+HEADLINE = {"gait_phase": ("gait_phase/rmse", "gait-phase RMSE %"),
+            "terrain": ("terrain/balanced_accuracy", "terrain balanced acc. %"),
+            "activity": ("activity/balanced_accuracy", "activity balanced acc. %")}
+
+
+def _config(args, split: str, tasks: list[str], weighting: str) -> dict:
+    raw = load_config(CONFIG).model_dump(mode="json")
+    raw["data"]["path"] = str(args.data)
+    raw["tasks"] = {t: raw["tasks"][t] for t in tasks}
+    raw["pipeline"]["stride"] = args.stride
+    raw["train"]["epochs"] = args.epochs
+    raw["train"]["weighting"] = {"name": weighting, "options": {}}
+    raw["train"]["balance"] = "activity" if "activity" in tasks else None
+    if split == "random":
+        raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
+    return raw
+
+
+def _run(args, name: str, raw: dict, tasks: list[str]) -> dict:
+    out = args.runs / name
+    if not (out / "metrics.json").is_file():
+        start = time.perf_counter()
+        with quiet_lightning():
+            fit(parse_config(raw, f"{CONFIG} ({name})"), tasks, out, say=lambda *_: None)
+        (out / "seconds.txt").write_text(f"{time.perf_counter() - start:.0f}\n")
+        print(f"{name}: {time.perf_counter() - start:.0f} s", flush=True)
+    metrics = json.loads((out / "metrics.json").read_text())
+    metrics["seconds"] = float((out / "seconds.txt").read_text()) if (out / "seconds.txt").is_file() else None
+    return metrics
+
+
+def _pct(metrics: dict, key: str) -> str:
+    v = metrics["test"].get(key)
+    if v is None:
+        return "–"
+    return f"{v:.2f}" if key.endswith("rmse") else f"{100 * v:.1f}"
+
+
+def _descent(metrics: dict) -> str:
+    group = metrics.get("test_by_terrain", {}).get("stair_descent", {})
+    v = group.get("gait_phase/rmse")
+    return "–" if v is None else f"{v:.2f}"
+
+
+def _recalls(metrics: dict, classes: list[str]) -> dict[str, float]:
+    cm = np.array(metrics["matrices"]["activity/confusion"], dtype=float)
+    support = cm.sum(axis=1)
+    return {c: (cm[i, i] / support[i] if support[i] else float("nan")) for i, c in enumerate(classes)}
+
+
+def main() -> None:
+    import argparse
+
+    extra = argparse.ArgumentParser(add_help=False)
+    extra.add_argument("--splits", default="subject,random")
+    extra.add_argument("--weightings", default="sum,uncertainty,dwa")
+    extra.add_argument("--epochs", type=int, default=3)
+    extra.add_argument("--stride", type=int, default=32)
+    extra.add_argument("--seconds", default="5,10,30")
+    extra.add_argument("--seeds", default="0,1,2")
+    extra.add_argument("--runs", type=Path, default=Path("runs/bench-joint"))
+    mine, rest = extra.parse_known_args()
+    sys.argv = [sys.argv[0], *rest]
+    args = hugadb_arguments(__doc__)
+    for k, v in vars(mine).items():
+        setattr(args, k, v)
+    started = time.perf_counter()
+    splits = args.splits.split(",")
+    weightings = args.weightings.split(",")
+    classes = load_config(CONFIG).tasks["activity"].options["classes"]
+    lines = [f"# Three tasks on one backbone: alone and joint (`{command()}`)", "",
+             f"configs/hugadb_joint.yaml with {args.epochs} epochs, a window every {args.stride} samples; seed 0;"
+             " test figures of one fit each.", ""]
+    results: dict = {}
+    for split in splits:
+        rows = []
+        for task in TASKS:
+            m = _run(args, f"{split}-alone-{task}", _config(args, split, [task], "sum"), [task])
+            rows.append((f"{task} alone", m))
+        for w in weightings:
+            m = _run(args, f"{split}-joint-{w}", _config(args, split, TASKS, w), TASKS)
+            rows.append((f"joint, {w}", m))
+        results[split] = rows
+        people = rows[-1][1].get("test_subjects", [])
+        where = (f"test people {', '.join(people)} (never trained on)" if split == "subject"
+                 else "10 % of each fit's window ends at random")
+        lines += [f"## Split by {split}: {where}", "",
+                  "| model | gait-phase RMSE % | of it, stair descent | terrain balanced acc. % | activity balanced acc. % |"
+                  " activity macro-F1 % | time |", "|---|---|---|---|---|---|---|"]
+        for label, m in rows:
+            secs = f"{m['seconds'] / 60:.1f} min" if m.get("seconds") else "–"
+            lines.append(f"| {label} | {_pct(m, 'gait_phase/rmse')} | {_descent(m)} | {_pct(m, 'terrain/balanced_accuracy')}"
+                         f" | {_pct(m, 'activity/balanced_accuracy')} | {_pct(m, 'activity/macro_f1')} | {secs} |")
+        counts = rows[-1][1].get("labels", {})
+        if counts:
+            lines += ["", "Labelled samples per task (joint fits): " + "; ".join(
+                f"{t} {c['samples']:,} of {c['of_samples']:,} (train/val/test window ends {c['train_ends']:,} /"
+                f" {c['val_ends']:,} / {c['test_ends']:,})" for t, c in counts.items())]
+        lines.append("")
+    if "subject" in results:
+        lines += ["## Activity recall per class on unseen people (split by subject)", "",
+                  "| model | " + " | ".join(classes) + " |", "|---|" + "---|" * len(classes)]
+        for label, m in results["subject"]:
+            if "activity/confusion" in m.get("matrices", {}):
+                r = _recalls(m, classes)
+                lines.append(f"| {label} | " + " | ".join("–" if np.isnan(r[c]) else f"{100 * r[c]:.0f}" for c in classes) + " |")
+        lines.append("")
+        backbone = args.runs / "subject-alone-gait_phase" / "model.ckpt"
+        test_people = load_config(CONFIG).split.test_subjects
+        lines += [f"## Activity by transfer from the gait-phase backbone ({backbone}, frozen)", "",
+                  f"S seconds per activity of the test people {', '.join(test_people)} train the activity head;"
+                  " the rest of their windows test. Balanced accuracy %, mean ± std over seeds.", "",
+                  "| S | balanced acc. % | macro-F1 % | seeds |", "|---|---|---|---|"]
+        for s in [float(x) for x in args.seconds.split(",")]:
+            bal, f1 = [], []
+            for seed in [int(x) for x in args.seeds.split(",")]:
+                out = args.runs / f"transfer-{s:g}s-seed{seed}"
+                if not (out / "metrics.json").is_file():
+                    raw = load_config(CONFIG).model_dump(mode="json")
+                    raw["data"] = {**raw["data"], "path": str(args.data), "subjects": test_people}
+                    raw["tasks"] = {"activity": raw["tasks"]["activity"]}
+                    raw["seed"] = seed
+                    raw["transfer"] = {**raw["transfer"], "train_cycles": None, "train_seconds": s, "epochs": 40,
+                                       "lr": 1e-3, "schedule": "constant", "stride": 4}
+                    with quiet_lightning():
+                        transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out,
+                                 say=lambda *_: None)
+                test = json.loads((out / "metrics.json").read_text())["test"]
+                bal.append(100 * test["activity/balanced_accuracy"])
+                f1.append(100 * test["activity/macro_f1"])
+            lines.append(f"| {s:g} | {np.mean(bal):.1f} ± {np.std(bal):.1f} | {np.mean(f1):.1f} ± {np.std(f1):.1f} |"
+                         f" {len(bal)} |")
+        lines.append("")
+    lines.append(f"Total {(time.perf_counter() - started) / 60:.0f} min on this machine (fits reused from {args.runs}"
+                 " count 0).")
+    emit(lines, args.write)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,105 @@
+"""Human activity recognition (HAR) as an exotask task plugin: ``activity``.
+
+Targets come from the recording's per-sample ``activity`` label (HuGaDB's reader fills it from the files'
+``act`` column; the generic CSV format reads it from a ``label_activity`` column). Samples whose activity is
+empty or not one of the classes (after merging) are masked. Written against ``exotask.api`` only
+(docs/plugins.md of exotask).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from torch import nn
+from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score
+
+from exotask.api import BalancedAccuracy, Recording, Task, TaskLabels, label_capability, mlp_head
+
+__version__ = "0.1.0"
+
+#: HuGaDB v1's twelve activities, as its reader names them
+HUGADB_ACTIVITIES = ["walking", "running", "going_up", "going_down", "sitting", "sitting_down", "standing_up",
+                     "standing", "bicycling", "up_by_elevator", "down_by_elevator", "sitting_in_car"]
+
+
+class ActivityOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    classes: list[str] = Field(default_factory=lambda: list(HUGADB_ACTIVITIES), min_length=2,
+                               description="activity names in class-index order (after merging); others are masked")
+    merge: dict[str, list[str]] = Field(
+        default_factory=dict, description="class → the recorded activity names it stands for, e.g."
+        " {elevator: [up_by_elevator, down_by_elevator]}; a recorded name not merged keeps its own name")
+    hidden: list[int] = Field(default=[100], description="hidden layer widths of the MLP head")
+    dropout: float = Field(default=0.0, ge=0, lt=1)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if len(set(self.classes)) != len(self.classes) or any(not c for c in self.classes):
+            raise ValueError(f"classes must be distinct non-empty names, got {self.classes}")
+        unknown = sorted(set(self.merge) - set(self.classes))
+        if unknown:
+            raise ValueError(f"merge names {', '.join(unknown)}, which is not in classes {self.classes}")
+        seen: dict[str, str] = {}
+        for target, sources in self.merge.items():
+            if not sources:
+                raise ValueError(f"merge.{target} lists no recorded activity")
+            for s in sources:
+                if s in seen and seen[s] != target:
+                    raise ValueError(f"recorded activity '{s}' is merged into both '{seen[s]}' and '{target}'")
+                seen[s] = target
+        return self
+
+    def class_of(self) -> dict[str, int]:
+        """Recorded activity name → class index."""
+        index = {c: i for i, c in enumerate(self.classes)}
+        out = {c: i for c, i in index.items() if c not in self.merge}
+        for target, sources in self.merge.items():
+            out.update({s: index[target] for s in sources})
+        return out
+
+
+class ActivityTask(Task):
+    name = "activity"
+    description = "activity class (HuGaDB's 12 by default: walking, running, stairs, sitting, standing, ...)"
+    requires = frozenset({label_capability("activity")})
+    requires_hint = "give a label_activity column (generic CSV), or read HuGaDB (its act column)"
+    attach = "block4"
+    outputs = "activity class name"
+    Options = ActivityOptions
+
+    def labels(self, recording: Recording) -> TaskLabels:
+        lookup = self.options.class_of()
+        names, inverse = np.unique(recording.labels["activity"], return_inverse=True)
+        codes = np.array([lookup.get(str(n), -1) for n in names], dtype=np.int64)[inverse]
+        valid = codes >= 0
+        return TaskLabels(np.where(valid, codes, 0), valid)
+
+    def build_head(self, in_shape: tuple[int, int]) -> nn.Module:
+        return mlp_head(in_shape, self.options.hidden, len(self.options.classes), self.options.dropout)
+
+    def loss(self, output: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        return nn.functional.cross_entropy(output, target, reduction="none")
+
+    def metrics(self):
+        k = len(self.options.classes)
+        return {
+            "accuracy": MulticlassAccuracy(num_classes=k, average="micro"),
+            "balanced_accuracy": BalancedAccuracy(num_classes=k),
+            "macro_f1": MulticlassF1Score(num_classes=k, average="macro"),
+            "confusion": MulticlassConfusionMatrix(num_classes=k),
+        }
+
+    def decode(self, output: torch.Tensor) -> np.ndarray:
+        return np.array(self.options.classes)[output.detach().argmax(dim=-1).cpu().numpy()]
+
+    def export_decode(self, output: torch.Tensor) -> torch.Tensor:
+        """Logits → class probabilities, in ``class_names()`` order (the exported graph's ``activity`` output)."""
+        return torch.softmax(output, dim=-1)
+
+    def decode_target(self, target: torch.Tensor) -> np.ndarray:
+        return np.array(self.options.classes)[target.cpu().numpy()]
+
+    def class_names(self):
+        return list(self.options.classes)
