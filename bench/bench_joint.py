@@ -1,11 +1,13 @@
 """Three tasks on one backbone (issue 12): gait phase, terrain and activity each trained alone, and jointly under
 each loss weighting, on the same data; then activity by transfer from the gait-phase backbone.
 
-    python bench/bench_joint.py [--splits subject,random] [--weightings sum,uncertainty,dwa] [--epochs 3]
-        [--stride 32] [--seconds 5,10,30] [--seeds 0,1,2] [--runs runs/bench-joint] [--write FILE]
+    python bench/bench_joint.py [--splits subject,random] [--weightings sum,uncertainty,dwa] [--epochs 6]
+        [--stride 32] [--fit-seeds 0,1] [--random-fit-seeds 0] [--seconds 5,10,30] [--seeds 0,1,2] [--runs runs/bench-joint] [--write FILE]
 
 Needs ``pip install -e contrib/exotask-har``. Every fit is ``configs/hugadb_joint.yaml`` with ``--epochs`` and
-``--stride`` (the data: HuGaDB walking, various, running, standing and sitting files, left leg, thigh-only
+``--stride``, keeping the last epoch (``train.checkpoint: last``: the one validation person of the split is too
+few to choose epochs by, and the strategies are compared on what their training made), once per ``--fit-seeds``
+(initialisation and window draws; the split is the same for every seed) (the data: HuGaDB walking, various, running, standing and sitting files, left leg, thigh-only
 recordings kept for terrain and activity). Splits: ``subject`` holds the config's test people (07, 09, 13, 17;
 03 validates) out of every fit; ``random`` draws 10 % of each fit's own labelled window ends (seed 0) as test
 and 10 % of the rest for validation, so the alone and joint fits test on windows drawn alike from the same
@@ -41,7 +43,7 @@ HEADLINE = {"gait_phase": ("gait_phase/rmse", "gait-phase RMSE %"),
             "activity": ("activity/balanced_accuracy", "activity balanced acc. %")}
 
 
-def _config(args, split: str, tasks: list[str], weighting: str) -> dict:
+def _config(args, split: str, tasks: list[str], weighting: str, seed: int) -> dict:
     raw = load_config(CONFIG).model_dump(mode="json")
     raw["data"]["path"] = str(args.data)
     raw["tasks"] = {t: raw["tasks"][t] for t in tasks}
@@ -49,6 +51,8 @@ def _config(args, split: str, tasks: list[str], weighting: str) -> dict:
     raw["train"]["epochs"] = args.epochs
     raw["train"]["weighting"] = {"name": weighting, "options": {}}
     raw["train"]["balance"] = "activity" if "activity" in tasks else None
+    raw["train"]["checkpoint"] = "last"
+    raw["seed"] = seed
     if split == "random":
         raw["split"] = {"kind": "random", "test_fraction": 0.1, "val_fraction": 0.1}
     return raw
@@ -67,17 +71,27 @@ def _run(args, name: str, raw: dict, tasks: list[str]) -> dict:
     return metrics
 
 
-def _pct(metrics: dict, key: str) -> str:
-    v = metrics["test"].get(key)
-    if v is None:
+def _values(runs: list[dict], key) -> list[float]:
+    out = []
+    for m in runs:
+        v = key(m) if callable(key) else m["test"].get(key)
+        if v is not None:
+            out.append(v)
+    return out
+
+
+def _cell(runs: list[dict], key, percent: bool = True) -> str:
+    """Mean ± std over the fit seeds (the value alone for one seed)."""
+    v = np.array(_values(runs, key), dtype=float) * (100 if percent else 1)
+    if v.size == 0:
         return "–"
-    return f"{v:.2f}" if key.endswith("rmse") else f"{100 * v:.1f}"
+    return f"{v.mean():.2f}" if v.size == 1 and not percent else (
+        f"{v.mean():.1f}" if v.size == 1 else (f"{v.mean():.2f} ± {v.std():.2f}" if not percent
+                                               else f"{v.mean():.1f} ± {v.std():.1f}"))
 
 
-def _descent(metrics: dict) -> str:
-    group = metrics.get("test_by_terrain", {}).get("stair_descent", {})
-    v = group.get("gait_phase/rmse")
-    return "–" if v is None else f"{v:.2f}"
+def _descent(m: dict):
+    return m.get("test_by_terrain", {}).get("stair_descent", {}).get("gait_phase/rmse")
 
 
 def _recalls(metrics: dict, classes: list[str]) -> dict[str, float]:
@@ -92,7 +106,9 @@ def main() -> None:
     extra = argparse.ArgumentParser(add_help=False)
     extra.add_argument("--splits", default="subject,random")
     extra.add_argument("--weightings", default="sum,uncertainty,dwa")
-    extra.add_argument("--epochs", type=int, default=3)
+    extra.add_argument("--epochs", type=int, default=6)
+    extra.add_argument("--fit-seeds", default="0,1")
+    extra.add_argument("--random-fit-seeds", default=None, help="fit seeds of the random split (default: --fit-seeds)")
     extra.add_argument("--stride", type=int, default=32)
     extra.add_argument("--seconds", default="5,10,30")
     extra.add_argument("--seeds", default="0,1,2")
@@ -107,43 +123,51 @@ def main() -> None:
     weightings = args.weightings.split(",")
     classes = load_config(CONFIG).tasks["activity"].options["classes"]
     lines = [f"# Three tasks on one backbone: alone and joint (`{command()}`)", "",
-             f"configs/hugadb_joint.yaml with {args.epochs} epochs, a window every {args.stride} samples; seed 0;"
-             " test figures of one fit each.", ""]
+             f"configs/hugadb_joint.yaml with {args.epochs} epochs, a window every {args.stride} samples, the last epoch kept;"
+             " test figures.", ""]
     results: dict = {}
+    subject_seeds = [int(x) for x in args.fit_seeds.split(",")]
+    random_seeds = [int(x) for x in (args.random_fit_seeds or args.fit_seeds).split(",")]
     for split in splits:
+        fit_seeds = random_seeds if split == "random" else subject_seeds
         rows = []
         for task in TASKS:
-            m = _run(args, f"{split}-alone-{task}", _config(args, split, [task], "sum"), [task])
-            rows.append((f"{task} alone", m))
+            rows.append((f"{task} alone", [_run(args, f"{split}-alone-{task}-seed{s}",
+                                                _config(args, split, [task], "sum", s), [task]) for s in fit_seeds]))
         for w in weightings:
-            m = _run(args, f"{split}-joint-{w}", _config(args, split, TASKS, w), TASKS)
-            rows.append((f"joint, {w}", m))
+            rows.append((f"joint, {w}", [_run(args, f"{split}-joint-{w}-seed{s}", _config(args, split, TASKS, w, s), TASKS)
+                                         for s in fit_seeds]))
         results[split] = rows
-        people = rows[-1][1].get("test_subjects", [])
+        people = rows[-1][1][0].get("test_subjects", [])
         where = (f"test people {', '.join(people)} (never trained on)" if split == "subject"
                  else "10 % of each fit's window ends at random")
         lines += [f"## Split by {split}: {where}", "",
+                  f"Mean ± std over fit seeds {', '.join(map(str, fit_seeds))}.", "",
                   "| model | gait-phase RMSE % | of it, stair descent | terrain balanced acc. % | activity balanced acc. % |"
-                  " activity macro-F1 % | time |", "|---|---|---|---|---|---|---|"]
-        for label, m in rows:
-            secs = f"{m['seconds'] / 60:.1f} min" if m.get("seconds") else "–"
-            lines.append(f"| {label} | {_pct(m, 'gait_phase/rmse')} | {_descent(m)} | {_pct(m, 'terrain/balanced_accuracy')}"
-                         f" | {_pct(m, 'activity/balanced_accuracy')} | {_pct(m, 'activity/macro_f1')} | {secs} |")
-        counts = rows[-1][1].get("labels", {})
+                  " activity macro-F1 % | time per fit |", "|---|---|---|---|---|---|---|"]
+        for label, runs in rows:
+            secs = [m["seconds"] for m in runs if m.get("seconds")]
+            t = f"{np.mean(secs) / 60:.1f} min" if secs else "–"
+            lines.append(f"| {label} | {_cell(runs, 'gait_phase/rmse', False)} | {_cell(runs, _descent, False)}"
+                         f" | {_cell(runs, 'terrain/balanced_accuracy')} | {_cell(runs, 'activity/balanced_accuracy')}"
+                         f" | {_cell(runs, 'activity/macro_f1')} | {t} |")
+        counts = rows[-1][1][0].get("labels", {})
         if counts:
             lines += ["", "Labelled samples per task (joint fits): " + "; ".join(
                 f"{t} {c['samples']:,} of {c['of_samples']:,} (train/val/test window ends {c['train_ends']:,} /"
                 f" {c['val_ends']:,} / {c['test_ends']:,})" for t, c in counts.items())]
         lines.append("")
+    fit_seeds = subject_seeds
     if "subject" in results:
-        lines += ["## Activity recall per class on unseen people (split by subject)", "",
+        lines += [f"## Activity recall per class on unseen people (split by subject, fit seed {fit_seeds[0]})", "",
                   "| model | " + " | ".join(classes) + " |", "|---|" + "---|" * len(classes)]
-        for label, m in results["subject"]:
+        for label, runs in results["subject"]:
+            m = runs[0]
             if "activity/confusion" in m.get("matrices", {}):
                 r = _recalls(m, classes)
                 lines.append(f"| {label} | " + " | ".join("–" if np.isnan(r[c]) else f"{100 * r[c]:.0f}" for c in classes) + " |")
         lines.append("")
-        backbone = args.runs / "subject-alone-gait_phase" / "model.ckpt"
+        backbone = args.runs / f"subject-alone-gait_phase-seed{fit_seeds[0]}" / "model.ckpt"
         test_people = load_config(CONFIG).split.test_subjects
         lines += [f"## Activity by transfer from the gait-phase backbone ({backbone}, frozen)", "",
                   f"S seconds per activity of the test people {', '.join(test_people)} train the activity head;"

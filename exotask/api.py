@@ -17,6 +17,7 @@ _HOME = {
     "TaskLabels": "exotask.contracts.task",
     "mlp_head": "exotask.contracts.task",
     "contract_violations": "exotask.contracts.task",
+    "ClassificationTask": "exotask.model.classification",
     "NoOptions": "exotask.contracts.options",
     # the loss-weighting contract
     "LossWeighting": "exotask.contracts.weighting",
@@ -86,6 +87,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .errors import ConfigError, DataError, ExotaskError, PluginError
     from .gait.contact import ContactSettings, GaitCycles, phase_labels, recording_contact, recording_cycles
     from .gait.foot_imu import FootEventSettings
+    from .model.classification import ClassificationTask
     from .model.metrics import BalancedAccuracy, CircularRMSE, circular_difference, circular_rmse
     from .recordings.cache import cached
     from .recordings.csvformat import read_folder as read_csv_folder

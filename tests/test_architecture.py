@@ -97,7 +97,7 @@ def test_the_core_names_no_plugin():
 def test_api_names_resolve_and_data_tools_need_no_torch():
     code = ("import sys, exotask.api as a; [getattr(a, n) for n in a.__all__ if n not in ('Task', 'TaskLabels', "
             "'mlp_head', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference', 'BalancedAccuracy',"
-            " 'LossWeighting', 'weighting_violations')];"
+            " 'LossWeighting', 'weighting_violations', 'ClassificationTask')];"
             " import exotask.workflows.inspect, exotask.config, exotask_plugins.datasets.hugadb, exotask_plugins.datasets.csv;"
             " assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
@@ -140,3 +140,15 @@ def test_every_package_folder_is_shipped_in_the_wheel():
     found |= {"exotask_plugins" + "".join("." + q for q in p.parent.relative_to(ROOT / "plugins").parts)
               for p in (ROOT / "plugins").rglob("__init__.py")}
     assert found <= listed, f"missing from pyproject's packages: {sorted(found - listed)}"
+
+
+def test_the_core_knows_no_third_party_task():
+    """contrib/exotask-har is found through its entry point only: no core module imports it or names its task."""
+    for path in MODULES:
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                assert not any(n.startswith("exotask_har") for n in names), f"{path.name}:{node.lineno} imports exotask_har"
+            if isinstance(node, ast.Constant) and node.value == "activity":
+                raise AssertionError(f"{path.relative_to(ROOT)}:{node.lineno}: the core special-cases 'activity'")

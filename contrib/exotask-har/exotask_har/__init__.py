@@ -3,18 +3,15 @@
 Targets come from the recording's per-sample ``activity`` label (HuGaDB's reader fills it from the files'
 ``act`` column; the generic CSV format reads it from a ``label_activity`` column). Samples whose activity is
 empty or not one of the classes (after merging) are masked. Written against ``exotask.api`` only
-(docs/plugins.md of exotask).
+(docs/plugins.md of exotask): the head (an MLP at the attach block), cross-entropy, the metrics and the decoding
+are those of ``exotask.api.ClassificationTask``; this plugin adds the labels, the class list and merging.
 """
 
 from __future__ import annotations
 
-import numpy as np
-import torch
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from torch import nn
-from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score
 
-from exotask.api import BalancedAccuracy, Recording, Task, TaskLabels, label_capability, mlp_head
+from exotask.api import ClassificationTask, Recording, TaskLabels, label_capability
 
 __version__ = "0.1.0"
 
@@ -60,7 +57,7 @@ class ActivityOptions(BaseModel):
         return out
 
 
-class ActivityTask(Task):
+class ActivityTask(ClassificationTask):
     name = "activity"
     description = "activity class (HuGaDB's 12 by default: walking, running, stairs, sitting, standing, ...)"
     requires = frozenset({label_capability("activity")})
@@ -70,36 +67,4 @@ class ActivityTask(Task):
     Options = ActivityOptions
 
     def labels(self, recording: Recording) -> TaskLabels:
-        lookup = self.options.class_of()
-        names, inverse = np.unique(recording.labels["activity"], return_inverse=True)
-        codes = np.array([lookup.get(str(n), -1) for n in names], dtype=np.int64)[inverse]
-        valid = codes >= 0
-        return TaskLabels(np.where(valid, codes, 0), valid)
-
-    def build_head(self, in_shape: tuple[int, int]) -> nn.Module:
-        return mlp_head(in_shape, self.options.hidden, len(self.options.classes), self.options.dropout)
-
-    def loss(self, output: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        return nn.functional.cross_entropy(output, target, reduction="none")
-
-    def metrics(self):
-        k = len(self.options.classes)
-        return {
-            "accuracy": MulticlassAccuracy(num_classes=k, average="micro"),
-            "balanced_accuracy": BalancedAccuracy(num_classes=k),
-            "macro_f1": MulticlassF1Score(num_classes=k, average="macro"),
-            "confusion": MulticlassConfusionMatrix(num_classes=k),
-        }
-
-    def decode(self, output: torch.Tensor) -> np.ndarray:
-        return np.array(self.options.classes)[output.detach().argmax(dim=-1).cpu().numpy()]
-
-    def export_decode(self, output: torch.Tensor) -> torch.Tensor:
-        """Logits → class probabilities, in ``class_names()`` order (the exported graph's ``activity`` output)."""
-        return torch.softmax(output, dim=-1)
-
-    def decode_target(self, target: torch.Tensor) -> np.ndarray:
-        return np.array(self.options.classes)[target.cpu().numpy()]
-
-    def class_names(self):
-        return list(self.options.classes)
+        return self.labels_from_names(recording.labels["activity"], self.options.class_of())

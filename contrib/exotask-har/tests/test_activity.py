@@ -95,7 +95,7 @@ def test_registered_under_exotask_tasks():
 @pytest.fixture(scope="module")
 def activity_data(tmp_path_factory) -> Path:
     """Synthetic CSV recordings (exotask data synth) with a label_activity column: each file's terrain as an
-    activity, and its first 3 s as standing."""
+    activity, and its first 3.5 s as standing."""
     root = tmp_path_factory.mktemp("har")
     data = root / "data"
     done = _exotask("data", "synth", "--out", str(data), "--subjects", "3", "--seconds", "8", cwd=root)
@@ -106,7 +106,7 @@ def activity_data(tmp_path_factory) -> Path:
         rows = list(csv.reader(line for line in lines if not line.startswith("#")))
         head, body = rows[0], rows[1:]
         t, terrain = head.index("time"), head.index("label_terrain")
-        activity = ["standing" if float(r[t]) < 2.0 else ACTIVITY_OF_TERRAIN[r[terrain]] for r in body]
+        activity = ["standing" if float(r[t]) < 3.5 else ACTIVITY_OF_TERRAIN[r[terrain]] for r in body]
         with open(f, "w", newline="") as fh:
             fh.writelines(comments)
             w = csv.writer(fh)
@@ -144,14 +144,23 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
     metrics = json.loads((root / "har" / "metrics.json").read_text())
     assert "activity/balanced_accuracy" in metrics["test"]
 
+    done = _exotask("predict", "--ckpt", "har/model.ckpt", "--data", "data", "--out", "predicted-ok", cwd=root)
+    assert done.returncode == 0, done.stderr
+    first = sorted((root / "predicted-ok").glob("*.csv"))[0].read_text().splitlines()
+    header = next(line for line in first if not line.startswith("#"))
+    assert "activity" in header and "gait_phase" in header
+
     # without the plugin, the checkpoint names the distribution to install, in one line, without a traceback
     import os
 
     env = {**os.environ, "EXOTASK_DISABLE_TASKS": "activity"}
-    done = _exotask("evaluate", "--ckpt", "har/model.ckpt", cwd=root, env=env)
-    assert done.returncode != 0
-    assert "pip install exotask-har" in done.stderr and "Traceback" not in done.stderr
-    assert len(done.stderr.strip().splitlines()) == 1
+    for command in (["evaluate", "--ckpt", "har/model.ckpt"],
+                    ["predict", "--ckpt", "har/model.ckpt", "--data", "data", "--out", "predicted"]):
+        done = _exotask(*command, cwd=root, env=env)
+        assert done.returncode != 0, command
+        assert "pip install exotask-har" in done.stderr and "Traceback" not in done.stderr, command
+        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not (root / "predicted").exists()
 
 
 @pytest.mark.parametrize("target, reason", [
