@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit, hugadb_arguments  # noqa: E402
 
 from exotask.config import load_config, parse_config  # noqa: E402
+from exotask.errors import DataError  # noqa: E402
 from exotask.workflows.fit import fit  # noqa: E402
 from exotask.workflows.transfer import transfer  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
@@ -172,26 +173,38 @@ def main() -> None:
         lines += [f"## Activity by transfer from the gait-phase backbone ({backbone}, frozen)", "",
                   f"S seconds per activity of the test people {', '.join(test_people)} train the activity head;"
                   " the rest of their windows test. Balanced accuracy %, mean ± std over seeds.", "",
-                  "| S | balanced acc. % | macro-F1 % | seeds |", "|---|---|---|---|"]
+                  "| S | balanced acc. % | macro-F1 % | seeds | activities with less than S s (not trained or tested) |",
+                  "|---|---|---|---|---|"]
+        dropped: list[str] = []  # activities with fewer than S seconds among the test people (masked from then on)
         for s in [float(x) for x in args.seconds.split(",")]:
             bal, f1 = [], []
             for seed in [int(x) for x in args.seeds.split(",")]:
                 out = args.runs / f"transfer-{s:g}s-seed{seed}"
-                if not (out / "metrics.json").is_file():
+                while not (out / "metrics.json").is_file():
                     raw = load_config(CONFIG).model_dump(mode="json")
                     raw["data"] = {**raw["data"], "path": str(args.data), "subjects": test_people}
+                    options = raw["tasks"]["activity"]["options"]
+                    options["classes"] = [c for c in options["classes"] if c not in dropped]
+                    options["merge"] = {k: v for k, v in options["merge"].items() if k not in dropped}
                     raw["tasks"] = {"activity": raw["tasks"]["activity"]}
                     raw["seed"] = seed
                     raw["transfer"] = {**raw["transfer"], "train_cycles": None, "train_seconds": s, "epochs": 40,
                                        "lr": 1e-3, "schedule": "constant", "stride": 4}
-                    with quiet_lightning():
-                        transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out,
-                                 say=lambda *_: None)
-                test = json.loads((out / "metrics.json").read_text())["test"]
+                    try:
+                        with quiet_lightning():
+                            transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out,
+                                     say=lambda *_: None)
+                    except DataError as exc:  # "only 19 1-s pieces of class 'sitting_down' in the data; ..."
+                        short = str(exc).split("of class '")[1].split("'")[0] if "of class '" in str(exc) else None
+                        if short is None or short in dropped:
+                            raise
+                        dropped.append(short)
+                meta = json.loads((out / "metrics.json").read_text())
+                test = meta["test"]
                 bal.append(100 * test["activity/balanced_accuracy"])
                 f1.append(100 * test["activity/macro_f1"])
             lines.append(f"| {s:g} | {np.mean(bal):.1f} ± {np.std(bal):.1f} | {np.mean(f1):.1f} ± {np.std(f1):.1f} |"
-                         f" {len(bal)} |")
+                         f" {len(bal)} | {', '.join(dropped) or '–'} |")
         lines.append("")
     lines.append(f"Total {(time.perf_counter() - started) / 60:.0f} min on this machine (fits reused from {args.runs}"
                  " count 0).")
