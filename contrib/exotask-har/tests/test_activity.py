@@ -84,6 +84,15 @@ def _exotask(*args: str, cwd: Path, env: dict | None = None) -> subprocess.Compl
     return subprocess.run([EXOTASK, *args], cwd=cwd, capture_output=True, text=True, env=env)
 
 
+def test_exotask_tasks_lists_it_beside_the_built_in_tasks(tmp_path):
+    done = _exotask("tasks", "--json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    rows = {r["name"]: r for r in json.loads(done.stdout)}
+    assert rows["activity"]["distribution"] == "exotask-har" and rows["activity"]["status"] == "ok"
+    assert rows["activity"]["attach"] == "block4" and "balanced_accuracy" in rows["activity"]["metrics"]
+    assert {"gait_phase", "terrain"} <= set(rows)
+
+
 def test_registered_under_exotask_tasks():
     from importlib.metadata import entry_points
 
