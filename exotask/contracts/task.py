@@ -18,6 +18,7 @@ from torch import nn
 from torchmetrics import Metric
 
 from ..recordings.recording import Recording
+from .checks import class_violations
 from .options import NoOptions
 
 
@@ -121,20 +122,7 @@ def mlp_head(in_shape: tuple[int, int], hidden: Sequence[int], out_features: int
 
 def contract_violations(obj: object, entry_name: str) -> list[str]:
     """What is wrong with an object published as task ``entry_name`` (empty list: it honours the contract)."""
-    if not (inspect.isclass(obj) and issubclass(obj, Task)):
-        return [f"entry point must name a subclass of exotask.api.Task, got {obj!r}"]
-    problems = []
-    for attr in ("name", "description", "attach", "outputs"):
-        value = getattr(obj, attr, None)
-        if not isinstance(value, str) or not value:
-            problems.append(f"class attribute '{attr}' must be a non-empty string")
-    if isinstance(getattr(obj, "name", None), str) and obj.name != entry_name:
-        problems.append(f"Task.name '{obj.name}' differs from its entry-point name '{entry_name}'")
-    if not (inspect.isclass(obj.Options) and issubclass(obj.Options, BaseModel)):
-        problems.append("Options must be a pydantic BaseModel subclass")
-    if not isinstance(obj.requires, (set, frozenset, tuple, list)):
+    problems = class_violations(obj, Task, "exotask.api.Task", entry_name, ("name", "description", "attach", "outputs"))
+    if inspect.isclass(obj) and issubclass(obj, Task) and not isinstance(obj.requires, (set, frozenset, tuple, list)):
         problems.append("requires must be a set of capability strings")
-    if inspect.isabstract(obj):
-        missing = sorted(getattr(obj, "__abstractmethods__", ()))
-        problems.append(f"does not implement {', '.join(missing)}")
     return problems

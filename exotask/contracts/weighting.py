@@ -10,7 +10,6 @@ See ``docs/plugins.md`` ("Writing a loss weighting").
 
 from __future__ import annotations
 
-import inspect
 from abc import ABCMeta, abstractmethod
 from typing import Any, ClassVar, Mapping, Sequence
 
@@ -18,6 +17,7 @@ import torch
 from pydantic import BaseModel
 from torch import nn
 
+from .checks import class_violations
 from .options import NoOptions
 
 
@@ -58,17 +58,4 @@ class LossWeighting(nn.Module, metaclass=ABCMeta):
 
 def weighting_violations(obj: object, entry_name: str) -> list[str]:
     """What is wrong with an object published as weighting ``entry_name`` (empty: it honours the contract)."""
-    if not (inspect.isclass(obj) and issubclass(obj, LossWeighting)):
-        return [f"entry point must name a subclass of exotask.api.LossWeighting, got {obj!r}"]
-    problems = []
-    for attr in ("name", "description"):
-        value = getattr(obj, attr, None)
-        if not isinstance(value, str) or not value:
-            problems.append(f"class attribute '{attr}' must be a non-empty string")
-    if isinstance(getattr(obj, "name", None), str) and obj.name != entry_name:
-        problems.append(f"LossWeighting.name '{obj.name}' differs from its entry-point name '{entry_name}'")
-    if not (inspect.isclass(obj.Options) and issubclass(obj.Options, BaseModel)):
-        problems.append("Options must be a pydantic BaseModel subclass")
-    if inspect.isabstract(obj):
-        problems.append(f"does not implement {', '.join(sorted(getattr(obj, '__abstractmethods__', ())))}")
-    return problems
+    return class_violations(obj, LossWeighting, "exotask.api.LossWeighting", entry_name, ("name", "description"))
