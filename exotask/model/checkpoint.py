@@ -19,7 +19,6 @@ import torch
 from .. import __version__
 from ..config import ExotaskConfig, TrainSettings
 from ..contracts.registry import PluginRegistry, discover_tasks
-from ..contracts.task import Task
 from ..data.pipeline import PipelineSettings
 from ..errors import CheckpointError, PluginError
 from ..fileio import atomic_path
@@ -29,18 +28,6 @@ from .weighting import weighting_of_record
 
 FORMAT = "exotask-checkpoint"
 FORMAT_VERSION = 1
-
-
-def task_record(name: str, task: Task, attach: str, loss_weight: float, registry: PluginRegistry) -> dict[str, Any]:
-    entry = registry.get(name)
-    return {
-        "attach": attach,
-        "loss_weight": float(loss_weight),
-        "options": task.options.model_dump(mode="json"),
-        "distribution": entry.distribution,
-        "version": entry.version,
-        "class": entry.target,
-    }
 
 
 def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict[str, Any],
