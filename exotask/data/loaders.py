@@ -6,7 +6,8 @@ from __future__ import annotations
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler, WeightedRandomSampler
+from torch.utils.data import (BatchSampler, DataLoader, Dataset, RandomSampler, Sampler, SequentialSampler,
+                              WeightedRandomSampler)
 
 from .splits import Split
 from .windowset import WindowSet
@@ -26,12 +27,18 @@ class WindowBatches(Dataset):
         return self.windows.batch(self.indices[np.asarray(positions, dtype=np.int64)])
 
 
+def _batched(ds: Dataset, order: Sampler, batch_size: int, num_workers: int) -> DataLoader:
+    """A DataLoader handing ``ds`` (indexed by a list of positions, one item = one whole batch) the positions
+    ``order`` yields, ``batch_size`` at a time."""
+    return DataLoader(ds, sampler=BatchSampler(order, batch_size, drop_last=False), batch_size=None,
+                      num_workers=num_workers, persistent_workers=num_workers > 0)
+
+
 def batches_of(ds: Dataset, batch_size: int, shuffle: bool, seed: int, num_workers: int = 0) -> DataLoader:
     """A DataLoader over a dataset indexed by a list of positions (one item = one whole batch), in seeded
     random or sequential order."""
-    base = RandomSampler(ds, generator=torch.Generator().manual_seed(seed)) if shuffle else SequentialSampler(ds)
-    return DataLoader(ds, sampler=BatchSampler(base, batch_size, drop_last=False), batch_size=None,
-                      num_workers=num_workers, persistent_workers=num_workers > 0)
+    order = RandomSampler(ds, generator=torch.Generator().manual_seed(seed)) if shuffle else SequentialSampler(ds)
+    return _batched(ds, order, batch_size, num_workers)
 
 
 def balanced_weights(codes: np.ndarray) -> np.ndarray:
@@ -47,10 +54,9 @@ def balanced_loader(windows: WindowSet, indices: np.ndarray, codes: np.ndarray, 
     """Training batches drawn with replacement so that each class of ``codes`` (one per window of ``indices``)
     is drawn about equally often; an epoch draws ``len(indices)`` windows."""
     ds = WindowBatches(windows, indices)
-    sampler = WeightedRandomSampler(torch.from_numpy(balanced_weights(codes)), num_samples=len(ds), replacement=True,
-                                    generator=torch.Generator().manual_seed(seed))
-    return DataLoader(ds, sampler=BatchSampler(sampler, batch_size, drop_last=False), batch_size=None,
-                      num_workers=num_workers, persistent_workers=num_workers > 0)
+    order = WeightedRandomSampler(torch.from_numpy(balanced_weights(codes)), num_samples=len(ds), replacement=True,
+                                  generator=torch.Generator().manual_seed(seed))
+    return _batched(ds, order, batch_size, num_workers)
 
 
 def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
