@@ -26,7 +26,8 @@ class LossWeighting(nn.Module, metaclass=ABCMeta):
 
     Class attributes: ``name`` (config name, equal to the entry-point name), ``description`` (one line) and
     ``Options`` (a pydantic model: ``train.weighting.options``). Built as ``Strategy(tasks, options)`` with the
-    names of the tasks trained jointly, in a fixed order; ``self.task_names`` and ``self.options`` hold them.
+    names of the tasks trained jointly, in a fixed order; ``self.task_names`` and ``self.options`` hold them, and
+    ``self.task_index`` maps each name to its position (the index of its per-task parameters).
     """
 
     name: ClassVar[str]
@@ -38,6 +39,7 @@ class LossWeighting(nn.Module, metaclass=ABCMeta):
         if isinstance(options, BaseModel):
             options = options.model_dump()
         self.task_names = list(tasks)
+        self.task_index = {n: i for i, n in enumerate(self.task_names)}
         self.options = self.Options.model_validate(dict(options or {}))
 
     @abstractmethod

@@ -74,11 +74,10 @@ class UncertaintyWeighting(LossWeighting):
     def __init__(self, tasks=(), options=None):
         super().__init__(tasks, options)
         self.log_variance = nn.Parameter(torch.full((len(self.task_names),), float(self.options.init_log_variance)))
-        self._index = {n: i for i, n in enumerate(self.task_names)}
 
     def forward(self, losses: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        terms = [0.5 * torch.exp(-self.log_variance[self._index[n]]) * l + 0.5 * self.log_variance[self._index[n]]
-                 for n, l in losses.items()]
+        s = {n: self.log_variance[self.task_index[n]] for n in losses}
+        terms = [0.5 * torch.exp(-s[n]) * l + 0.5 * s[n] for n, l in losses.items()]
         return torch.stack(terms).sum()
 
     def weights(self) -> dict[str, float]:
@@ -106,13 +105,12 @@ class DynamicWeightAverage(LossWeighting):
         self.register_buffer("lam", torch.ones(k))
         # epoch means through torchmetrics, so they are reduced across processes under DDP
         self.epoch_loss = nn.ModuleList(MeanMetric() for _ in range(k))
-        self._index = {n: i for i, n in enumerate(self.task_names)}
 
     def forward(self, losses: Mapping[str, torch.Tensor]) -> torch.Tensor:
         if self.training:
             for n, l in losses.items():
-                self.epoch_loss[self._index[n]].update(l.detach())
-        return torch.stack([self.lam[self._index[n]] * l for n, l in losses.items()]).sum()
+                self.epoch_loss[self.task_index[n]].update(l.detach())
+        return torch.stack([self.lam[self.task_index[n]] * l for n, l in losses.items()]).sum()
 
     def on_train_epoch_end(self) -> None:
         latest = self.history[1].clone()
