@@ -225,18 +225,18 @@ class HugadbReader(DatasetReader):
         cols = {c: i for i, c in enumerate(COLUMNS)}
         raw_thigh = data[:, [cols[f"{k}_{thigh}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
         raw_foot = data[:, [cols[f"{k}_{foot}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
-        if self.options.foot_required:
-            faults = find_faults({"thigh": raw_thigh, "foot": raw_foot}, self.options.rate_hz, self.options.faults)
-        else:  # the foot judged on its own: its faults drop it, not the recording
-            faults = find_faults({"thigh": raw_thigh}, self.options.rate_hz, self.options.faults)
-            if keep_foot:
-                foot_faults = find_faults({"foot": raw_foot}, self.options.rate_hz, self.options.faults)
-                if foot_faults.exclude:
-                    keep_foot = False
-                    notes = [f"{'; '.join(foot_faults.exclude).replace('excluded: ', '')} → foot IMU dropped (no gait events)"]
-                else:
-                    faults.masks.update(foot_faults.masks)
-                    faults.found += foot_faults.found
+        # each sensor judged on its own (find_faults checks sensors independently): with foot_required false a
+        # foot fault that would exclude the recording drops the foot instead
+        faults = find_faults({"thigh": raw_thigh}, self.options.rate_hz, self.options.faults)
+        if keep_foot:
+            foot_faults = find_faults({"foot": raw_foot}, self.options.rate_hz, self.options.faults)
+            if foot_faults.exclude and not self.options.foot_required:
+                keep_foot = False
+                notes = [f"{'; '.join(foot_faults.exclude).replace('excluded: ', '')} → foot IMU dropped (no gait events)"]
+            else:
+                faults.masks.update(foot_faults.masks)
+                faults.found += foot_faults.found
+                faults.exclude += foot_faults.exclude
         act = data[:, cols["act"]].astype(np.int64)
         unknown = sorted(set(np.unique(act)) - set(ACTIVITIES))
         if unknown:
