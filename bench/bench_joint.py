@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit, hugadb_arguments  # noqa: E402
@@ -34,6 +35,7 @@ from report import command, emit, hugadb_arguments  # noqa: E402
 from exotask.config import load_config, parse_config  # noqa: E402
 from exotask.errors import DataError  # noqa: E402
 from exotask.workflows.fit import fit  # noqa: E402
+from exotask.workflows.reports import class_summary  # noqa: E402
 from exotask.workflows.transfer import transfer  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
 
@@ -82,23 +84,16 @@ def _values(runs: list[dict], key) -> list[float]:
 
 
 def _cell(runs: list[dict], key, percent: bool = True) -> str:
-    """Mean ± std over the fit seeds (the value alone for one seed)."""
+    """Mean ± std over the fit seeds (the value alone for one seed); percentages with 1 decimal, RMSE with 2."""
     v = np.array(_values(runs, key), dtype=float) * (100 if percent else 1)
     if v.size == 0:
         return "–"
-    return f"{v.mean():.2f}" if v.size == 1 and not percent else (
-        f"{v.mean():.1f}" if v.size == 1 else (f"{v.mean():.2f} ± {v.std():.2f}" if not percent
-                                               else f"{v.mean():.1f} ± {v.std():.1f}"))
+    d = 1 if percent else 2
+    return f"{v.mean():.{d}f}" + (f" ± {v.std():.{d}f}" if v.size > 1 else "")
 
 
 def _descent(m: dict):
     return m.get("test_by_terrain", {}).get("stair_descent", {}).get("gait_phase/rmse")
-
-
-def _recalls(metrics: dict, classes: list[str]) -> dict[str, float]:
-    cm = np.array(metrics["matrices"]["activity/confusion"], dtype=float)
-    support = cm.sum(axis=1)
-    return {c: (cm[i, i] / support[i] if support[i] else float("nan")) for i, c in enumerate(classes)}
 
 
 def main() -> None:
@@ -165,8 +160,9 @@ def main() -> None:
         for label, runs in results["subject"]:
             m = runs[0]
             if "activity/confusion" in m.get("matrices", {}):
-                r = _recalls(m, classes)
-                lines.append(f"| {label} | " + " | ".join("–" if np.isnan(r[c]) else f"{100 * r[c]:.0f}" for c in classes) + " |")
+                r = class_summary(np.array(m["matrices"]["activity/confusion"]), classes)  # recall/<class>, present ones
+                lines.append(f"| {label} | " + " | ".join(f"{100 * r[f'recall/{c}']:.0f}" if f"recall/{c}" in r else "–"
+                                                          for c in classes) + " |")
         lines.append("")
         backbone = args.runs / f"subject-alone-gait_phase-seed{fit_seeds[0]}" / "model.ckpt"
         test_people = load_config(CONFIG).split.test_subjects
@@ -199,8 +195,10 @@ def main() -> None:
                         if short is None or short in dropped:
                             raise
                         dropped.append(short)
-                meta = json.loads((out / "metrics.json").read_text())
-                test = meta["test"]
+                # the classes the run used (a reused run says which were dropped, as a new one found them)
+                used = yaml.safe_load((out / "config.yaml").read_text())["tasks"]["activity"]["options"]["classes"]
+                dropped = [c for c in classes if c not in used]
+                test = json.loads((out / "metrics.json").read_text())["test"]
                 bal.append(100 * test["activity/balanced_accuracy"])
                 f1.append(100 * test["activity/macro_f1"])
             lines.append(f"| {s:g} | {np.mean(bal):.1f} ± {np.std(bal):.1f} | {np.mean(f1):.1f} ± {np.std(f1):.1f} |"
