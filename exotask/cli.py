@@ -20,7 +20,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import ConfigError, ExotaskError
+from .errors import ConfigError, ExotaskError, Interrupted
 
 try:  # typer ≥ 0.24 carries its own copy of click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
@@ -55,8 +55,38 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def is_rank_zero() -> bool:
+    """False in the other processes of data-parallel training (rank zero speaks and writes for them)."""
+    if "lightning" not in sys.modules:  # nothing has started Lightning: one process
+        return True
+    from .workflows.rundir import is_rank_zero as rank_zero
+
+    return rank_zero()
+
+
 def _say(message: str) -> None:
-    out_console.print(message, highlight=False, soft_wrap=True, markup=False)
+    if is_rank_zero():
+        out_console.print(message, highlight=False, soft_wrap=True, markup=False)
+
+
+ACCELERATOR_OPTION = typer.Option(None, "--accelerator", help="override train.accelerator: cpu, gpu, mps or auto")
+DEVICES_OPTION = typer.Option(None, "--devices", help="override train.devices: how many devices (GPUs, or CPU"
+                              " processes with --strategy ddp) to train on, or auto; the batch size is per device")
+STRATEGY_OPTION = typer.Option(None, "--strategy", help="override train.strategy: auto, ddp (one process per"
+                               " device) or ddp_spawn (see docs/scaling.md)")
+LOGGER_OPTION = typer.Option(None, "--logger", help="an experiment tracker beside the CSV log (repeatable):"
+                             " tensorboard, mlflow or wandb (its package must be installed)")
+PRECISION_OPTION = typer.Option(None, "--precision", help="override train.precision: 32-true, bf16-mixed, 16-mixed"
+                                " (GPU) or 64-true")
+
+
+def _hardware(raw: dict, accelerator: str | None, devices: str | None, strategy: str | None,
+              precision: str | None, loggers: list[str] | None = None) -> bool:
+    """Put the command line's device and logger settings into ``raw["train"]``; whether any was given."""
+    given = {"accelerator": accelerator, "strategy": strategy, "precision": precision, "loggers": loggers or None,
+             "devices": None if devices is None else (int(devices) if devices.strip().isdigit() else devices.strip())}
+    raw.setdefault("train", {}).update({k: v for k, v in given.items() if v is not None})
+    return any(v is not None for v in given.values())
 
 
 def _user_errors(interrupted: str = "interrupted; nothing was written") -> Callable:
@@ -68,6 +98,8 @@ def _user_errors(interrupted: str = "interrupted; nothing was written") -> Calla
         def run(*args, **kwargs):
             try:
                 return command(*args, **kwargs)
+            except Interrupted as exc:
+                _fail(str(exc), 130)
             except ExotaskError as exc:
                 _fail(str(exc))
             except KeyboardInterrupt:
@@ -116,7 +148,8 @@ def _raw_config(config: Path | None, data: str | None, data_format: str | None,
 
 
 def _report_run(result, protocol: str) -> None:
-    """The last lines of a training command: test metrics with the split named, and the run folder."""
+    """The last lines of a training command: test metrics with the split named, and the run folder (from the
+    process that wrote it: the command returns before this on the other ranks of data-parallel training)."""
     test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
     _say(f"Test ({protocol}): {test}")
     for key, groups in result.metrics.items():
@@ -294,7 +327,8 @@ def _split_tasks(tasks: str) -> list[str]:
 @app.command("fit")
 @_user_errors()
 def fit_cmd(
-    tasks: str = typer.Option(..., "--tasks", help="comma-separated task names, trained jointly (see `exotask tasks`)"),
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated task names, trained jointly (see"
+                                        " `exotask tasks`)"),
     config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml); defaults otherwise"),
     data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
     data_format: Optional[str] = FORMAT_OPTION,
@@ -303,12 +337,41 @@ def fit_cmd(
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
     split: Optional[str] = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
+    accelerator: Optional[str] = ACCELERATOR_OPTION,
+    devices: Optional[str] = DEVICES_OPTION,
+    strategy: Optional[str] = STRATEGY_OPTION,
+    precision: Optional[str] = PRECISION_OPTION,
+    logger: Optional[List[str]] = LOGGER_OPTION,
+    resume: Optional[Path] = typer.Option(None, "--resume", help="continue the interrupted fit whose --out was"
+                                          " this folder, from its last finished epoch, with its own tasks and"
+                                          " settings (running the same command again does the same)"),
 ) -> None:
     """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
-    logs/metrics.csv and PNG plots."""
+    logs/metrics.csv and PNG plots. While it trains, the folder is <out>.partial; an interrupted fit (Ctrl-C,
+    an error, a kill) keeps it there after its first epoch, and resumes with --resume <out>."""
     from .config import parse_config
     from .workflows.fit import fit
 
+    if resume is not None:
+        given = [f"--{n}" for n, v in (("tasks", tasks), ("config", config), ("data", data), ("format", data_format),
+                                       ("option", option), ("out", out), ("epochs", epochs), ("seed", seed),
+                                       ("split", split), ("accelerator", accelerator), ("devices", devices),
+                                       ("strategy", strategy), ("precision", precision), ("logger", logger)) if v]
+        if given:
+            _fail(f"--resume continues a fit with its own settings; drop {', '.join(given)}")
+        from .workflows.rundir import RunFolder
+
+        state = RunFolder(resume).interrupted_fit()
+        if state is None:
+            _fail(f"--resume {resume}: no interrupted fit there ({resume}{'.partial'} does not exist or holds no"
+                  " resume state); a fit keeps one once its first epoch has finished")
+        result = fit(parse_config(state["config"], f"{resume}.partial/resume.json"), state["tasks"], resume,
+                     progress=_progress(), say=_say)
+        if is_rank_zero():
+            _report_run(result, f"{result.metrics['split']['kind']} split")
+        return
+    if tasks is None:
+        _fail("give --tasks (e.g. --tasks gait_phase), or --resume RUNDIR to continue an interrupted fit")
     names = _split_tasks(tasks)
     raw, source = _raw_config(config, data, data_format, option)
     if epochs is not None:
@@ -317,9 +380,12 @@ def fit_cmd(
         raw["seed"] = seed
     if split is not None:
         raw["split"]["kind"] = split
+    _hardware(raw, accelerator, devices, strategy, precision, logger)
     cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = fit(cfg, names, out, progress=_progress(), say=_say)
+    if not is_rank_zero():  # data-parallel training: rank zero wrote the run folder and reports it
+        return
     _report_run(result, f"{result.metrics['split']['kind']} split")
 
 
@@ -351,6 +417,11 @@ def transfer_cmd(
                                    " its attach block and options, instead of a new head"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
+    accelerator: Optional[str] = ACCELERATOR_OPTION,
+    devices: Optional[str] = DEVICES_OPTION,
+    strategy: Optional[str] = STRATEGY_OPTION,
+    precision: Optional[str] = PRECISION_OPTION,
+    logger: Optional[List[str]] = LOGGER_OPTION,
 ) -> None:
     """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
     The new checkpoint serves every task it now has; the old heads are left untouched."""
@@ -377,12 +448,15 @@ def transfer_cmd(
         t["calibrate"] = True
     if seed is not None:
         raw["seed"] = seed
+    hardware = _hardware(raw, accelerator, devices, strategy, precision, logger)
     given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
-        or update_bn_stats or keep_overlap or calibrate or bool(option)
+        or update_bn_stats or keep_overlap or calibrate or bool(option) or hardware
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
     result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,
                       data_format=data_format)
+    if not is_rank_zero():
+        return
     _report_run(result, result.metrics["protocol"]["description"])
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from .data.pipeline import PipelineSettings
 from .data.specs import GroupSplit, RandomSplit
@@ -107,12 +107,37 @@ class TrainSettings(_Strict):
     schedule: Literal["constant", "cosine"] = Field(
         default="constant", description="learning rate: constant (the paper), or cosine decay to 0 over the run")
     checkpoint: Literal["best", "last"] = Field(default="best", description="keep the best-val-loss or the last epoch")
-    accelerator: str = Field(default="cpu", description="Lightning accelerator: cpu, gpu, auto")
+    accelerator: Literal["cpu", "gpu", "cuda", "mps", "auto"] = Field(
+        default="cpu", description="Lightning accelerator: cpu, gpu (cuda), mps, auto")
+    devices: int | Literal["auto"] = Field(
+        default=1, description="devices (GPUs, or CPU processes with a ddp strategy) of this machine to train on;"
+        " the batch size is per device, so the global batch is devices × batch_size")
+    strategy: Literal["auto", "ddp", "ddp_spawn"] = Field(
+        default="auto", description="Lightning strategy: auto (one device), ddp (one process per device, launched"
+        " by Lightning or by torchrun/SLURM), ddp_spawn (processes spawned from this one)")
+    precision: Literal["32-true", "16-mixed", "bf16-mixed", "64-true"] = Field(
+        default="32-true", description="Lightning precision (16-mixed needs a GPU; bf16-mixed runs on CPUs too)")
+    num_nodes: int = Field(default=1, ge=1, description="machines to train on (a cluster launcher starts each)")
+    loggers: list[Literal["tensorboard", "mlflow", "wandb"]] = Field(
+        default_factory=list, description="experiment trackers beside the CSV log (which every run folder keeps):"
+        " tensorboard (into <run>/logs/tensorboard), mlflow (MLFLOW_TRACKING_URI, else ./mlruns), wandb"
+        " (WANDB_PROJECT, else 'exotask'); each needs its own package installed")
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
     weighting: WeightingSettings = Field(default_factory=WeightingSettings,
                                          description="how the tasks' losses are combined in joint training")
     balance: str | None = Field(default=None, description="a classification task whose classes training windows are"
                                 " drawn balanced over (each class as often, with replacement); null = uniform")
+
+    @field_validator("devices")
+    @classmethod
+    def _devices_positive(cls, v):
+        if isinstance(v, int) and v < 1:
+            raise ValueError(f"devices must be at least 1 (or auto), got {v}")
+        return v
+
+    def hardware(self) -> dict[str, Any]:
+        """Lightning ``Trainer`` arguments: where and how to train."""
+        return self.model_dump(include={"accelerator", "devices", "strategy", "precision", "num_nodes"})
 
     def optim(self) -> dict:
         """What the module's ``configure_optimizers`` needs."""
@@ -157,7 +182,9 @@ class ExperimentSettings(_Strict):
     """The data-efficiency experiment (``exotask experiment data-efficiency``)."""
 
     task: str = Field(default="terrain", description="the task learnt from K cycles per class (a task plugin)")
-    pretrain_task: str = Field(default="gait_phase", description="the task Model 1's backbone is pretrained on")
+    pretrain_task: str | list[str] = Field(
+        default="gait_phase", description="the task (or tasks, trained jointly) Model 1's backbone is pretrained on;"
+        " a pretrained head of experiment.task itself is replaced by the new head (Model 1) or the population head")
     protocol: Literal["pooled", "per_subject"] = Field(
         default="pooled", description="pooled: K cycles per class drawn from all the data's people, the rest tests;"
         " per_subject: per-user calibration, for each person K cycles of that person train and the rest of that"
@@ -196,6 +223,11 @@ class ExperimentSettings(_Strict):
     population_epochs: int = Field(default=10, ge=1, description="population heads: training epochs")
 
 
+    @property
+    def pretrain_tasks(self) -> list[str]:
+        """``pretrain_task`` as a list."""
+        return [self.pretrain_task] if isinstance(self.pretrain_task, str) else list(self.pretrain_task)
+
     def runs_at(self, model: str, k: int) -> bool:
         """Whether ``model`` runs at ``k`` training cycles per class."""
         return k in self.models_at.get(model, self.cycles)
@@ -205,6 +237,8 @@ class ExperimentSettings(_Strict):
         population = sorted({"population", "population_calibrated"} & set(self.models))
         if population and self.protocol != "per_subject":
             raise ValueError(f"models {', '.join(population)}: population heads need protocol: per_subject")
+        if not self.pretrain_tasks or len(set(self.pretrain_tasks)) != len(self.pretrain_tasks):
+            raise ValueError(f"pretrain_task: one task or a list of distinct tasks, got {self.pretrain_task}")
         unknown = sorted(set(self.models_at) - set(self.models))
         if unknown:
             raise ValueError(f"models_at names {', '.join(unknown)}, which experiment.models does not run")

@@ -26,6 +26,10 @@ class CheckpointError(ExotaskError):
     """A checkpoint cannot be read or does not fit what was asked of it."""
 
 
+class Interrupted(ExotaskError):
+    """Ctrl-C stopped a command; the message says what was kept (the CLI exits 130)."""
+
+
 def _allowed(model: Any, loc: tuple) -> list[str]:
     """Field names allowed at the parent of ``loc`` (walking nested models), for 'unknown field' errors."""
     from pydantic import BaseModel

@@ -271,3 +271,33 @@ def test_models_at_limits_a_model_to_some_k_and_is_validated():
         parse_config({"experiment": {"models": ["scratch"], "models_at": {"mlp": [5]}}})
     with pytest.raises(ConfigError, match="population heads need protocol: per_subject"):
         parse_config({"experiment": {"models": ["pretrained", "population"]}})
+
+
+def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_path):
+    from exotask.experiments.data_efficiency import _build, data_efficiency
+
+    shared = tmp_path / "backbones"
+    cfg = parse_config({
+        "seed": 0, "data": {"synth": {"subjects": 2, "cadences": [100], "seconds": 12.0, "seed": 5}},
+        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3}, "transfer": {"epochs": 1},
+        "experiment": {"protocol": "per_subject", "pretrain_task": ["gait_phase", "terrain"],
+                       "pretrain_dir": str(shared), "seeds": [0], "cycles": [2], "pretrain_epochs": 1,
+                       "pretrain_stride": 8, "curve_windows": 100, "test_lengths": "deployed",
+                       "models": ["pretrained", "population_calibrated"], "population_stride": 8,
+                       "population_epochs": 1}})
+    assert cfg.experiment.pretrain_tasks == ["gait_phase", "terrain"]
+    res = data_efficiency(cfg, tmp_path / "cal", say=quiet)
+    ckpt = shared / "subjectS01" / "model.ckpt"
+    loaded = load_model(ckpt)
+    assert set(loaded.module.tasks) == {"gait_phase", "terrain"}  # both trained with the backbone
+    assert {(r["subject"], r["model"]) for r in res["runs"]} == {
+        (s, m) for s in ("S01", "S02") for m in ("pretrained", "population_calibrated")}
+    # Model 1 replaces the pretrained terrain head by a freshly initialised one at the attach block
+    module, _ = _build("pretrained", cfg, ckpt, "terrain", TerrainTask(), "block4", cfg.backbone)
+    old, new = loaded.module.heads["terrain"].state_dict(), module.heads["terrain"].state_dict()
+    assert old.keys() == new.keys() and any(not torch.equal(old[k], new[k]) for k in old)
+    assert set(module.tasks) == {"gait_phase", "terrain"}
+    assert [p.requires_grad for p in module.heads["gait_phase"].parameters()] == [False] * len(
+        list(module.heads["gait_phase"].parameters()))
+    # a string is one task
+    assert parse_config({"experiment": {"pretrain_task": "gait_phase"}}).experiment.pretrain_tasks == ["gait_phase"]

@@ -9,8 +9,8 @@ For every seed and K, all models train on the same K-cycle training set and are 
 Each finished (seed, K, model) is stored as it completes, so an interrupted run resumes where it stopped.
 
 The experiment needs two task plugins, named in its config (``experiment.task``, default ``terrain``, a
-classification task; ``experiment.pretrain_task``, default ``gait_phase``); a missing one is a one-line error
-before anything runs.
+classification task; ``experiment.pretrain_task``, default ``gait_phase``, or a list of tasks trained jointly);
+a missing one is a one-line error before anything runs.
 """
 
 from __future__ import annotations
@@ -82,6 +82,8 @@ def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str
         loaded = load_model(pretrained)
         module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
         blocks = [] if model == "finetuned" else list(module.backbone.names)
+        if name in module.tasks:  # pretrained jointly with the task: Model 1 learns a new head of it
+            module.remove_task(name)
         old = list(module.tasks)
         bn_fixed = model in ("pretrained", *POPULATION) and config.transfer.bn_fixed
         keep_eval = freeze(module, blocks, bn_fixed, old)
@@ -116,7 +118,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     """Run (or resume) the experiment into ``out``; returns the summary written to ``results.json``."""
     exp, ts = config.experiment, config.transfer
     registry = discover_tasks()
-    require_tasks([exp.task, exp.pretrain_task], registry, "the data-efficiency experiment")
+    require_tasks([exp.task, *exp.pretrain_tasks], registry, "the data-efficiency experiment")
     task_name = exp.task
     resolved = resolve_task(config, task_name, registry)
     task, attach = resolved.task, resolved.attach
@@ -162,7 +164,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                     backbones[key] = _pretrain(config, exp.seeds[0], pretrain_dir / _fold_dir(fold), quiet,
                                                exclude=fold)
                     bar.advance(job)
-                    say(f"[{key}] gait-phase backbone without {', '.join(fold)}: {backbones[key]}")
+                    say(f"[{key}] {'+'.join(exp.pretrain_tasks)} backbone without {', '.join(fold)}: {backbones[key]}")
                 ckpt = backbones[key]
             if fold is not None and set(POPULATION) & set(exp.models):
                 if key not in heads:
@@ -175,7 +177,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                 if needs_pretrain and person is None:
                     ckpt = _pretrain(config, seed, pretrain_dir / f"seed{seed}", quiet)
                     bar.advance(job)
-                    say(f"[seed {seed}] gait-phase backbone: {ckpt}")
+                    say(f"[seed {seed}] {'+'.join(exp.pretrain_tasks)} backbone: {ckpt}")
                 for k in exp.cycles:
                     runs += _run_models(config, windows, task_name, task, attach, backbone, ckpt, seed, k, person,
                                         out, names, bar, job, quiet, say, population)
@@ -413,7 +415,7 @@ def _per_subject(runs, cycles, models) -> dict[str, Any]:
 
 
 def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: list[str] | None = None) -> Path:
-    """A gait-phase backbone from the config's data (its reader options updated with
+    """A backbone pretrained on ``experiment.pretrain_task`` (one task or several, jointly) from the config's data (its reader options updated with
     ``experiment.pretrain_data_options``), without ``experiment.pretrain_exclude_subjects`` and ``exclude``
     (per-user calibration: the person calibrated)."""
     ckpt = out / "model.ckpt"
@@ -421,8 +423,8 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: li
         return ckpt
     raw = config.model_dump(mode="json")
     raw["seed"] = seed
-    pretrain = config.experiment.pretrain_task
-    raw["tasks"] = {pretrain: raw["tasks"].get(pretrain, {})}
+    pretrain = config.experiment.pretrain_tasks
+    raw["tasks"] = {name: raw["tasks"].get(name, {}) for name in pretrain}
     raw["train"]["epochs"] = config.experiment.pretrain_epochs
     raw["pipeline"]["stride"] = config.experiment.pretrain_stride
     raw["data"]["options"] = {**raw["data"].get("options", {}), **config.experiment.pretrain_data_options}
@@ -431,7 +433,7 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: li
     if left_out:  # pretrain on everyone else, not on the TC subjects
         raw["data"]["subjects"] = None
     raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | left_out)
-    fit(ExotaskConfig.model_validate(raw), [pretrain], out, progress=False, say=say)
+    fit(ExotaskConfig.model_validate(raw), pretrain, out, progress=False, say=say)
     return ckpt
 
 

@@ -59,6 +59,7 @@ class MultiTaskModule(L.LightningModule):
         self.description = dict(description or {})
         self.val_metrics = self._metrics("val")
         self.test_metrics = self._metrics("test")
+        self._epoch_values: dict[str, dict[str, torch.Tensor]] = {}  # the last val / test epoch's metric values
 
     def _metrics(self, stage: str) -> nn.ModuleDict:
         return nn.ModuleDict({
@@ -112,6 +113,7 @@ class MultiTaskModule(L.LightningModule):
         names = [n for n in self.tasks if n in batch["target"]]
         outputs = self(batch["x"], names, batch.get("scale"))
         size = batch["x"].shape[0]
+        distributed = self._world() > 1
         weighted: dict[str, torch.Tensor] = {}
         for name in names:
             task = self.tasks[name]
@@ -119,10 +121,15 @@ class MultiTaskModule(L.LightningModule):
             per_sample = task.loss(out, target)
             n_valid = int(valid.sum())
             if n_valid == 0:  # no labels of this task here: no loss, nothing logged (a 0 would bias the epoch mean)
+                if distributed:  # every process logs every key (their sync is collective): a 0 weighing nothing
+                    self.log(f"{stage}/{name}/loss", per_sample.sum() * 0.0, on_step=False, on_epoch=True,
+                             batch_size=0, sync_dist=True)
                 continue
             loss = (per_sample * valid).sum() / n_valid
             weighted[name] = self.loss_weights[name] * loss
-            self.log(f"{stage}/{name}/loss", loss, on_step=False, on_epoch=True, batch_size=n_valid)
+            # under data-parallel training the epoch value is the weighted mean over every process's windows
+            self.log(f"{stage}/{name}/loss", loss, on_step=False, on_epoch=True, batch_size=n_valid,
+                     sync_dist=distributed)
             if stage != "train":
                 coll = (self.val_metrics if stage == "val" else self.test_metrics)[name]
                 coll.update(out[valid], target[valid])
@@ -130,10 +137,18 @@ class MultiTaskModule(L.LightningModule):
             total = sum(o.sum() for o in outputs.values()) * 0.0
         elif stage == "train":
             total = self.combine(weighted)
+            if distributed:  # DDP needs a gradient for every trainable parameter: heads without labels give 0
+                total = total + sum(o.sum() for n, o in outputs.items() if n not in weighted) * 0.0
         else:
             total = torch.stack(list(weighted.values())).sum()
-        self.log(f"{stage}/loss", total, on_step=False, on_epoch=True, prog_bar=True, batch_size=size)
+        self.log(f"{stage}/loss", total, on_step=False, on_epoch=True, prog_bar=True, batch_size=size,
+                 sync_dist=distributed)
         return total
+
+    def _world(self) -> int:
+        """How many processes train this module together (1 outside a trainer)."""
+        trainer = self._trainer
+        return trainer.world_size if trainer is not None else 1
 
     def combine(self, losses: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """The training loss from the tasks' weighted losses: the weighting strategy over the tasks it knows,
@@ -145,16 +160,29 @@ class MultiTaskModule(L.LightningModule):
 
     def epoch_values(self, stage: str) -> dict[str, torch.Tensor]:
         """Every metric value (``<stage>/<task>/<metric>``, scalars and matrices) of the last ``val`` or
-        ``test`` epoch, for the tasks that had labelled samples in it."""
+        ``test`` epoch, for the tasks that had labelled samples in it (computed once, at the epoch's end)."""
+        return dict(self._epoch_values.get(stage, {}))
+
+    def _compute_epoch(self, stage: str) -> dict[str, torch.Tensor]:
+        """The epoch's metric values; under data-parallel training torchmetrics syncs them across processes,
+        and a task counts as labelled when any process saw labels of it (each decision is the same everywhere,
+        so every process joins the same syncs)."""
         metrics = self.val_metrics if stage == "val" else self.test_metrics
+        names = list(metrics)
+        seen = torch.tensor([any(m.update_called for m in metrics[n].values()) for n in names], dtype=torch.int32,
+                            device=self.device)
+        if self._world() > 1 and names:
+            seen = self.trainer.strategy.reduce(seen, reduce_op="sum")
         values: dict[str, torch.Tensor] = {}
-        for coll in metrics.values():
-            if any(m.update_called for m in coll.values()):
-                values.update(coll.compute())
+        for name, labelled in zip(names, seen.tolist()):
+            if labelled:
+                values.update(metrics[name].compute())
         return values
 
     def _log_scalars(self, stage: str) -> None:
-        self.log_dict({k: v for k, v in self.epoch_values(stage).items() if v.numel() == 1}, prog_bar=False)
+        self._epoch_values[stage] = self._compute_epoch(stage)
+        self.log_dict({k: v for k, v in self._epoch_values[stage].items() if v.numel() == 1}, prog_bar=False,
+                      sync_dist=False)  # torchmetrics has synced them
 
     @staticmethod
     def _reset(metrics: nn.ModuleDict) -> None:

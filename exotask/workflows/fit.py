@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Sequence
@@ -17,10 +18,11 @@ from ..model.checkpoint import annotate_checkpoint, describe
 from ..model.module import MultiTaskModule
 from ..model.weighting import build_weighting
 from .recordings import describe_data, load_recordings
-from .reports import grouped_test_metrics, label_counts, report_labels, test_results
-from .rundir import RunFolder, RunResult
+from .reports import grouped_test_metrics, label_counts, report_labels
+from .rundir import RunFolder, RunResult, is_rank_zero
 from .tasks import resolve_tasks
-from .trainer import Say, make_trainer, quiet_lightning
+from .trainer import (Say, check_loggers, fit_or_interrupt, flat_settings, make_trainer, merge_resumed_log,
+                      quiet_lightning, resume_point, test_phase)
 
 
 def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False,
@@ -28,10 +30,12 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     """Train the given tasks jointly from scratch; write the run folder ``out``."""
     start = time.perf_counter()
     run = RunFolder(out)  # an existing --out is an error before any data is read
+    state = {"tasks": list(task_names), "config": config.model_dump(mode="json")}  # what a resume must match
     resolved = resolve_tasks(config, task_names, discover_tasks())
     tasks = {n: r.task for n, r in resolved.items()}
     for n, r in resolved.items():  # before any data is read
         config.backbone.check_attach(r.attach, f"task '{n}'")
+    check_loggers(config.train.loggers, config.source)
     weighting, weighting_record = build_weighting(config.train.weighting, list(resolved), config.source)
     balance = config.train.balance
     if balance is not None and (balance not in resolved or resolved[balance].task.class_names() is None):
@@ -62,13 +66,25 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers, balance)
     if balance is not None:
         say(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
-    with quiet_lightning(), run.writing() as tmp:
+    with quiet_lightning(), run.resumable(state) as (tmp, last):
+        log = tmp / "logs" / "metrics.csv"
+        if last is not None:
+            done, steps = resume_point(last)
+            say(f"Resuming the interrupted fit after epoch {done}/{config.train.epochs} ({last})")
+            if log.is_file() and is_rank_zero():
+                os.replace(log, log.with_name("metrics.before-resume.csv"))  # Lightning's logger starts afresh
         monitor = "val/loss" if split.val.size else None
         trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
-                                     config.train.checkpoint if monitor else "last")
-        trainer.fit(module, dm)
-        logged = trainer.test(module, dm, ckpt_path=ckpt.best_model_path or None, verbose=False)[0]
-        test, matrices = test_results(module, logged)
+                                     config.train.checkpoint if monitor else "last", hardware=config.train.hardware(),
+                                     resumable=True, loggers=config.train.loggers, run_name=Path(out).name,
+                                     hparams=flat_settings(config.model_dump(mode="json")))
+        fit_or_interrupt(trainer, module, dm, ckpt_path=last, weights_only=True)
+        if last is not None and is_rank_zero():
+            merge_resumed_log(log.with_name("metrics.before-resume.csv"), log, done, steps)
+        test, matrices = test_phase(trainer, module, dm, ckpt.best_model_path or None,
+                                    spawned=config.train.strategy == "ddp_spawn")
+        if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
+            return RunResult(out, {"test": test}, time.perf_counter() - start)
         annotate_checkpoint(tmp / "model.ckpt", test=test)  # the checkpoint carries its own test figures
         metrics = {
             "split": spec.record(),

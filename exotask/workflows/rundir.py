@@ -6,6 +6,9 @@ Ctrl-C leaves nothing). Every run folder holds ``model.ckpt``, ``config.yaml``, 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,14 +16,27 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 import torch
+from lightning.pytorch.utilities import rank_zero_only
 
 from ..config import ExotaskConfig, dump_config
 from ..contracts.task import Task
 from ..data.splits import Split
 from ..data.windowset import WindowSet
+from ..errors import ConfigError, ExotaskError, Interrupted
 from ..fileio import atomic_folder, atomic_write_text, check_new_folder
 from ..model.module import MultiTaskModule
 from . import plots
+
+
+PARTIAL = ".partial"  # suffix of an interrupted fit's folder
+RESUME_STATE = "resume.json"  # what it trains (tasks, config)
+LAST = "last.ckpt"  # Lightning's checkpoint of its last finished epoch
+
+
+def is_rank_zero() -> bool:
+    """Whether this process writes outputs: always, except the non-zero ranks of data-parallel training
+    (Lightning's rank, set from the launcher's environment or by the strategy)."""
+    return getattr(rank_zero_only, "rank", 0) == 0
 
 
 @dataclass
@@ -36,9 +52,68 @@ class RunFolder:
 
     def __init__(self, out: str | Path):
         self.out = check_new_folder(out)
+        self.partial = self.out.with_name(self.out.name + PARTIAL)  # an interrupted fit's state, kept to resume
+
+    def interrupted_fit(self) -> dict | None:
+        """What the interrupted fit kept in :attr:`partial` (``{"tasks": [...], "config": {...}}``), or None."""
+        state = self.partial / RESUME_STATE
+        return json.loads(state.read_text()) if state.is_file() else None
+
+    @contextmanager
+    def resumable(self, state: Mapping[str, Any]) -> Iterator[tuple[Path, Path | None]]:
+        """The folder to fill for a fit that can resume, and the checkpoint to resume from (None: start afresh).
+
+        The folder is :attr:`partial` (``<out>.partial``), named after ``--out`` so that the same command, or
+        ``exotask fit --resume <out>``, finds it again; ``state`` (the tasks and the config) is written there
+        first. When the block ends without error the resume files are removed and the folder becomes ``out``.
+        When it is left by an error, Ctrl-C or a kill after an epoch has finished, ``last.ckpt`` keeps the fit
+        resumable and the folder stays (the error says so); before that, it is removed, as if nothing ran."""
+        if not is_rank_zero():  # data-parallel training: rank zero owns the folder; the others read the checkpoint
+            last = self.partial / LAST
+            with tempfile.TemporaryDirectory(prefix="exotask-rank-") as scratch:
+                yield Path(scratch), last if last.is_file() else None
+            return
+        kept = self.interrupted_fit()
+        if kept is not None and kept != json.loads(json.dumps(state)):
+            raise ConfigError(f"{self.partial} holds an interrupted fit of other tasks or settings; resume it with"
+                              f" `exotask fit --resume {self.out}`, or remove it to start afresh")
+        if kept is None and self.partial.exists():
+            shutil.rmtree(self.partial)  # a fit killed before it wrote its state: nothing to resume
+        self.partial.mkdir(parents=True, exist_ok=True)
+        last = self.partial / LAST
+        if kept is None:
+            atomic_write_text(self.partial / RESUME_STATE, json.dumps(state, indent=1) + "\n")
+        try:
+            yield self.partial, last if last.is_file() else None
+        except BaseException as exc:
+            if not last.is_file():
+                shutil.rmtree(self.partial, ignore_errors=True)
+                raise
+            from .trainer import resume_point
+
+            note = (f"the fit resumes after epoch {resume_point(last)[0]} with `exotask fit --resume {self.out}`"
+                    f" ({self.partial} keeps it)")
+            if isinstance(exc, KeyboardInterrupt):
+                raise Interrupted(f"interrupted; {note}") from None
+            if isinstance(exc, ExotaskError):
+                raise type(exc)(f"{exc}; {note}") from None
+            raise
+        check_new_folder(self.out)
+        for name in (LAST, RESUME_STATE):
+            (self.partial / name).unlink(missing_ok=True)
+        if self.out.exists():
+            self.out.rmdir()
+        os.replace(self.partial, self.out)
 
     @contextmanager
     def writing(self) -> Iterator[Path]:
+        """The folder to fill. Under data-parallel training only the rank-zero process writes the run folder;
+        the others get a private scratch folder, removed afterwards (Lightning writes the checkpoint and the log
+        from rank zero only, into rank zero's folder)."""
+        if not is_rank_zero():
+            with tempfile.TemporaryDirectory(prefix="exotask-rank-") as scratch:
+                yield Path(scratch)
+            return
         with atomic_folder(self.out) as tmp:
             yield tmp
 

@@ -4,14 +4,21 @@ console chatter is quietened (inside a block, never for the whole process)."""
 from __future__ import annotations
 
 import logging
+import os
+import random
+import signal
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import lightning as L
+import numpy as np
+import torch
 from lightning.pytorch.callbacks import Callback, LearningRateMonitor, ModelCheckpoint, RichProgressBar
 from lightning.pytorch.loggers import CSVLogger
+
+from ..errors import ConfigError
 
 Say = Callable[[str], None]
 
@@ -23,6 +30,9 @@ _NOISE = (
     ".*Checkpoint directory .* exists and is not empty.*",
     ".*but have no `val_dataloader`.*",
     ".*module\\(s\\) in eval mode at the start of training.*",
+    ".*Total length of .* across ranks is zero.*",
+    ".*when logging on epoch level in distributed setting.*",  # torchmetrics values, synced before they are logged
+    ".*callbacks used to create the checkpoint need to be provided.*",  # testing a checkpoint's weights only
 )
 _LOGGERS = ("lightning.pytorch", "lightning.fabric", "lightning")
 
@@ -44,6 +54,75 @@ def quiet_lightning() -> Iterator[None]:
             logging.getLogger(name).setLevel(level)
 
 
+class AtomicCheckpoint(ModelCheckpoint):
+    """Lightning's checkpointing, each file written under a temporary name and renamed into place, so a fit
+    killed while saving leaves the previous ``last.ckpt`` whole (resume reads it)."""
+
+    def _save_checkpoint(self, trainer, filepath: str) -> None:
+        path = Path(filepath)
+        tmp = path.with_name(f".{path.name}.saving")
+        super()._save_checkpoint(trainer, str(tmp))
+        if trainer.is_global_zero:
+            os.replace(tmp, path)
+        self._last_checkpoint_saved = filepath
+
+
+class RngState(Callback):
+    """The global random states (torch, numpy, Python) in every checkpoint, as plain tensors and numbers
+    (loadable with ``weights_only=True``), restored when a resumed fit starts its first epoch: dropout masks and
+    loader seeds then continue as in an uninterrupted run. Lightning's checkpoints do not carry them."""
+
+    def __init__(self):
+        self._pending: dict | None = None
+
+    def state_dict(self) -> dict:
+        kind, keys, pos, has_gauss, gauss = np.random.get_state()
+        version, state, py_gauss = random.getstate()
+        return {"torch": torch.get_rng_state(), "numpy": {"keys": torch.from_numpy(keys.astype(np.int64)),
+                                                           "pos": int(pos), "has_gauss": int(has_gauss),
+                                                           "gauss": float(gauss)},
+                "python": {"version": int(version), "state": list(state), "gauss": py_gauss}}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self._pending = state_dict
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        if self._pending is None:
+            return
+        s, self._pending = self._pending, None
+        torch.set_rng_state(s["torch"])
+        n = s["numpy"]
+        np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
+        p = s["python"]
+        random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
+
+
+def fit_or_interrupt(trainer: L.Trainer, *args, **kwargs) -> None:
+    """``trainer.fit``; a Ctrl-C, which Lightning turns into ``sys.exit(1)`` after its graceful shutdown (and
+    then ignores further Ctrl-C), comes back as ``KeyboardInterrupt`` with the usual Ctrl-C handler restored."""
+    try:
+        trainer.fit(*args, **kwargs)
+    except SystemExit:
+        if trainer.interrupted:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt from None
+        raise
+
+
+class QuietWorkers(Callback):
+    """In the processes ``ddp_spawn`` starts (fresh interpreters, outside :func:`quiet_lightning`'s block):
+    the same silencing, for the rest of that worker's life."""
+
+    def setup(self, trainer, pl_module, stage: str) -> None:
+        import multiprocessing
+
+        if multiprocessing.parent_process() is not None:
+            for pattern in _NOISE:
+                warnings.filterwarnings("ignore", message=pattern)
+            for name in _LOGGERS:
+                logging.getLogger(name).setLevel(logging.WARNING)
+
+
 class EpochLine(Callback):
     """One line per epoch (for logs and non-interactive terminals)."""
 
@@ -57,26 +136,149 @@ class EpochLine(Callback):
         self.say(f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}  " + "  ".join(parts))
 
 
+#: the loggers ``train.loggers`` can add, and the package each needs (any one of them)
+TRACKERS = {"tensorboard": ("tensorboard", "tensorboardX"), "mlflow": ("mlflow",), "wandb": ("wandb",)}
+
+
+def check_loggers(names: Sequence[str], source: str = "config") -> None:
+    """Every logger named can be made here: its package is installed (a one-line error naming the
+    ``pip install`` otherwise). Called before any data is read."""
+    import importlib.util
+
+    for name in names:
+        if not any(importlib.util.find_spec(pkg) is not None for pkg in TRACKERS[name]):
+            raise ConfigError(f"{source}: train.loggers: '{name}' needs the {TRACKERS[name][0]} package, which is not"
+                              f" installed; pip install {TRACKERS[name][0]} (or drop '{name}')")
+
+
+def make_loggers(root: Path, names: Sequence[str], run_name: str, hparams: Mapping[str, Any] | None = None) -> list:
+    """The CSV log in ``root/logs`` (every run folder has it; its plots read it), then the trackers ``names``."""
+    loggers: list = [CSVLogger(root, name="logs", version="")]
+    for name in names:
+        if name == "tensorboard":
+            from lightning.pytorch.loggers import TensorBoardLogger
+
+            logger = TensorBoardLogger(root, name="logs", version="tensorboard", default_hp_metric=False)
+        elif name == "mlflow":
+            from lightning.pytorch.loggers import MLFlowLogger
+
+            logger = MLFlowLogger(experiment_name="exotask", run_name=run_name,
+                                  tracking_uri=os.environ.get("MLFLOW_TRACKING_URI"))
+        else:
+            from lightning.pytorch.loggers import WandbLogger
+
+            logger = WandbLogger(project=os.environ.get("WANDB_PROJECT", "exotask"), name=run_name, save_dir=str(root))
+        if hparams:
+            logger.log_hyperparams(dict(hparams))
+        loggers.append(logger)
+    return loggers
+
+
+def flat_settings(settings: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"train.lr": 0.001, ...}``: a config as the flat parameters experiment trackers show."""
+    flat: dict[str, Any] = {}
+    for key, value in settings.items():
+        if isinstance(value, Mapping):
+            flat.update(flat_settings(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value if isinstance(value, (int, float, str, bool)) or value is None else str(value)
+    return flat
+
+
 def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: bool, say: Say,
-                 monitor: str | None = None, keep: str = "last", extra_callbacks: Sequence[Callback] = ()
+                 monitor: str | None = None, keep: str = "last", extra_callbacks: Sequence[Callback] = (),
+                 hardware: Mapping[str, Any] | None = None, resumable: bool = False, loggers: Sequence[str] = (),
+                 run_name: str = "", hparams: Mapping[str, Any] | None = None
                  ) -> tuple[L.Trainer, ModelCheckpoint | None]:
-    """A deterministic single-device trainer. With ``root``: a CSV log in ``root/logs``, per-epoch learning
-    rates and a ``root/model.ckpt`` checkpoint (the best ``monitor`` value with ``keep="best"``, else the last
-    epoch). Without: no logging or checkpointing (evaluation, experiments)."""
-    callbacks: list[Callback] = [EpochLine(say), *extra_callbacks]
+    """A deterministic trainer, on one device of ``accelerator`` unless ``hardware`` (Lightning's
+    ``accelerator``, ``devices``, ``strategy``, ``precision``: :meth:`exotask.config.TrainSettings.hardware`)
+    says otherwise. With ``root``: a CSV log in ``root/logs``, per-epoch learning rates and a ``root/model.ckpt``
+    checkpoint (the best ``monitor`` value with ``keep="best"``, else the last epoch). Without: no logging or
+    checkpointing (evaluation, experiments). The loaders shard themselves under data-parallel strategies
+    (:class:`exotask.data.loaders.IndexDataModule`), so Lightning's own sampler replacement stays off.
+    ``resumable``: also ``root/last.ckpt`` after every epoch, with the random states (``exotask fit --resume``).
+    ``loggers``: experiment trackers beside the CSV log (:func:`make_loggers`; ``hparams`` logged to them)."""
+    hw = {"accelerator": accelerator, "devices": 1, **(hardware or {})}
+    callbacks: list[Callback] = [QuietWorkers(), EpochLine(say), *extra_callbacks]
     ckpt = None
     if root is not None:
-        ckpt = ModelCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
-                               mode="min", save_top_k=1, save_last=False, enable_version_counter=False,
-                               auto_insert_metric_name=False)
+        ckpt = AtomicCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
+                                mode="min", save_top_k=1, save_last=resumable, enable_version_counter=False,
+                                auto_insert_metric_name=False)
         callbacks += [ckpt, LearningRateMonitor(logging_interval="epoch")]
+    if resumable:
+        callbacks.append(RngState())
     if progress:
         callbacks.append(RichProgressBar(leave=False))
     trainer = L.Trainer(
-        max_epochs=epochs, accelerator=accelerator, devices=1, deterministic=True,
-        logger=CSVLogger(root, name="logs", version="") if root is not None else False,
+        max_epochs=epochs, **hw, deterministic=True,
+        logger=make_loggers(root, loggers, run_name, hparams) if root is not None else False,
         callbacks=callbacks, enable_progress_bar=progress, enable_model_summary=False,
         enable_checkpointing=ckpt is not None, num_sanity_val_steps=0, use_distributed_sampler=False,
         log_every_n_steps=1,
     )
     return trainer, ckpt
+
+
+def test_phase(trainer: L.Trainer, module, datamodule, ckpt_path: str | None = None, spawned: bool = False
+               ) -> tuple[dict[str, float], dict[str, list]]:
+    """Test ``module`` (the weights of ``ckpt_path`` if given) on ``datamodule``'s test windows; returns the
+    scalar test metrics and the matrices (:func:`exotask.workflows.reports.test_results`).
+
+    Under ``ddp`` every process scores its share of the test windows and torchmetrics syncs the metrics. Under
+    ``ddp_spawn`` (``spawned``) the training processes end with ``fit`` and their metric states with them, so this
+    process scores every test window itself, on one device of the same accelerator."""
+    from .reports import test_results
+
+    if spawned:
+        trainer = L.Trainer(accelerator=trainer.accelerator, devices=1, deterministic=True, logger=False,
+                            enable_progress_bar=False, enable_model_summary=False, enable_checkpointing=False,
+                            use_distributed_sampler=False, precision=trainer.precision)
+    logged = trainer.test(module, datamodule=datamodule, ckpt_path=ckpt_path, verbose=False)[0]
+    results = test_results(module, logged)
+    end_data_parallel(trainer)
+    return results
+
+
+def end_data_parallel(trainer: L.Trainer) -> None:
+    """After the last collective step of data-parallel training: wait for every process, then leave the process
+    group, so that what rank zero computes alone afterwards (reports, plots: torchmetrics objects) does not try
+    to sync with processes that have finished."""
+    import torch.distributed as dist
+
+    if trainer.world_size > 1 and dist.is_available() and dist.is_initialized():
+        trainer.strategy.barrier("exotask-test-done")
+        dist.destroy_process_group()
+
+
+def resume_point(last: Path) -> tuple[int, int]:
+    """The epochs finished and the optimiser steps taken when ``last`` (a Lightning checkpoint) was saved."""
+    ckpt = torch.load(last, map_location="cpu", weights_only=True)
+    return int(ckpt["epoch"]) + 1, int(ckpt["global_step"])
+
+
+def merge_resumed_log(before: Path, log: Path, epochs: int, steps: int) -> None:
+    """The CSV log of a resumed fit: the rows of the interrupted run (``before``) up to its checkpoint (``epochs``
+    finished, ``steps`` taken; rows of a partly run epoch are dropped), then the resumed run's (``log``, which
+    Lightning started afresh), under one header."""
+    import csv
+
+    def rows(path: Path) -> tuple[list[str], list[dict]]:
+        if not path.is_file():
+            return [], []
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            return list(reader.fieldnames or []), list(reader)
+
+    old_keys, old = rows(before)
+    new_keys, new = rows(log)
+    kept = [r for r in old if (r.get("epoch") and int(r["epoch"]) < epochs)
+            or (not r.get("epoch") and r.get("step") and int(r["step"]) < steps)]
+    keys = sorted(set(old_keys) | set(new_keys))
+    tmp = log.with_name(f".{log.name}.merging")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(kept + new)
+    os.replace(tmp, log)
+    before.unlink(missing_ok=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import time
 from pathlib import Path
+from typing import Any, Mapping, Sequence
 
 import lightning as L
 from lightning.pytorch.callbacks import Callback
@@ -17,7 +18,7 @@ from torch import nn
 
 from ..config import DataSettings, ExotaskConfig, TaskSettings, head_optim
 from ..contracts.registry import discover_tasks
-from ..data.loaders import batch_loader
+from ..data.loaders import IndexDataModule
 from ..data.specs import FewShotSplit
 from ..data.windowset import WindowSet
 from ..errors import CheckpointError, ConfigError
@@ -25,10 +26,10 @@ from ..model.backbone import Backbone
 from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
 from .recordings import describe_data, load_recordings, recordings_from_desc
-from .reports import report_labels, test_results
-from .rundir import RunFolder, RunResult
+from .reports import report_labels
+from .rundir import RunFolder, RunResult, is_rank_zero
 from .tasks import resolve_task
-from .trainer import Say, make_trainer, quiet_lightning
+from .trainer import Say, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
 
 
 def parse_freeze(spec: str, backbone: Backbone) -> list[str]:
@@ -81,23 +82,28 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
 
 def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
                callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
-               progress: bool = False, say: Say = lambda m: None) -> L.Trainer:
-    """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation."""
+               progress: bool = False, say: Say = lambda m: None, hardware: Mapping[str, Any] | None = None,
+               data: IndexDataModule | None = None, loggers: Sequence[str] = ()) -> L.Trainer:
+    """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation
+    (``hardware``: Lightning's devices and strategy, :meth:`exotask.config.TrainSettings.hardware`; ``data``: the
+    loaders to use instead, e.g. with a test part; ``loggers``: trackers beside the CSV log in ``root``)."""
     L.seed_everything(seed, workers=True, verbose=False)
-    trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks))
-    val = batch_loader(windows, curve_idx, batch_size, False, seed) if curve_idx is not None else None
-    trainer.fit(module, train_dataloaders=batch_loader(windows, train_idx, batch_size, True, seed), val_dataloaders=val)
+    trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks),
+                              hardware=hardware, loggers=loggers, run_name=root.name if root is not None else "")
+    fit_or_interrupt(trainer, module, datamodule=data or IndexDataModule(windows, train_idx, curve_idx, None,
+                                                                         batch_size, seed))
     return trainer
 
 
 def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
                    seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
-                   curve_idx=None, accelerator: str = "cpu") -> tuple[dict[str, float], dict[str, list]]:
+                   curve_idx=None, accelerator: str = "cpu", hardware: Mapping[str, Any] | None = None,
+                   loggers: Sequence[str] = ()) -> tuple[dict[str, float], dict[str, list]]:
     """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices."""
+    data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed)
     trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
-                         root, progress, say)
-    logged = trainer.test(module, batch_loader(windows, test_idx, batch_size, False, seed), verbose=False)[0]
-    return test_results(module, logged)
+                         root, progress, say, hardware, data, loggers)
+    return test_phase(trainer, module, data, spawned=(hardware or {}).get("strategy") == "ddp_spawn")
 
 
 def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path: str | None, out: Path,
@@ -109,6 +115,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     ts = user.transfer
     if ts.train_cycles is None and ts.train_seconds is None:
         raise ConfigError("transfer needs train_cycles (--train-cycles K) or train_seconds (--train-seconds S)")
+    check_loggers(user.train.loggers, user.source)
     loaded = load_model(ckpt)
     module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
     registry = discover_tasks()
@@ -159,6 +166,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     if not ts.bn_fixed and frozen and old:
         say("Warning: BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
     keep_eval = freeze(module, frozen, ts.bn_fixed, old)
+    L.seed_everything(user.seed, workers=True, verbose=False)  # the new head's initial weights come from the seed
     module.add_task(task_name, new.task, new.attach, new.loss_weight, new.window_scale)
     if head_state is not None:
         module.heads[task_name].load_state_dict(head_state)
@@ -180,7 +188,10 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
         test, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, user.train.batch_size,
                                         user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
-                                        accelerator=user.train.accelerator)
+                                        accelerator=user.train.accelerator, hardware=user.train.hardware(),
+                                        loggers=user.train.loggers)
+        if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
+            return RunResult(out, {"test": test}, time.perf_counter() - start)
         metrics = {
             "protocol": {**spec.record(), "description": protocol},
             "excluded_overlapping_windows": excluded * windows.n_copies if not ts.keep_overlap else 0,
