@@ -165,9 +165,9 @@ def _progress() -> bool:
 
 @app.command("tasks")
 def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-readable JSON")) -> None:
-    """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones; then the loss
-    weightings of `exotask.weightings`."""
-    from .contracts.registry import discover_tasks, discover_weightings
+    """List every task plugin found in the `exotask.tasks` entry-point group, and any broken ones; then the
+    dataset readers of `exotask.readers` and the loss weightings of `exotask.weightings`."""
+    from .contracts.registry import discover_readers, discover_tasks, discover_weightings
 
     reg = discover_tasks()
     rows = []
@@ -197,6 +197,13 @@ def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-
     for r in rows:
         if r["status"] == "ok":
             _say(f"  {r['name']}: {r['description']} (needs: {', '.join(r['requires']) or 'imu only'})")
+    readers = discover_readers()
+    _say("Dataset readers (data.format / --format, entry-point group exotask.readers; options: `exotask data formats`):")
+    for name in readers.names():
+        e = readers.entries[name]
+        _say(f"  {name}: {e.distribution} {e.version}")
+    for e in readers.broken:
+        _say(f"  {e.name}: broken: {e.error} ({e.distribution} {e.version})")
     weightings = discover_weightings()
     _say("Loss weightings (train.weighting, entry-point group exotask.weightings):")
     for name in weightings.names():
