@@ -20,7 +20,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import ConfigError, ExotaskError, Interrupted
+from .errors import ConfigError, ExotaskError, Interrupted, OutputError
 
 try:  # typer ≥ 0.24 carries its own copy of click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
@@ -100,8 +100,13 @@ def _user_errors(interrupted: str = "interrupted; nothing was written") -> Calla
                 return command(*args, **kwargs)
             except Interrupted as exc:
                 _fail(str(exc), 130)
+            except OutputError as exc:
+                _fail(str(exc), 74)
             except ExotaskError as exc:
                 _fail(str(exc))
+            except OSError as exc:  # the file system said no: permission, a full disk, a read-only mount
+                where = f"{exc.filename}: " if exc.filename else ""
+                _fail(f"{where}{exc.strerror or exc}; nothing was written", 74)  # EX_IOERR
             except KeyboardInterrupt:
                 _fail(interrupted.format(**kwargs), 130)
 
@@ -636,7 +641,7 @@ def main() -> None:
     """The console entry point: usage errors (an option out of range, a missing option, an unknown command)
     are one line on stderr with exit 2, like every other user error."""
     try:
-        code = app(standalone_mode=False)
+        code = app(standalone_mode=False, prog_name="exotask")
     except NoArgsIsHelpError as exc:  # `exotask` alone, `exotask data`: the help, not an error
         exc.show()
         sys.exit(exc.exit_code)

@@ -26,6 +26,10 @@ class CheckpointError(ExotaskError):
     """A checkpoint cannot be read or does not fit what was asked of it."""
 
 
+class OutputError(ExotaskError):
+    """The file system refused to take an output (no permission, a full disk); the CLI exits 74."""
+
+
 class Interrupted(ExotaskError):
     """Ctrl-C stopped a command; the message says what was kept (the CLI exits 130)."""
 

@@ -27,7 +27,7 @@ def plugin_path(monkeypatch):
     def add(*names: str) -> None:
         for name in names:
             monkeypatch.syspath_prepend(str(PLUGINS / name))
-        for mod in [m for m in sys.modules if m.startswith(("exotask_demo", "exotask_dupe", "exotask_broken", "exotask_gls"))]:
+        for mod in [m for m in sys.modules if m.startswith(("exotask_demo", "exotask_dupe", "exotask_broken", "exotask_gls", "exotask_raising"))]:
             monkeypatch.delitem(sys.modules, mod)
 
     return add

@@ -199,7 +199,7 @@ def test_written_files_follow_the_umask(tmp_path):
 def test_usage_errors_are_one_line(tmp_path):
     one_line_error(cli("fit", "--tasks", "gait_phase", "--epochs", "0"), "--epochs")
     one_line_error(cli("transfer", "--from", "x.ckpt", "--task", "terrain", "--train-cycles", "0"), "--train-cycles")
-    one_line_error(cli("fit"), "Missing option '--tasks'")
+    one_line_error(cli("fit"), "give --tasks")
     one_line_error(cli("fit", "--tasks", "gait_phase", "--option", "novalue"), "expected KEY=VALUE")
 
 

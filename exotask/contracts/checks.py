@@ -1,20 +1,25 @@
 """What every plugin class published under an entry point must honour, whatever its contract: being a subclass
 of the contract's base, non-empty string class attributes, a name equal to the entry-point name, a pydantic
-``Options`` model, and no abstract method left."""
+``Options`` model, and no abstract method left; and :func:`plugin_call`, which turns an exception raised inside
+a plugin's method into one line naming the plugin."""
 
 from __future__ import annotations
 
 import inspect
-from typing import Sequence
+from contextlib import contextmanager
+from typing import Any, Iterator, Sequence
 
 from pydantic import BaseModel
+
+from ..errors import ExotaskError, PluginError
 
 
 def class_violations(obj: object, base: type, public_name: str, entry_name: str, attrs: Sequence[str]) -> list[str]:
     """The problems of ``obj`` published as ``entry_name`` under the contract ``base`` (``public_name``: how the
     API names it, e.g. ``exotask.api.Task``); empty when it honours them."""
     if not (inspect.isclass(obj) and issubclass(obj, base)):
-        return [f"entry point must name a subclass of {public_name}, got {obj!r}"]
+        what = f"{getattr(obj, '__module__', None) or type(obj).__module__}.{getattr(obj, '__qualname__', type(obj).__qualname__)}"
+        return [f"entry point must name a subclass of {public_name}, got {what}"]
     problems = []
     for attr in attrs:
         value = getattr(obj, attr, None)
@@ -27,3 +32,18 @@ def class_violations(obj: object, base: type, public_name: str, entry_name: str,
     if inspect.isabstract(obj):
         problems.append(f"does not implement {', '.join(sorted(getattr(obj, '__abstractmethods__', ())))}")
     return problems
+
+
+@contextmanager
+def plugin_call(task: Any, name: str, method: str, where: str = "") -> Iterator[None]:
+    """Run a task plugin's ``method`` (``labels``, ``loss``, ...): an exception it raises (other than exotask's
+    own one-line errors) becomes a :class:`~exotask.errors.PluginError` naming the task, its class and the
+    method, so that a broken plugin stops a fit with one line instead of a traceback from deep inside it."""
+    try:
+        yield
+    except ExotaskError:
+        raise
+    except Exception as exc:
+        cls = type(task)
+        raise PluginError(f"task '{name}' ({cls.__module__}.{cls.__qualname__}) raised {type(exc).__name__} in"
+                          f" {method}(){where}: {exc}; the plugin is at fault: fix or update it") from exc

@@ -86,6 +86,10 @@ def make_reader(registry: PluginRegistry, name: str, options: Mapping[str, Any] 
     return registry.build(name, options, source, prefix="data.options.")
 
 
+def _named_like(cls: type[DatasetReader], file: Path) -> bool:
+    return any(fnmatch.fnmatch(file.name, p) for p in cls.patterns)
+
+
 def choose_format(path: Path, registry: PluginRegistry) -> str:
     """The one reader whose patterns match files under ``path``; none or several is an error listing them."""
     if not path.exists():
@@ -99,6 +103,11 @@ def choose_format(path: Path, registry: PluginRegistry) -> str:
             found[name] = n
     known = ", ".join(f"{n} ({', '.join(registry.plugin_class(n).patterns)})" for n in registry.names())
     if not found:
+        # files named like one format's recordings but whose content it does not recognise (a CSV without a
+        # required column): that reader reads them, and names the problem in the file
+        named = [n for n in registry.names() if any(_named_like(registry.plugin_class(n), f) for f in files)]
+        if len(named) == 1:
+            return named[0]
         raise DataError(f"{path}: no recordings of a known format; formats: {known}")
     if len(found) > 1:
         listing = ", ".join(f"{n} ({c} files)" for n, c in sorted(found.items()))

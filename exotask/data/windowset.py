@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import torch
 
+from ..contracts.checks import plugin_call
 from ..contracts.task import Task
 from ..errors import DataError
 from ..recordings.recording import Recording
@@ -45,7 +46,8 @@ def label_recordings(recordings: Sequence[Recording], tasks: Mapping[str, Task])
                 rep.skipped[rec.recording_id] = ", ".join(missing)
                 labels[name].append((None, np.zeros(rec.n_samples, dtype=bool)))
                 continue
-            out = task.labels(rec)
+            with plugin_call(task, name, "labels", f" on {rec.source}"):
+                out = task.labels(rec)
             target, valid = np.asarray(out.target), np.asarray(out.valid, dtype=bool)
             if target.shape[0] != rec.n_samples or valid.shape != (rec.n_samples,):
                 raise DataError(

@@ -18,6 +18,7 @@ import torch
 from torch import nn
 from torchmetrics import MetricCollection
 
+from ..contracts.checks import plugin_call
 from ..contracts.task import Task
 from ..contracts.weighting import LossWeighting
 from .backbone import Backbone, BackboneSpec
@@ -118,7 +119,8 @@ class MultiTaskModule(L.LightningModule):
         for name in names:
             task = self.tasks[name]
             out, target, valid = outputs[name], batch["target"][name], batch["valid"][name]
-            per_sample = task.loss(out, target)
+            with plugin_call(task, name, "loss"):
+                per_sample = task.loss(out, target)
             n_valid = int(valid.sum())
             if n_valid == 0:  # no labels of this task here: no loss, nothing logged (a 0 would bias the epoch mean)
                 if distributed:  # every process logs every key (their sync is collective): a 0 weighing nothing

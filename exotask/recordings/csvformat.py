@@ -61,10 +61,18 @@ def _column(values: list[str], name: str, path: Path, first_line: int) -> np.nda
     return arr
 
 
+#: the largest CSV recording read (1 GiB: about 10 million rows, more than a day at 100 Hz)
+MAX_FILE_BYTES = 2**30
+
+
 def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recording:
     """Read and validate one CSV recording; every problem is a one-line :class:`DataError` naming file/line/column."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise DataError(f"{path}: {size / 2**30:.1f} GiB; a recording is read into memory whole, and files over"
+                            f" {MAX_FILE_BYTES / 2**30:.0f} GiB (days of samples) are refused: split it into several recordings")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: cannot read ({exc.__class__.__name__}: {exc})") from None

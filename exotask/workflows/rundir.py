@@ -22,7 +22,7 @@ from ..config import ExotaskConfig, dump_config
 from ..contracts.task import Task
 from ..data.splits import Split
 from ..data.windowset import WindowSet
-from ..errors import ConfigError, ExotaskError, Interrupted
+from ..errors import ConfigError, ExotaskError, Interrupted, OutputError
 from ..fileio import atomic_folder, atomic_write_text, check_new_folder
 from ..model.module import MultiTaskModule
 from . import plots
@@ -95,6 +95,9 @@ class RunFolder:
                     f" ({self.partial} keeps it)")
             if isinstance(exc, KeyboardInterrupt):
                 raise Interrupted(f"interrupted; {note}") from None
+            if isinstance(exc, OSError):
+                where = f"{exc.filename}: " if exc.filename else ""
+                raise OutputError(f"{where}{exc.strerror or exc}; {note}") from None
             if isinstance(exc, ExotaskError):
                 raise type(exc)(f"{exc}; {note}") from None
             raise

@@ -26,4 +26,7 @@ class CsvReader(DatasetReader):
         return False
 
     def read(self, path: Path) -> list[Recording]:
-        return read_csv_folder(path, self.files(path))
+        files = self.files(path)
+        if not files and path.exists():  # CSV files, none a recording: read them, so that the first names its problem
+            files = [path] if path.is_file() else sorted(path.rglob("*.csv"))
+        return read_csv_folder(path, files or None)
