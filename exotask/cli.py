@@ -202,19 +202,19 @@ def tasks_cmd(as_json: bool = typer.Option(False, "--json", help="print machine-
     for r in rows:
         if r["status"] == "ok":
             _say(f"  {r['name']}: {r['description']} (needs: {', '.join(r['requires']) or 'imu only'})")
-    readers = discover_readers()
-    _say("Dataset readers (data.format / --format, entry-point group exotask.readers; options: `exotask data formats`):")
-    for name in readers.names():
-        e = readers.entries[name]
-        _say(f"  {name}: {e.distribution} {e.version}")
-    for e in readers.broken:
-        _say(f"  {e.name}: broken: {e.error} ({e.distribution} {e.version})")
-    weightings = discover_weightings()
-    _say("Loss weightings (train.weighting, entry-point group exotask.weightings):")
-    for name in weightings.names():
-        e = weightings.entries[name]
+    _list_group("Dataset readers (data.format / --format, entry-point group exotask.readers; options: `exotask data"
+                " formats`):", discover_readers())
+    _list_group("Loss weightings (train.weighting, entry-point group exotask.weightings):", discover_weightings())
+
+
+def _list_group(title: str, registry) -> None:
+    """One line per plugin of an entry-point group (its description, distribution and version), then its broken
+    entries."""
+    _say(title)
+    for name in registry.names():
+        e = registry.entries[name]
         _say(f"  {name}: {e.cls.description} ({e.distribution} {e.version})")
-    for e in weightings.broken:
+    for e in registry.broken:
         _say(f"  {e.name}: broken: {e.error} ({e.distribution} {e.version})")
 
 
