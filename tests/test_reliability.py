@@ -234,6 +234,9 @@ CASES: list[Case] = [
          lambda s: (s.csv(header=HEADER.replace("gyro_z,", ""),
                           rows=[",".join(r.split(",")[:6] + r.split(",")[7:]) for r in s.body()]),
                     _fit_data(s, "--format", "csv"))[1]),
+    Case("extra-column", "recording", "an extra column (`temperature`): ignored, as documented; no error",
+         lambda s: (s.csv(header=HEADER + ",temperature", rows=[r + ",21.5" for r in s.body()]),
+                    ["data", "inspect", str(s.root / "data")])[1]),
     Case("short-row", "recording", "a row with a cell missing",
          lambda s: (s.csv(rows=s.body()[:5] + [",".join(s.body()[5].split(",")[:-1])] + s.body()[6:]), _fit_data(s))[1]),
     Case("time-backwards", "recording", "time going backwards",
@@ -319,6 +322,7 @@ EXPECTED: dict[str, tuple[int, str]] = {
     'text-cell': (2, "error: <tmp>/data/a.csv line 3, column 'gyro_z': expected a number, got 'x'"),
     'missing-column': (2, "error: <tmp>/data/a.csv: missing column 'gyro_z'; required: acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z (docs/data-format.md)"),
     'missing-column-csv': (2, "error: <tmp>/data/a.csv: missing column 'gyro_z'; required: acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z (docs/data-format.md)"),
+    'extra-column': (0, ''),
     'short-row': (2, 'error: <tmp>/data/a.csv line 8: expected 10 cells (as in the header), got 9'),
     'time-backwards': (2, "error: <tmp>/data/a.csv line 6, column 'time': time must increase, got 0.02 after 0.060000"),
     'rate-varies': (2, "error: <tmp>/data/a.csv line 4, column 'time': sampling is not uniform (interval 0.013 s, median 0.027 s); resample the recording first"),
@@ -448,8 +452,8 @@ RESUME_ROW = ("ctrl-c-fit-later", "interruption", "Ctrl-C after an epoch of `exo
 def table(rows) -> str:
     lines = ["| # | area | input | the one-line error (stderr) | exit | test |", "|---|---|---|---|---|---|"]
     for i, (cid, area, what, error, code, test) in enumerate(rows, 1):
-        cell = error.replace("|", "\\|")
-        lines.append(f"| {i} | {area} | {what} | `{cell}` | {code} | `{test}` |")
+        cell = f"`{error}`".replace("|", "\\|") if error else "(none: stderr stays empty)"
+        lines.append(f"| {i} | {area} | {what} | {cell} | {code} | `{test}` |")
     return "\n".join(lines) + "\n"
 
 

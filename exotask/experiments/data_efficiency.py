@@ -192,7 +192,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         "protocol": {**protocol.record(), "seed": "per run", "description": protocol.describe().replace(
             f"(seed {exp.seeds[0]})", f"(seeds {', '.join(map(str, exp.seeds))})")},
         "pretrained_from": str(pretrained) if pretrained else (
-            _fold_description(folds, pretrain_dir) if exp.protocol == "per_subject"
+            _fold_description(folds, pretrain_dir, exp.pretrain_tasks) if exp.protocol == "per_subject"
             else f"one gait-phase model per seed ({pretrain_dir}/seed*/)"),
         **({"folds": folds} if folds else {}),
         "class_names": names,
@@ -256,10 +256,11 @@ def _fold_dir(fold: list[str]) -> str:
     return f"subject{fold[0]}" if len(fold) == 1 else "subjects" + "+".join(fold)
 
 
-def _fold_description(folds: list[list[str]], where: Path) -> str:
+def _fold_description(folds: list[list[str]], where: Path, tasks: list[str]) -> str:
+    what = "gait-phase" if tasks == ["gait_phase"] else "+".join(tasks)
     if all(len(f) == 1 for f in folds):
-        return f"one gait-phase model per person, trained without that person ({where}/subject*/)"
-    return (f"one gait-phase model per fold of people ({'; '.join(', '.join(f) for f in folds)}), trained without"
+        return f"one {what} model per person, trained without that person ({where}/subject*/)"
+    return (f"one {what} model per fold of people ({'; '.join(', '.join(f) for f in folds)}), trained without"
             f" that fold's people ({where}/subjects*/)")
 
 
