@@ -28,6 +28,7 @@ _NOISE = (
     ".*LeafSpec.*",
     ".*litlogger.*",
     ".*Checkpoint directory .* exists and is not empty.*",
+    ".*Experiment logs directory .* exists and is not empty.*",  # a resumed fit: merge_resumed_log keeps the old rows
     ".*but have no `val_dataloader`.*",
     ".*module\\(s\\) in eval mode at the start of training.*",
     ".*Total length of .* across ranks is zero.*",
