@@ -61,9 +61,23 @@ def label_recordings(recordings: Sequence[Recording], tasks: Mapping[str, Task])
         if rep.valid_samples == 0:
             lack = sorted(set(rep.skipped.values()))
             why = (f"no recording provides {lack[0]} ({tasks[name].requires_hint})" if len(rep.skipped) == len(recordings)
-                   else "its label function marked every sample invalid")
+                   else "its label function marked every sample invalid" + _label_values(tasks[name], recordings))
             raise DataError(f"task '{name}' has no labelled samples in the data: {why}")
     return labels, reports
+
+
+def _label_values(task: Task, recordings: Sequence[Recording], shown: int = 5) -> str:
+    """For a classification task reading label columns: its classes and the values the data holds there, to
+    say why no sample was labelled (names the task does not know, or empty columns)."""
+    names = task.class_names()
+    columns = sorted(r.removeprefix("label:") for r in task.requires if r.startswith("label:"))
+    if names is None or not columns:
+        return ""
+    values = sorted({str(v) for rec in recordings for c in columns if c in rec.labels
+                     for v in np.unique(rec.labels[c]) if str(v)})
+    held = ", ".join(values[:shown]) + (f" and {len(values) - shown} more" if len(values) > shown else "")
+    return (f" (classes: {', '.join(names)}; column {', '.join(f'label_{c}' for c in columns)} holds "
+            + (f"only {held})" if values else "no values)"))
 
 
 class WindowSet:
