@@ -20,7 +20,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import ConfigError, ExotaskError, Interrupted, OutputError
+from .errors import ConfigError, ExotaskError, Interrupted, OutputError, os_error_line
 
 try:  # typer ≥ 0.24 carries its own copy of click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
@@ -80,7 +80,7 @@ PRECISION_OPTION = typer.Option(None, "--precision", help="override train.precis
                                 " (GPU) or 64-true")
 
 
-def _hardware(raw: dict, accelerator: str | None, devices: str | None, strategy: str | None,
+def _train_options(raw: dict, accelerator: str | None, devices: str | None, strategy: str | None,
               precision: str | None, loggers: list[str] | None = None) -> bool:
     """Put the command line's device and logger settings into ``raw["train"]``; whether any was given."""
     given = {"accelerator": accelerator, "strategy": strategy, "precision": precision, "loggers": loggers or None,
@@ -105,8 +105,7 @@ def _user_errors(interrupted: str = "interrupted; nothing was written") -> Calla
             except ExotaskError as exc:
                 _fail(str(exc))
             except OSError as exc:  # the file system said no: permission, a full disk, a read-only mount
-                where = f"{exc.filename}: " if exc.filename else ""
-                _fail(f"{where}{exc.strerror or exc}; nothing was written", 74)  # EX_IOERR
+                _fail(f"{os_error_line(exc)}; nothing was written", 74)  # EX_IOERR
             except KeyboardInterrupt:
                 _fail(interrupted.format(**kwargs), 130)
 
@@ -371,13 +370,14 @@ def fit_cmd(
                                        ("strategy", strategy), ("precision", precision), ("logger", logger)) if v]
         if given:
             _fail(f"--resume continues a fit with its own settings; drop {', '.join(given)}")
-        from .workflows.rundir import RunFolder
+        from .workflows.rundir import RESUME_STATE, RunFolder
 
-        state = RunFolder(resume).interrupted_fit()
+        run = RunFolder(resume)
+        state = run.interrupted_fit()
         if state is None:
-            _fail(f"--resume {resume}: no interrupted fit there ({resume}{'.partial'} does not exist or holds no"
+            _fail(f"--resume {resume}: no interrupted fit there ({run.partial} does not exist or holds no"
                   " resume state); a fit keeps one once its first epoch has finished")
-        result = fit(parse_config(state["config"], f"{resume}.partial/resume.json"), state["tasks"], resume,
+        result = fit(parse_config(state["config"], str(run.partial / RESUME_STATE)), state["tasks"], resume,
                      progress=_progress(), say=_say)
         if is_rank_zero():
             _report_run(result, f"{result.metrics['split']['kind']} split")
@@ -392,7 +392,7 @@ def fit_cmd(
         raw["seed"] = seed
     if split is not None:
         raw["split"]["kind"] = split
-    _hardware(raw, accelerator, devices, strategy, precision, logger)
+    _train_options(raw, accelerator, devices, strategy, precision, logger)
     cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = fit(cfg, names, out, progress=_progress(), say=_say)
@@ -460,9 +460,9 @@ def transfer_cmd(
         t["calibrate"] = True
     if seed is not None:
         raw["seed"] = seed
-    hardware = _hardware(raw, accelerator, devices, strategy, precision, logger)
+    trains = _train_options(raw, accelerator, devices, strategy, precision, logger)
     given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
-        or update_bn_stats or keep_overlap or calibrate or bool(option) or hardware
+        or update_bn_stats or keep_overlap or calibrate or bool(option) or trains
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
     result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,

@@ -30,6 +30,12 @@ class OutputError(ExotaskError):
     """The file system refused to take an output (no permission, a full disk); the CLI exits 74."""
 
 
+def os_error_line(exc: OSError) -> str:
+    """An ``OSError`` as the start of a one-line message: ``<file>: <the system's reason>``."""
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}"
+
+
 class Interrupted(ExotaskError):
     """Ctrl-C stopped a command; the message says what was kept (the CLI exits 130)."""
 

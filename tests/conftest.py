@@ -20,6 +20,10 @@ def tiny_recordings():
     return generate(SynthSettings(**TINY_SYNTH))
 
 
+#: the modules of the fixture plugins under tests/fixtures/plugins (forgotten when their folder leaves the path)
+FIXTURE_MODULES = ("exotask_demo", "exotask_dupe", "exotask_broken", "exotask_gls", "exotask_raising")
+
+
 @pytest.fixture
 def plugin_path(monkeypatch):
     """Put fixture plugin folders (demo, broken, dupe) on sys.path so their *.dist-info metadata is found."""
@@ -27,7 +31,7 @@ def plugin_path(monkeypatch):
     def add(*names: str) -> None:
         for name in names:
             monkeypatch.syspath_prepend(str(PLUGINS / name))
-        for mod in [m for m in sys.modules if m.startswith(("exotask_demo", "exotask_dupe", "exotask_broken", "exotask_gls", "exotask_raising"))]:
+        for mod in [m for m in sys.modules if m.startswith(FIXTURE_MODULES)]:
             monkeypatch.delitem(sys.modules, mod)
 
     return add

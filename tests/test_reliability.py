@@ -2,7 +2,7 @@
 line as a user types it; each must fail with the row's exact one-line error and exit code, without a
 traceback, and leave nothing behind (the folder holds exactly what the case put there).
 
-``python -m tests.test_reliability --write docs/reliability.md`` rewrites the table from these cases and the
+``python -m tests.test_reliability --write`` rewrites the table in docs/reliability.md from these cases and the
 errors they give now; ``test_the_documented_table_is_the_one_the_suite_checks`` keeps the two equal.
 """
 
@@ -27,6 +27,8 @@ import pytest
 import torch
 import yaml
 from exotask.cli import main
+
+from .conftest import FIXTURE_MODULES
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGINS = ROOT / "tests" / "fixtures" / "plugins"
@@ -55,15 +57,14 @@ class Setup:
     def csv(self, name: str = "a.csv", rows: list[str] | None = None, header: str = HEADER, meta: str = "# rate_hz: 50\n",
             n: int = 600) -> Path:
         """A valid recording (copied from the synthetic set) with the given rows/header swapped in."""
-        src = sorted(self.recordings.glob("*.csv"))[0].read_text().splitlines()
-        body = [l for l in src if not l.startswith("#")][1:n + 1]
         folder = self.root / "data"
         folder.mkdir(exist_ok=True)
         path = folder / name
-        path.write_text(meta + header + "\n" + "\n".join(rows if rows is not None else body) + "\n")
+        path.write_text(meta + header + "\n" + "\n".join(rows if rows is not None else self.body(n)) + "\n")
         return path
 
     def body(self, n: int = 600) -> list[str]:
+        """The first ``n`` data rows of a valid synthetic recording."""
         src = sorted(self.recordings.glob("*.csv"))[0].read_text().splitlines()
         return [l for l in src if not l.startswith("#")][1:n + 1]
 
@@ -392,8 +393,7 @@ def run_case(case: Case, folder: Path, inputs, monkeypatch) -> tuple[int, str, s
     folder written ``<tmp>``, and the files before and after."""
     for name in case.plugins:
         monkeypatch.syspath_prepend(str(PLUGINS / name))
-    for mod in [m for m in sys.modules if m.startswith(("exotask_demo", "exotask_dupe", "exotask_broken",
-                                                         "exotask_raising"))]:
+    for mod in [m for m in sys.modules if m.startswith(FIXTURE_MODULES)]:
         monkeypatch.delitem(sys.modules, mod)
     args = case.build(Setup(folder, *inputs))
     before = files_under(folder)

@@ -45,7 +45,12 @@ class DatasetReader(ABC):
     def matches(cls, file: Path) -> bool:
         """Whether ``file`` is one of this reader's recordings: its name fits ``patterns`` and
         :meth:`recognises` accepts it."""
-        return any(fnmatch.fnmatch(file.name, p) for p in cls.patterns) and cls.recognises(file)
+        return cls.named_like(file) and cls.recognises(file)
+
+    @classmethod
+    def named_like(cls, file: Path) -> bool:
+        """Whether ``file``'s name fits one of ``patterns`` (whatever its content)."""
+        return any(fnmatch.fnmatch(file.name, p) for p in cls.patterns)
 
     @classmethod
     def recognises(cls, file: Path) -> bool:
@@ -86,10 +91,6 @@ def make_reader(registry: PluginRegistry, name: str, options: Mapping[str, Any] 
     return registry.build(name, options, source, prefix="data.options.")
 
 
-def _named_like(cls: type[DatasetReader], file: Path) -> bool:
-    return any(fnmatch.fnmatch(file.name, p) for p in cls.patterns)
-
-
 def choose_format(path: Path, registry: PluginRegistry) -> str:
     """The one reader whose patterns match files under ``path``; none or several is an error listing them."""
     if not path.exists():
@@ -105,7 +106,7 @@ def choose_format(path: Path, registry: PluginRegistry) -> str:
     if not found:
         # files named like one format's recordings but whose content it does not recognise (a CSV without a
         # required column): that reader reads them, and names the problem in the file
-        named = [n for n in registry.names() if any(_named_like(registry.plugin_class(n), f) for f in files)]
+        named = [n for n in registry.names() if any(registry.plugin_class(n).named_like(f) for f in files)]
         if len(named) == 1:
             return named[0]
         raise DataError(f"{path}: no recordings of a known format; formats: {known}")

@@ -3,11 +3,11 @@ windows are built vectorised, per batch."""
 
 from __future__ import annotations
 
+from typing import Callable, Iterator
+
 import lightning as L
 import numpy as np
 import torch
-from typing import Callable, Iterator
-
 from torch.utils.data import (BatchSampler, DataLoader, Dataset, DistributedSampler, RandomSampler, Sampler,
                               SequentialSampler, WeightedRandomSampler)
 
@@ -184,4 +184,3 @@ class WindowDataModule(IndexDataModule):
         parts = {p: windows.windows_of(split.part(p)) for p in ("train", "val", "test")}
         codes = windows.class_codes(balance, parts["train"]) if balance is not None else None
         super().__init__(windows, parts["train"], parts["val"], parts["test"], batch_size, seed, num_workers, codes)
-        self.split = split

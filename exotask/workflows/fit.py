@@ -68,11 +68,12 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         say(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
     with quiet_lightning(), run.resumable(state) as (tmp, last):
         log = tmp / "logs" / "metrics.csv"
+        before = log.with_name("metrics.before-resume.csv")
         if last is not None:
             done, steps = resume_point(last)
             say(f"Resuming the interrupted fit after epoch {done}/{config.train.epochs} ({last})")
             if log.is_file() and is_rank_zero():
-                os.replace(log, log.with_name("metrics.before-resume.csv"))  # Lightning's logger starts afresh
+                os.replace(log, before)  # Lightning's logger starts afresh
         monitor = "val/loss" if split.val.size else None
         trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
                                      config.train.checkpoint if monitor else "last", hardware=config.train.hardware(),
@@ -80,7 +81,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
                                      hparams=flat_settings(config.model_dump(mode="json")))
         fit_or_interrupt(trainer, module, dm, ckpt_path=last, weights_only=True)
         if last is not None and is_rank_zero():
-            merge_resumed_log(log.with_name("metrics.before-resume.csv"), log, done, steps)
+            merge_resumed_log(before, log, done, steps)
         test, matrices = test_phase(trainer, module, dm, ckpt.best_model_path or None,
                                     spawned=config.train.strategy == "ddp_spawn")
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder

@@ -22,7 +22,7 @@ from ..config import ExotaskConfig, dump_config
 from ..contracts.task import Task
 from ..data.splits import Split
 from ..data.windowset import WindowSet
-from ..errors import ConfigError, ExotaskError, Interrupted, OutputError
+from ..errors import ConfigError, ExotaskError, Interrupted, OutputError, os_error_line
 from ..fileio import atomic_folder, atomic_write_text, check_new_folder
 from ..model.module import MultiTaskModule
 from . import plots
@@ -37,6 +37,14 @@ def is_rank_zero() -> bool:
     """Whether this process writes outputs: always, except the non-zero ranks of data-parallel training
     (Lightning's rank, set from the launcher's environment or by the strategy)."""
     return getattr(rank_zero_only, "rank", 0) == 0
+
+
+@contextmanager
+def _scratch() -> Iterator[Path]:
+    """A private folder, removed afterwards: where a non-zero rank of data-parallel training "writes" (Lightning
+    writes the checkpoint and the log from rank zero only, into rank zero's folder)."""
+    with tempfile.TemporaryDirectory(prefix="exotask-rank-") as scratch:
+        yield Path(scratch)
 
 
 @dataclass
@@ -70,8 +78,8 @@ class RunFolder:
         resumable and the folder stays (the error says so); before that, it is removed, as if nothing ran."""
         if not is_rank_zero():  # data-parallel training: rank zero owns the folder; the others read the checkpoint
             last = self.partial / LAST
-            with tempfile.TemporaryDirectory(prefix="exotask-rank-") as scratch:
-                yield Path(scratch), last if last.is_file() else None
+            with _scratch() as scratch:
+                yield scratch, last if last.is_file() else None
             return
         kept = self.interrupted_fit()
         if kept is not None and kept != json.loads(json.dumps(state)):
@@ -96,8 +104,7 @@ class RunFolder:
             if isinstance(exc, KeyboardInterrupt):
                 raise Interrupted(f"interrupted; {note}") from None
             if isinstance(exc, OSError):
-                where = f"{exc.filename}: " if exc.filename else ""
-                raise OutputError(f"{where}{exc.strerror or exc}; {note}") from None
+                raise OutputError(f"{os_error_line(exc)}; {note}") from None
             if isinstance(exc, ExotaskError):
                 raise type(exc)(f"{exc}; {note}") from None
             raise
@@ -114,8 +121,8 @@ class RunFolder:
         the others get a private scratch folder, removed afterwards (Lightning writes the checkpoint and the log
         from rank zero only, into rank zero's folder)."""
         if not is_rank_zero():
-            with tempfile.TemporaryDirectory(prefix="exotask-rank-") as scratch:
-                yield Path(scratch)
+            with _scratch() as scratch:
+                yield scratch
             return
         with atomic_folder(self.out) as tmp:
             yield tmp

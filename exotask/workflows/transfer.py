@@ -83,13 +83,14 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
 def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
                callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
                progress: bool = False, say: Say = lambda m: None, hardware: Mapping[str, Any] | None = None,
-               data: IndexDataModule | None = None, loggers: Sequence[str] = ()) -> L.Trainer:
+               data: IndexDataModule | None = None, loggers: Sequence[str] = (), run_name: str = "") -> L.Trainer:
     """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation
     (``hardware``: Lightning's devices and strategy, :meth:`exotask.config.TrainSettings.hardware`; ``data``: the
-    loaders to use instead, e.g. with a test part; ``loggers``: trackers beside the CSV log in ``root``)."""
+    loaders to use instead, e.g. with a test part; ``loggers``: trackers beside the CSV log in ``root``, the run
+    named ``run_name`` there)."""
     L.seed_everything(seed, workers=True, verbose=False)
     trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks),
-                              hardware=hardware, loggers=loggers, run_name=root.name if root is not None else "")
+                              hardware=hardware, loggers=loggers, run_name=run_name)
     fit_or_interrupt(trainer, module, datamodule=data or IndexDataModule(windows, train_idx, curve_idx, None,
                                                                          batch_size, seed))
     return trainer
@@ -98,11 +99,11 @@ def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: i
 def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
                    seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
                    curve_idx=None, accelerator: str = "cpu", hardware: Mapping[str, Any] | None = None,
-                   loggers: Sequence[str] = ()) -> tuple[dict[str, float], dict[str, list]]:
+                   loggers: Sequence[str] = (), run_name: str = "") -> tuple[dict[str, float], dict[str, list]]:
     """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices."""
     data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed)
     trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
-                         root, progress, say, hardware, data, loggers)
+                         root, progress, say, hardware, data, loggers, run_name)
     return test_phase(trainer, module, data, spawned=(hardware or {}).get("strategy") == "ddp_spawn")
 
 
@@ -189,7 +190,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         test, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, user.train.batch_size,
                                         user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
                                         accelerator=user.train.accelerator, hardware=user.train.hardware(),
-                                        loggers=user.train.loggers)
+                                        loggers=user.train.loggers, run_name=Path(out).name)
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
             return RunResult(out, {"test": test}, time.perf_counter() - start)
         metrics = {

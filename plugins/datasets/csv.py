@@ -26,7 +26,6 @@ class CsvReader(DatasetReader):
         return False
 
     def read(self, path: Path) -> list[Recording]:
-        files = self.files(path)
-        if not files and path.exists():  # CSV files, none a recording: read them, so that the first names its problem
-            files = [path] if path.is_file() else sorted(path.rglob("*.csv"))
-        return read_csv_folder(path, files or None)
+        # CSV files of which none is recognised as a recording: read them all (read_csv_folder's default), so that
+        # the first names its problem (a missing column) instead of "no recordings"
+        return read_csv_folder(path, self.files(path) or None)
