@@ -24,7 +24,7 @@ experiment:
   pretrain_dir: runs/hugadb-tc-calibration-pretrain-joint
   seeds: [0, 1, 2, 3, 4]
   cycles: [5]
-  models: [pretrained, population, population_calibrated]
+  models: [pretrained, population, population_calibrated, joint_head, joint_head_calibrated]
   pretrain_epochs: 12
   pretrain_stride: 4
   population_stride: 4

@@ -14,6 +14,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from .data.augment import AugmentSettings
 from .data.pipeline import PipelineSettings
 from .data.specs import GroupSplit, RandomSplit
 from .errors import ConfigError, format_validation_error
@@ -127,6 +128,8 @@ class TrainSettings(_Strict):
                                          description="how the tasks' losses are combined in joint training")
     balance: str | None = Field(default=None, description="a classification task whose classes training windows are"
                                 " drawn balanced over (each class as often, with replacement); null = uniform")
+    augment: AugmentSettings = Field(default_factory=AugmentSettings, description="training windows seen through a"
+                                     " randomly turned, re-gained sensor (rotate_deg, gain; default off)")
 
     @field_validator("devices")
     @classmethod
@@ -211,11 +214,13 @@ class ExperimentSettings(_Strict):
     pretrain_exclude_subjects: list[str] = Field(default_factory=list, description="subjects kept out of GPR"
                                                  " pretraining (so Model 1's backbone never saw them)")
     models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp", "population",
-                         "population_calibrated"]] = Field(
+                         "population_calibrated", "joint_head", "joint_head_calibrated"]] = Field(
         default=["pretrained", "scratch", "mlp"], min_length=1,
         description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are"
         " diagnostics; per_subject only: population = Model 1's structure with a head trained on the other people's"
-        " labelled windows (no calibration), population_calibrated = that head then trained on the person's K cycles")
+        " labelled windows (no calibration), population_calibrated = that head then trained on the person's K cycles;"
+        " joint_head = the backbone's own head of the task when experiment.pretrain_task includes it (trained with"
+        " the backbone), joint_head_calibrated = that head then trained on the person's K cycles")
     models_at: dict[str, list[int]] = Field(default_factory=dict, description="the K (of cycles) a model runs at, by"
                                             " model name (e.g. {scratch: [5]}); models not named run at every K")
     population_stride: int = Field(default=4, ge=1, description="population heads: a window every this many samples"
@@ -239,6 +244,10 @@ class ExperimentSettings(_Strict):
             raise ValueError(f"models {', '.join(population)}: population heads need protocol: per_subject")
         if not self.pretrain_tasks or len(set(self.pretrain_tasks)) != len(self.pretrain_tasks):
             raise ValueError(f"pretrain_task: one task or a list of distinct tasks, got {self.pretrain_task}")
+        joint = [m for m in ("joint_head", "joint_head_calibrated") if m in self.models]
+        if joint and self.task not in self.pretrain_tasks:
+            raise ValueError(f"models {', '.join(joint)} use the backbone's own head of '{self.task}': pretrain_task"
+                             f" must include it, got {self.pretrain_task}")
         unknown = sorted(set(self.models_at) - set(self.models))
         if unknown:
             raise ValueError(f"models_at names {', '.join(unknown)}, which experiment.models does not run")

@@ -11,22 +11,26 @@ import torch
 from torch.utils.data import (BatchSampler, DataLoader, Dataset, DistributedSampler, RandomSampler, Sampler,
                               SequentialSampler, WeightedRandomSampler)
 
+from .augment import AugmentSettings
 from .splits import Split
 from .windowset import WindowSet
 
 
 class WindowBatches(Dataset):
-    """A map-style dataset whose items are whole batches: it is indexed with a list of positions."""
+    """A map-style dataset whose items are whole batches: it is indexed with a list of positions; ``augment``
+    (training only): sensor-frame augmentation, drawn from ``seed`` and each batch's windows."""
 
-    def __init__(self, windows: WindowSet, indices: np.ndarray):
+    def __init__(self, windows: WindowSet, indices: np.ndarray, augment: AugmentSettings | None = None, seed: int = 0):
         self.windows = windows
         self.indices = np.asarray(indices, dtype=np.int64)
+        self.augment = augment if augment is not None and augment.active else None
+        self.seed = seed
 
     def __len__(self) -> int:
         return int(self.indices.size)
 
     def __getitem__(self, positions) -> dict:
-        return self.windows.batch(self.indices[np.asarray(positions, dtype=np.int64)])
+        return self.windows.batch(self.indices[np.asarray(positions, dtype=np.int64)], self.augment, self.seed)
 
 
 class Batches(BatchSampler):
@@ -117,11 +121,12 @@ def balanced_weights(codes: np.ndarray) -> np.ndarray:
 
 
 def balanced_loader(windows: WindowSet, indices: np.ndarray, codes: np.ndarray, batch_size: int, seed: int,
-                    num_workers: int = 0, rank: int = 0, world: int = 1) -> DataLoader:
+                    num_workers: int = 0, rank: int = 0, world: int = 1,
+                    augment: AugmentSettings | None = None) -> DataLoader:
     """Training batches drawn with replacement so that each class of ``codes`` (one per window of ``indices``)
     is drawn about equally often; an epoch draws ``len(indices)`` windows (each of ``world`` processes a
     ``world``-th of them, from its own seeded stream)."""
-    ds = WindowBatches(windows, indices)
+    ds = WindowBatches(windows, indices, augment, seed)
     weights = torch.from_numpy(balanced_weights(codes))
     draws = -(-len(ds) // world)
     order = EpochSampler(lambda g: WeightedRandomSampler(weights, num_samples=draws, replacement=True, generator=g),
@@ -130,9 +135,12 @@ def balanced_loader(windows: WindowSet, indices: np.ndarray, codes: np.ndarray, 
 
 
 def batch_loader(windows: WindowSet, indices: np.ndarray, batch_size: int, shuffle: bool, seed: int,
-                 num_workers: int = 0, rank: int = 0, world: int = 1) -> DataLoader:
-    """A DataLoader that asks the window set for whole batches (vectorised window building)."""
-    return batches_of(WindowBatches(windows, indices), batch_size, shuffle, seed, num_workers, rank, world)
+                 num_workers: int = 0, rank: int = 0, world: int = 1,
+                 augment: AugmentSettings | None = None) -> DataLoader:
+    """A DataLoader that asks the window set for whole batches (vectorised window building); ``augment``:
+    sensor-frame augmentation of every batch (for training loaders only)."""
+    return batches_of(WindowBatches(windows, indices, augment, seed), batch_size, shuffle, seed, num_workers, rank,
+                      world)
 
 
 class IndexDataModule(L.LightningDataModule):
@@ -143,8 +151,9 @@ class IndexDataModule(L.LightningDataModule):
 
     def __init__(self, windows: WindowSet, train: np.ndarray | None, val: np.ndarray | None = None,
                  test: np.ndarray | None = None, batch_size: int = 128, seed: int = 0, num_workers: int = 0,
-                 balance: np.ndarray | None = None):
+                 balance: np.ndarray | None = None, augment: AugmentSettings | None = None):
         super().__init__()
+        self.augment = augment
         self.windows = windows
         self.parts = {"train": train, "val": val, "test": test}
         self.batch_size = batch_size
@@ -162,11 +171,12 @@ class IndexDataModule(L.LightningDataModule):
                             rank, world)
 
     def train_dataloader(self) -> DataLoader:
-        if self.balance is None:
-            return self._loader("train", True)
         rank, world = self._where()
+        if self.balance is None:
+            return batch_loader(self.windows, self.parts["train"], self.batch_size, True, self.seed, self.num_workers,
+                                rank, world, self.augment)
         return balanced_loader(self.windows, self.parts["train"], self.balance, self.batch_size, self.seed,
-                               self.num_workers, rank, world)
+                               self.num_workers, rank, world, self.augment)
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("val", False) if self.parts["val"] is not None else []
@@ -180,7 +190,8 @@ class WindowDataModule(IndexDataModule):
     task whose classes training windows are drawn balanced over."""
 
     def __init__(self, windows: WindowSet, split: Split, batch_size: int, seed: int, num_workers: int = 0,
-                 balance: str | None = None):
+                 balance: str | None = None, augment: AugmentSettings | None = None):
         parts = {p: windows.windows_of(split.part(p)) for p in ("train", "val", "test")}
         codes = windows.class_codes(balance, parts["train"]) if balance is not None else None
-        super().__init__(windows, parts["train"], parts["val"], parts["test"], batch_size, seed, num_workers, codes)
+        super().__init__(windows, parts["train"], parts["val"], parts["test"], batch_size, seed, num_workers, codes,
+                         augment)

@@ -8,6 +8,8 @@ never materialises all its windows: :class:`exotask.data.windowset.WindowSet` ca
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.ndimage import uniform_filter1d
@@ -89,12 +91,17 @@ def minmax(windows: np.ndarray, eps: float = MINMAX_EPS) -> np.ndarray:
     return out
 
 
-def build_inputs(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray,
-                 settings: PipelineSettings) -> tuple[np.ndarray, np.ndarray]:
+def build_inputs(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, settings: PipelineSettings,
+                 augment: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The whole pipeline for a batch of window ends: float32 windows ``(B, C, length)`` ready for the backbone,
     and each window's **scale** ``(B, 2C)``: the per-channel minimum then maximum of the smoothed window before
-    min–max scaling (the offset and range the scaling removes; heads with ``window_scale`` read it)."""
-    w = smooth(resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length), settings.smoothing)
+    min–max scaling (the offset and range the scaling removes; heads with ``window_scale`` read it).
+    ``augment``: applied to the resampled raw windows ``(B, length, C)`` first (training only,
+    :mod:`exotask.data.augment`)."""
+    w = resample_windows(np.asarray(signal, dtype=np.float32), ends, spans, settings.length)
+    if augment is not None:
+        w = augment(w)
+    w = smooth(w, settings.smoothing)
     scale = np.concatenate([w.min(axis=1), w.max(axis=1)], axis=1)
     x = np.ascontiguousarray(minmax(w).transpose(0, 2, 1), dtype=np.float32)
     return x, np.ascontiguousarray(scale, dtype=np.float32)

@@ -17,6 +17,7 @@ from ..contracts.checks import plugin_call
 from ..contracts.task import Task
 from ..errors import DataError
 from ..recordings.recording import Recording
+from .augment import AugmentSettings, augment_windows, batch_rng
 from .pipeline import PipelineSettings, build_inputs
 from .splits import Split, make_split
 
@@ -165,14 +166,19 @@ class WindowSet:
         return make_split(kind, self.ends.size, sessions[self.end_recording], self.subjects_of_ends,
                           test_fraction, val_fraction, seed, folds, fold, test_subjects, val_subjects)
 
-    def batch(self, windows: np.ndarray) -> dict:
+    def batch(self, windows: np.ndarray, augment: AugmentSettings | None = None, seed: int = 0) -> dict:
         """Inputs ``x`` (B, 6, length), their ``scale`` (B, 12) and per-task ``target``/``valid`` for window
-        indices ``windows``."""
+        indices ``windows``; ``augment``: training windows seen through a randomly turned sensor (drawn from
+        ``seed`` and the windows, :func:`exotask.data.augment.batch_rng`)."""
         windows = np.asarray(windows, dtype=np.int64)
         e, copy = np.divmod(windows, self.n_copies)
         ends = self.ends[e]
         spans = self.spans[self.end_recording[e], copy]
-        x, scale = build_inputs(self.signal, ends, spans, self.pipeline)
+        turn = None
+        if augment is not None and augment.active:
+            rng = batch_rng(seed, windows)
+            turn = lambda w: augment_windows(w, augment, rng)  # noqa: E731
+        x, scale = build_inputs(self.signal, ends, spans, self.pipeline, turn)
         return {
             "x": torch.from_numpy(x),
             "scale": torch.from_numpy(scale),

@@ -55,10 +55,14 @@ MODEL_TITLES = {
     "mlp": "Model 3: MLP on the raw input",
     "population": "Model 1's structure, head trained on the other people only (no calibration)",
     "population_calibrated": "Model 1's structure, head trained on the other people, then on the person's cycles",
+    "joint_head": "the backbone's own head of the task, pretrained jointly with it on the other people (no calibration)",
+    "joint_head_calibrated": "the backbone's own head of the task, pretrained jointly with it, then on the person's cycles",
 }
 POPULATION = ("population", "population_calibrated")
+JOINT = ("joint_head", "joint_head_calibrated")  # the task is one of experiment.pretrain_task: its head exists
 SHORT_TITLES = {"pretrained": "Model 1", "scratch": "Model 2", "mlp": "Model 3", "population": "population head",
-                "population_calibrated": "population head calibrated"}
+                "population_calibrated": "population head calibrated", "joint_head": "joint head",
+                "joint_head_calibrated": "joint head calibrated"}
 
 
 class CurveRecorder(Callback):
@@ -78,6 +82,16 @@ def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str
            backbone: BackboneSpec, head_state: dict | None = None):
     optim = head_optim(config.train, config.transfer)  # every model trains what it trains with the head's settings
     scaled = (config.tasks.get(name) or TaskSettings()).window_scale  # every model gets the same inputs
+    if model in JOINT:  # the head pretrained with the backbone, every block frozen
+        loaded = load_model(pretrained)
+        module = loaded.module.train()
+        if name not in module.tasks or module.attach[name] != attach:
+            raise ConfigError(f"{config.source}: model {model} needs the backbone {pretrained} pretrained with a head of"
+                              f" '{name}' at {attach}; it has {dict(module.attach)}")
+        keep_eval = freeze(module, list(module.backbone.names), config.transfer.bn_fixed,
+                           [t for t in module.tasks if t != name])
+        module.optim = optim
+        return module, [KeepFrozenInEval(keep_eval)]
     if model in ("pretrained", "pretrained_bn", "finetuned", *POPULATION):
         loaded = load_model(pretrained)
         module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
@@ -133,7 +147,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         f" models {', '.join(exp.models)}")
     out.mkdir(parents=True, exist_ok=True)
     pretrain_dir = Path(exp.pretrain_dir) if exp.pretrain_dir else out / "pretrain"
-    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned", *POPULATION} & set(exp.models)) and pretrained is None
+    needs_pretrain = bool({"pretrained", "pretrained_bn", "finetuned", *POPULATION, *JOINT} & set(exp.models)) and pretrained is None
     folds: list[list[str]] = []
     if exp.protocol == "per_subject":
         people = exp.calibration_subjects or sorted({r.subject for r in recordings})
@@ -290,9 +304,9 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
         module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
                                    population if model in POPULATION else None)
         curve = CurveRecorder(task_name)
-        if model == "population":
+        if model in ("population", "joint_head"):
             pass  # trained on the other people only: nothing of this person trains it
-        elif (model in ("mlp", "population_calibrated") or (model == "pretrained" and ts.bn_fixed)) \
+        elif (model in ("mlp", "population_calibrated", "joint_head_calibrated") or (model == "pretrained" and ts.bn_fixed)) \
                 and frozen_for(module, task_name):
             # what the head reads cannot change while it trains: computed once per window, not once per epoch
             train_head_on_features(module, task_name, windows, train_idx, ts.epochs, config.train.batch_size, seed,
@@ -367,7 +381,8 @@ def score_windows(module: MultiTaskModule, name: str, windows: WindowSet, idx: n
 #: paired differences the per-user report gives (same person, seed and cycles): Model 1 − 2, Model 2 − 3, and what
 #: starting from a head trained on other people adds
 PAIRED = [("pretrained", "scratch"), ("scratch", "mlp"), ("population_calibrated", "pretrained"),
-          ("population_calibrated", "population")]
+          ("population_calibrated", "population"), ("joint_head_calibrated", "joint_head"),
+          ("joint_head_calibrated", "population_calibrated")]
 
 
 def _paired(runs, k: int, a: str, b: str) -> dict[str, Any] | None:

@@ -63,7 +63,8 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
                              {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
                              description=meta, window_scale={n for n, r in resolved.items() if r.window_scale},
                              weighting=weighting)
-    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers, balance)
+    dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers, balance,
+                          config.train.augment)
     if balance is not None:
         say(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
     with quiet_lightning(), run.resumable(state) as (tmp, last):
