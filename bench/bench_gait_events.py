@@ -61,10 +61,11 @@ def resampled(f, factor: int) -> tuple[np.ndarray, np.ndarray, float]:
     return resample_poly(f.acc, 1, factor, axis=0), resample_poly(f.gyro, 1, factor, axis=0), f.rate / factor
 
 
-def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
+def label_agreement(feet, factor: int, settings=None, raw: bool = False) -> dict:
     """Gait-phase labels (FLP 0 %, FSP 40 %) from detected events against labels from the annotated ones, on
     the scored stretch: circular RMSE in % of the cycle where both label a sample, and the share of
-    annotation-labelled samples that the detected events label too (their cycles pass the plausibility mask)."""
+    annotation-labelled samples that the detected events label too (their cycles pass the plausibility mask).
+    ``raw``: return the per-sample errors and the counts behind the share, for pooling over people."""
     errors, annotated = [], 0
     contact = ContactSettings() if settings is None else ContactSettings(foot=settings)
     for f in feet:
@@ -85,6 +86,8 @@ def label_agreement(feet, factor: int, settings=None) -> dict[str, float]:
         errors.append((p_det[m] - p_ann[m] + 50.0) % 100.0 - 50.0)
         annotated += int(scored.sum())
     e = np.concatenate(errors)
+    if raw:
+        return {"errors": e, "labelled": int(e.size), "annotated": annotated}
     gross = np.abs(e) > 10.0
     return {"rmse": float(np.sqrt(np.mean(e ** 2))), "median": float(np.median(np.abs(e))),
             "gross": 100.0 * float(gross.mean()), "rmse_rest": float(np.sqrt(np.mean(e[~gross] ** 2))),
