@@ -272,9 +272,15 @@ def inspect_cmd(
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
     out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
                                        " --plot: write the whole report as JSON here"),
+    posture: str = typer.Option("activity=standing", "--posture", help="LABEL=VALUE: the known posture in which"
+                                " each person's sensor mounting is estimated (gravity in the sensor frame)"),
+    limit: float = typer.Option(20.0, "--mounting-limit", help="degrees: flag a person whose gravity direction in"
+                                " the posture lies further than this from the other people's"),
 ) -> None:
     """Per subject and recording: duration, rate, samples per label value (terrain, activity, ...), gait cycles
-    and stance fraction per value of one label (--by), and every sensor fault found with the action taken."""
+    and stance fraction per value of one label (--by), and every sensor fault found with the action taken.
+    Then per person: how the input sensor sits (gravity in its frame while standing, angular-rate scale while
+    walking) against the other people, with outliers flagged."""
     from .fileio import atomic_write_text
     from .workflows.inspect import inspect, plot_recording
 
@@ -283,7 +289,7 @@ def inspect_cmd(
         written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
         _say(f"Wrote {written}")
         return
-    report = inspect(path, data_format, options, by=by)
+    report = inspect(path, data_format, options, by=by, posture=posture, limit_deg=limit)
     by = report["group_by"]
     if out is not None:
         atomic_write_text(out, json.dumps(report, indent=1) + "\n")
@@ -305,6 +311,7 @@ def inspect_cmd(
             table.add_row(r["recording"], f"{r['seconds']:.0f}", f"{r['rate_hz']:g}", terr, cyc, stance,
                           ("; ".join(r["faults"]) or "none") + masked)
         out_console.print(table)
+    _print_mounting(report["mounting"])
     if report["excluded"]:
         table = Table(title="excluded recordings", title_justify="left")
         table.add_column("recording")
@@ -312,6 +319,28 @@ def inspect_cmd(
         for rid, why in report["excluded"].items():
             table.add_row(rid, why)
         out_console.print(table)
+
+
+def _print_mounting(report: dict) -> None:
+    """The per-person mounting table of ``data inspect`` and one line per flag."""
+    rows = report["subjects"]
+    table = Table(title=f"sensor mounting per person (gravity while {report['posture']}; angular rate in gait"
+                  " cycles)", title_justify="left")
+    for col in ("subject", "posture samples", "gravity in sensor frame", "° from the others'", "rate spread rad/s",
+                "× the others'", "flag"):
+        table.add_column(col, overflow="fold")
+    for m in rows:
+        g = "-" if m["gravity"] is None else "(" + ", ".join(f"{v:+.2f}" for v in m["gravity"]) + ")"
+        table.add_row(m["subject"], str(m["posture_samples"]), g, "-" if m["angle_deg"] is None else f"{m['angle_deg']:.1f}",
+                      "-" if m["rate_spread"] is None else f"{m['rate_spread']:.2f}",
+                      "-" if m["rate_ratio"] is None else f"{m['rate_ratio']:.2f}", "; ".join(m["flags"]) or "ok")
+    out_console.print(table)
+    if not any(m["gravity"] is not None for m in rows):
+        _say(f"No still samples labelled {report['posture']}: mounting not estimated (--posture LABEL=VALUE names the"
+             " calibration posture)")
+    for m in rows:
+        for flag in m["flags"]:
+            _say(f"subject {m['subject']}: {flag}")
 
 
 def _smoothing(pairs: list[str] | None) -> dict[str, float]:
@@ -620,11 +649,14 @@ def gait_phase_cmd(
     option: Optional[List[str]] = READER_OPTION,
     splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
     seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
-    folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests fold i mod N)"),
+    folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests"
+                              " fold i mod N); as many folds as people: leave one subject out"),
+    fold: Optional[int] = typer.Option(None, "--fold", min=0, help="recording/subject splits: every seed tests this"
+                                       " fold (the spread over seeds of one fold)"),
     out: Path = typer.Option(Path("results/gait-phase"), "--out", help="results folder (rerun to resume)"),
 ) -> None:
     """Gait-phase RMSE, mean ± std over runs, per split (random 9:1 over windows, by recording, by subject) and
-    per terrain: results.json and results.md."""
+    per terrain, and per run (its test people): results.json and results.md."""
     from .config import parse_config
     from .experiments.gait_phase import gait_phase
 
@@ -633,7 +665,9 @@ def gait_phase_cmd(
     bad = [k for k in kinds if k not in ("random", "recording", "subject")]
     if bad:
         _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
-    gait_phase(parse_config(raw, source), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say)
+    if fold is not None and fold >= folds:
+        _fail(f"--fold {fold}: the folds are numbered 0 to {folds - 1} (--folds {folds})")
+    gait_phase(parse_config(raw, source), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say, fold=fold)
     _say((out / "results.md").read_text())
 
 

@@ -367,3 +367,39 @@ def test_evaluate_on_a_new_folder_reads_it_as_the_model_was_trained(tmp_path):
     assert any("as the model's training data was read" in m and "activities=['walking']" in m for m in said)
     out = evaluate(ckpt, str(folder), say=said.append, data_options={"activities": None})  # the user overrides
     assert out["parts"][0]["data"]["recordings"] == 2
+
+
+def test_feet_moving_while_people_sit_give_no_gait_phase_labels(tmp_path):
+    """Steps found in samples of a no-gait activity (here: sitting) make no gait cycles; the same steps while
+    walking do. Subject 15's only usable HuGaDB recording is all sitting and standing up: its 'steps' were labelled."""
+    acc, gyro, fo, fs = synthetic_foot(58.8, seed=1)
+    raw = {f"acc_lf_{a}": np.round(acc[:, i] / hugadb.ACC_SCALE) for i, a in enumerate("xyz")}
+    raw |= {f"gyro_lf_{a}": np.round(gyro[:, i] / hugadb.GYRO_SCALE) for i, a in enumerate("xyz")}
+    rows = rows_with(n=acc.shape[0], **raw)
+    half = acc.shape[0] // 2
+    rows[half:, COLUMNS.index("act")] = 5  # sitting
+    write_hugadb(tmp_path / "HuGaDB_v1_various_15_10.txt", rows, acts=(1, 5))
+    (rec,) = HugadbReader({}).read(tmp_path)
+    assert not rec.contact_valid[half:].any() and rec.contact_valid[:half].all()
+    cycles = recording_cycles(rec, ContactSettings())
+    assert len(cycles) >= 3 and cycles.end.max() <= half  # walking half: cycles; sitting half: none
+    (everywhere,) = HugadbReader({"no_gait_activities": []}).read(tmp_path)
+    assert len(recording_cycles(everywhere, ContactSettings())) > len(cycles) + 2
+    with pytest.raises(ValueError, match="unknown activity 'sleeping'"):
+        HugadbReader({"no_gait_activities": ["sleeping"]})
+
+
+def test_data_inspect_flags_a_sensor_that_sits_turned(tmp_path):
+    """`exotask data inspect` on HuGaDB files: gravity while standing, per person; the turned thigh sensor is named."""
+    from typer.testing import CliRunner
+
+    from exotask.cli import app
+
+    c, s = np.cos(np.radians(49.0)), np.sin(np.radians(49.0))
+    for i, subject in enumerate(("01", "02", "03", "04")):
+        turned = {"acc_lt_x": int(16384 * c), "acc_lt_y": int(16384 * s)} if subject == "04" else {}
+        write_hugadb(tmp_path / f"HuGaDB_v1_standing_{subject}_00.txt", rows_with(act=8, **turned), acts=(8,))
+    result = CliRunner().invoke(app, ["data", "inspect", str(tmp_path)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "subject 04: gravity 49° from the others' while activity=standing (limit 20°): the sensor sits turned" in result.output
+    assert "subject 01:" not in result.output

@@ -13,13 +13,16 @@ from ..contracts.reader import open_data
 from ..errors import DataError
 from ..gait.contact import ContactSettings, phase_labels, recording_contact, recording_cycles
 from ..gait.foot_imu import detect
+from ..recordings.mounting import mounting, parse_posture
 from ..recordings.recording import CONTACT, Recording
 from . import plots
 
 
-def inspect_recording(rec: Recording, contact: ContactSettings, by: str) -> dict[str, Any]:
+def inspect_recording(rec: Recording, contact: ContactSettings, by: str,
+                      gait: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
     """Duration, rate, samples per value of every label column, gait cycles and stance fraction per value of the
-    label ``by`` (cycles that span several values count as ``mixed/other``), faults and masked samples."""
+    label ``by`` (cycles that span several values count as ``mixed/other``), faults and masked samples.
+    ``gait``: receives the recording's mask of samples inside labelled gait cycles, by recording id."""
     group = rec.labels.get(by)
     row: dict[str, Any] = {
         "recording": rec.recording_id, "subject": rec.subject, "seconds": round(rec.duration, 2), "rate_hz": rec.rate,
@@ -30,6 +33,8 @@ def inspect_recording(rec: Recording, contact: ContactSettings, by: str) -> dict
     if CONTACT in rec.provides():
         rep: dict[str, int] = {}
         cyc = recording_cycles(rec, contact, rep)
+        if gait is not None:
+            gait[rec.recording_id] = phase_labels(rec.n_samples, cyc)[1]
         per: dict[str, list[float]] = {}
         for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
             t = group[s:e] if group is not None else np.array(["?"])
@@ -43,14 +48,23 @@ def inspect_recording(rec: Recording, contact: ContactSettings, by: str) -> dict
 
 
 def inspect(path: str, fmt: str | None = None, options: dict | None = None,
-            contact: ContactSettings | None = None, by: str | None = None) -> dict[str, Any]:
+            contact: ContactSettings | None = None, by: str | None = None, posture: str = "activity=standing",
+            limit_deg: float = 20.0) -> dict[str, Any]:
     """The report of ``exotask data inspect``; ``by``: the label column cycles are counted per (default: the
-    first of the report settings' ``group_by``)."""
+    first of the report settings' ``group_by``); ``posture``: ``LABEL=VALUE``, the known posture in which each
+    person's sensor mounting is estimated (:mod:`exotask.recordings.mounting`), flagged beyond ``limit_deg``."""
     by = by or ReportSettings().group_by[0]
+    try:
+        known = parse_posture(posture)
+    except ValueError as exc:
+        raise DataError(f"--posture: {exc}") from None
     recs, reader = open_data(path, fmt, options)
     contact = contact or ContactSettings()
-    rows = [inspect_recording(r, contact, by) for r in recs]
+    gait: dict[str, np.ndarray] = {}
+    rows = [inspect_recording(r, contact, by, gait) for r in recs]
+    people = mounting(recs, known, gait, limit_deg)
     return {"path": str(Path(path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
+            "mounting": {"posture": posture, "limit_deg": limit_deg, "subjects": [m.record() for m in people]},
             "excluded": dict(sorted(reader.excluded.items()))}
 
 

@@ -12,6 +12,11 @@ also ``.txt.xz`` / ``.txt.gz``.
   serves both legs.
 - Per-sample activity ids → terrain: 1 walking → level_walking, 3 → stair_ascent, 4 → stair_descent; other
   activities are masked for terrain (``label_terrain`` = "") and kept as ``label_activity``.
+- Gait events only where people walk: in samples of ``no_gait_activities`` (default: sitting, sitting down,
+  standing up, bicycling, sitting in a car) the foot contact is not trusted (``contact_valid`` false), so no gait
+  cycle touching them gives gait-phase labels. Feet move while people sit and stand up, and the detector finds
+  "steps" there: in the published files, subject 15's one usable left-leg recording holds no walking at all,
+  and 461 of its samples were labelled with a gait phase while its owner sat (docs/data-hugadb.md).
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
   whose chosen thigh or foot gyroscope is listed as corrupted; independently of the list, each recording's
   thigh and foot channels are checked (:func:`exotask.api.find_faults`); faulty stretches are masked and a
@@ -22,6 +27,7 @@ also ``.txt.xz`` / ``.txt.gz``.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import gzip
 import lzma
 import re
@@ -30,7 +36,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from exotask.api import GRAVITY, DataError, DatasetReader, FaultSettings, Recording, apply_faults, cached, find_faults
 
@@ -65,10 +71,22 @@ class HugadbOptions(BaseModel):
     use_corrupted_list: bool = True
     faults: FaultSettings = Field(default_factory=FaultSettings)
     activities: list[str] | None = Field(default=None, description="only files of these activities (file-name part)")
+    no_gait_activities: list[str] = Field(
+        default=["sitting", "sitting_down", "standing_up", "bicycling", "sitting_in_car"],
+        description="activities (HuGaDB's names) in whose samples the foot contact is not trusted: gait cycles"
+        " touching them give no gait-phase labels (feet move while people sit, and look like steps)")
     foot_required: bool = Field(
         default=True, description="false: a recording whose foot gyroscope is listed as corrupted or found faulty is"
         " kept without its foot IMU (no gait events, so no gait-phase labels; thigh-only tasks such as terrain and"
         " activity still label it) instead of being excluded")
+
+    @field_validator("no_gait_activities")
+    @classmethod
+    def _known_activities(cls, names: list[str]) -> list[str]:
+        unknown = [n for n in names if n not in ACTIVITIES.values()]
+        if unknown:
+            raise ValueError(f"unknown activity {unknown[0]!r}; HuGaDB's are {', '.join(ACTIVITIES.values())}")
+        return names
 
 
 def _open_text(path: Path) -> str:
@@ -257,4 +275,9 @@ class HugadbReader(DatasetReader):
         out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"} if keep_foot else {"thigh": "input"})
         if out is None:
             self.excluded[rid] = "; ".join(faults.exclude)
+            return None
+        no_gait = np.isin(activity, self.options.no_gait_activities)
+        if keep_foot and no_gait.any():
+            valid = ~no_gait if out.contact_valid is None else out.contact_valid & ~no_gait
+            out = dataclasses.replace(out, contact_valid=valid)
         return out
