@@ -88,6 +88,9 @@ def test_leave_subjects_out_folds_partition_the_subjects():
     assert sorted(tested) == sorted(set(subjects))  # every subject is tested exactly once over the folds
     with pytest.raises(DataError, match="6 folds"):
         ws.split("subject", 0.1, 0.1, seed=0, folds=6, fold=0)
+    loso = [ws.split("subject", 0.1, 0.1, seed=f, folds=5, fold=f) for f in range(5)]  # leave one subject out
+    assert sorted(s for sp in loso for s in set(subjects[sp.test])) == sorted(set(subjects))
+    assert all(len(set(subjects[sp.test])) == 1 and len(set(subjects[sp.val])) == 1 for sp in loso)
 
 
 def test_gait_phase_experiment_end_to_end(tmp_path):

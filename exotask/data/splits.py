@@ -6,6 +6,7 @@ the same side.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,7 +70,8 @@ def group_split(groups: np.ndarray, kind: str, test_fraction: float, val_fractio
             f" ({', '.join(map(str, names))}); use --split random or add data"
         )
     if folds is not None:
-        if folds > names.size - (need - 2) - 1 or not 0 <= fold < folds:
+        # every fold must leave a group to train on (and one to validate on): leave-one-out is folds = groups
+        if folds > names.size or names.size - math.ceil(names.size / folds) < need - 1 or not 0 <= fold < folds:
             raise DataError(f"{folds} folds (fold {fold}) do not fit {names.size} {kind}s with labelled windows")
         parts = np.array_split(names[np.random.default_rng(0).permutation(names.size)], folds)
         test_g = set(parts[fold])

@@ -22,10 +22,11 @@ METRIC = "gait_phase/rmse"
 
 
 def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[int], folds: int,
-               say: Say = print) -> dict[str, Any]:
+               say: Say = print, fold: int | None = None) -> dict[str, Any]:
     """Gait-phase RMSE over seeds for each split kind: ``random`` (the paper's 9:1 over windows), ``recording``
     and ``subject`` (leave-subjects-out: seed i tests fold i mod ``folds`` of a fixed partition of the
-    subjects). Every run is a full ``fit`` run folder under ``out/<split>/seed<i>``; finished runs are reused."""
+    subjects, or fold ``fold`` for every seed). Every run is a full ``fit`` run folder under
+    ``out/<split>/seed<i>``; finished runs are reused."""
     require_tasks([TASK], discover_tasks(), "the gait-phase experiment")
     out.mkdir(parents=True, exist_ok=True)
     runs: list[dict[str, Any]] = []
@@ -37,7 +38,7 @@ def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[
                 raw["seed"] = seed
                 raw["split"]["kind"] = kind
                 raw["split"]["folds"] = folds if kind != "random" else None
-                raw["split"]["fold"] = i % folds if kind != "random" else 0
+                raw["split"]["fold"] = (i % folds if fold is None else fold) if kind != "random" else 0
                 if run_dir.exists():  # an interrupted run leaves no metrics: start it again
                     shutil.rmtree(run_dir)
                 with quiet_lightning():
@@ -63,18 +64,25 @@ def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[
                     tm, ts = mean_std(vals)
                     entry[group][t] = {"mean": tm, "std": ts}
         summary[kind] = entry
-    results = {"summary": summary, "runs": runs, "folds": folds, "seeds": seeds,
+    results = {"summary": summary, "runs": runs, "folds": folds, "fold": fold, "seeds": seeds,
                "pipeline": config.pipeline.model_dump(mode="json"), "epochs": config.train.epochs}
     atomic_write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     lines = ["# Gait phase: test RMSE (% of the gait cycle, circular)", "",
              f"{len(seeds)} runs per split (seeds {', '.join(map(str, seeds))}); {config.train.epochs} epochs; a window"
-             f" every {config.pipeline.stride} samples; subject and recording splits test fold (run mod {folds}) of"
-             f" {folds}.", "",
+             f" every {config.pipeline.stride} samples; subject and recording splits test fold"
+             f" {'(run mod ' + str(folds) + ')' if fold is None else fold} of {folds}.", "",
              "| split | all terrains | " + " | ".join(terrains + [f"{s} leg" for s in sides]) + " |",
              "|---|---|" + "---|" * (len(terrains) + len(sides))]
     for kind, e in summary.items():
         cells = [f"{e[g][t]['mean']:.2f} ± {e[g][t]['std']:.2f}" if t in e[g] else "-"
                  for g, values in (("by_terrain", terrains), ("by_side", sides)) for t in values]
         lines.append(f"| {kind} | {e['rmse']['mean']:.2f} ± {e['rmse']['std']:.2f} | " + " | ".join(cells) + " |")
+    lines += ["", "Per run (the people each run tests, its RMSE and its RMSE per terrain):", "",
+              "| split | seed | test subjects | test windows | RMSE | " + " | ".join(terrains) + " |",
+              "|---|---|---|---|---|" + "---|" * len(terrains)]
+    for r in runs:
+        cells = [f"{r['by_terrain'][t]:.2f}" if r["by_terrain"].get(t) is not None else "-" for t in terrains]
+        lines.append(f"| {r['split']} | {r['seed']} | {', '.join(r['test_subjects']) or '-'} | {r['test_windows']} |"
+                     f" {r['rmse']:.2f} | " + " | ".join(cells) + " |")
     atomic_write_text(out / "results.md", "\n".join(lines) + "\n")
     return results
