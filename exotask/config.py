@@ -126,8 +126,10 @@ class TrainSettings(_Strict):
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
     weighting: WeightingSettings = Field(default_factory=WeightingSettings,
                                          description="how the tasks' losses are combined in joint training")
-    balance: str | None = Field(default=None, description="a classification task whose classes training windows are"
-                                " drawn balanced over (each class as often, with replacement); null = uniform")
+    balance: str | None = Field(default=None, description="a classification task of the fit, or a label column of"
+                                " the data (e.g. terrain), whose classes training windows are drawn balanced over"
+                                " (each class as often, with replacement; windows without one count as one more"
+                                " class); null = uniform")
     augment: AugmentSettings = Field(default_factory=AugmentSettings, description="training windows seen through a"
                                      " randomly turned, re-gained sensor (rotate_deg, gain; default off)")
 

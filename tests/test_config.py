@@ -14,7 +14,7 @@ def test_shipped_gait_phase_config_has_the_papers_settings():
 
 
 @pytest.mark.parametrize("data, message", [
-    ({"train": {"lrr": 1}}, "unknown field 'train.lrr'; allowed: accelerator, balance, batch_size"),
+    ({"train": {"lrr": 1}}, "unknown field 'train.lrr'; allowed: accelerator, augment, balance, batch_size"),
     ({"tasks": {"gait_phase": {"atach": "block2"}}}, "unknown field 'tasks.gait_phase.atach'; allowed: attach, loss_weight, options"),
     ({"train": {"lr": -1}}, "train.lr: Input should be greater than 0 (got -1)"),
     ({"split": {"kind": "by_day"}}, "split.kind: Input should be 'random', 'recording' or 'subject'"),

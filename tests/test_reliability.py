@@ -337,7 +337,7 @@ EXPECTED: dict[str, tuple[int, str]] = {
     'binary': (2, "error: <tmp>/data/a.csv: cannot read (UnicodeDecodeError: 'utf-8' codec can't decode byte 0xff in position 0: invalid start byte)"),
     'xz-truncated': (2, 'error: <tmp>/data/HuGaDB_v1_walking_01_00.txt.xz: cannot read (EOFError: Compressed file ended before the end-of-stream marker was reached)'),
     'huge': (2, 'error: <tmp>/data/a.csv: 3.0 GiB; a recording is read into memory whole, and files over 1 GiB (days of samples) are refused: split it into several recordings'),
-    'unknown-field': (2, "error: <tmp>/bad.yaml: unknown field 'train.epoch'; allowed: accelerator, balance, batch_size, checkpoint, devices, epochs, loggers, lr, num_nodes, num_workers, optimizer, precision, schedule, strategy, weight_decay, weighting"),
+    'unknown-field': (2, "error: <tmp>/bad.yaml: unknown field 'train.epoch'; allowed: accelerator, augment, balance, batch_size, checkpoint, devices, epochs, loggers, lr, num_nodes, num_workers, optimizer, precision, schedule, strategy, weight_decay, weighting"),
     'wrong-type': (2, "error: <tmp>/bad.yaml: train.epochs: Input should be a valid integer, unable to parse string as an integer (got 'ten')"),
     'impossible': (2, 'error: <tmp>/bad.yaml: train.lr: Input should be greater than 0 (got -1)'),
     'bad-yaml': (2, "error: <tmp>/bad.yaml line 2: not valid YAML (expected ',' or '}', but got '<stream end>')"),

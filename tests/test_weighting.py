@@ -141,3 +141,28 @@ def test_balanced_weights_draw_each_class_equally():
                                     generator=torch.Generator().manual_seed(0)).numpy()]
     share = np.array([(drawn == c).mean() for c in (-1, 0, 1, 2)])
     assert np.allclose(share, 0.25, atol=0.02)
+
+
+def test_balance_by_a_label_column_of_the_data(tmp_path):
+    """train.balance may name a label column (terrain) when no terrain task is fitted: each terrain is drawn as
+    often; a name that is neither a task nor a column is one line naming both."""
+    from exotask.data.pipeline import PipelineSettings
+    from exotask.data.windowset import WindowSet
+    from exotask.recordings.synth import SynthSettings, generate
+    from exotask.workflows.fit import fit
+    from exotask_plugins.gait_phase import GaitPhaseTask
+
+    recs = generate(SynthSettings(subjects=1, cadences=[100], seconds=6, seed=0))
+    ws = WindowSet(recs, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=4))
+    idx = np.arange(len(ws))
+    codes = ws.class_codes("terrain", idx)
+    terrain = ws.label_at_ends("terrain", idx // ws.n_copies)
+    assert sorted(set(codes.tolist())) == [0, 1, 2] and len(set(zip(codes, terrain))) == 3  # one code per terrain
+    cfg = load_config(tiny_config(tmp_path, train={"epochs": 1, "batch_size": 64, "balance": "terrain"}))
+    said = []
+    fit(cfg, ["gait_phase"], tmp_path / "run", say=said.append)
+    assert any("balanced over the classes of 'terrain'" in s for s in said)
+    bad = load_config(tiny_config(tmp_path, train={"epochs": 1, "balance": "surface"}))
+    with pytest.raises(ConfigError, match="'surface', which is neither a classification task of this fit .* nor a label"
+                                          " column of the data \\(columns: terrain\\)"):
+        fit(bad, ["gait_phase"], tmp_path / "run2", say=lambda m: None)

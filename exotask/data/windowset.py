@@ -149,7 +149,13 @@ class WindowSet:
         return column[self.ends[np.asarray(end_positions, dtype=np.int64)]]
 
     def class_codes(self, task: str, windows: np.ndarray) -> np.ndarray:
-        """Class index of classification task ``task`` at each of ``windows`` (-1 where it has no label)."""
+        """Class index of classification task ``task`` at each of ``windows`` (-1 where it has no label); a name
+        that is not a task of the set reads the recordings' label column of that name instead (one code per
+        value at the window's end, -1 where it is empty)."""
+        if task not in self.tasks:
+            values = self.label_at_ends(task, np.asarray(windows, dtype=np.int64) // self.n_copies)
+            names, codes = np.unique(values, return_inverse=True)
+            return np.where(values == "", -1, codes.astype(np.int64))
         ends = self.ends[np.asarray(windows, dtype=np.int64) // self.n_copies]
         return np.where(self.valid[task][ends], self.targets[task][ends].astype(np.int64), -1)
 

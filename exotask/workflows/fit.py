@@ -38,9 +38,9 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     check_loggers(config.train.loggers, config.source)
     weighting, weighting_record = build_weighting(config.train.weighting, list(resolved), config.source)
     balance = config.train.balance
-    if balance is not None and (balance not in resolved or resolved[balance].task.class_names() is None):
-        raise ConfigError(f"{config.source}: train.balance is '{balance}', which is not a classification task of this"
-                          f" fit (tasks: {', '.join(resolved)})")
+    if balance is not None and balance in resolved and resolved[balance].task.class_names() is None:
+        raise ConfigError(f"{config.source}: train.balance is '{balance}', a task without classes; name a"
+                          f" classification task of this fit or a label column of the data (e.g. terrain)")
     # the saved config lists exactly the tasks this run trains, as resolved (attach blocks, options)
     config = config.model_copy(update={"tasks": {n: r.settings() for n, r in resolved.items()}})
     recordings, data_desc = load_recordings(config.data, config.source)
@@ -50,6 +50,10 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         say(f"Data: {describe_data(data_desc)}")
     windows = WindowSet(recordings, tasks, config.pipeline)
     report_labels(windows, say)
+    if balance is not None and balance not in resolved and not any(balance in r.labels for r in recordings):
+        raise ConfigError(f"{config.source}: train.balance is '{balance}', which is neither a classification task of"
+                          f" this fit (tasks: {', '.join(resolved)}) nor a label column of the data (columns:"
+                          f" {', '.join(sorted({k for r in recordings for k in r.labels})) or 'none'})")
     spec = config.split.spec(config.seed)
     split, _ = spec.make(windows)
     fold = f", fold {spec.fold + 1}/{spec.folds}" if getattr(spec, "folds", None) else ""
