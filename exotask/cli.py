@@ -42,6 +42,9 @@ app.add_typer(data_app, name="data")
 FORMAT_OPTION = typer.Option(None, "--format", help="dataset reader (csv, hugadb, ...); default: chosen from the"
                              " files (see `exotask data formats`)")
 #: the `--option key=value` option every data-reading command shares (the reader's own options)
+SET_OPTION = typer.Option(None, "--set", metavar="KEY=VALUE", help="a config setting (repeatable), over the"
+                          " config file: dotted keys, YAML values, e.g. --set train.lr=3e-4 --set"
+                          " train.augment.rotate_deg=15")
 READER_OPTION = typer.Option(None, "--option", "-o", metavar="KEY=VALUE",
                              help="a reader option (repeatable), e.g. -o side=both -o rate_hz=100 -o faults.flat_s=0.5;"
                              " values are read as YAML (numbers, true/false, [lists]); see `exotask data formats`")
@@ -114,13 +117,13 @@ def _user_errors(interrupted: str = "interrupted; nothing was written") -> Calla
     return wrap
 
 
-def reader_options(pairs: list[str] | None) -> dict[str, Any]:
+def reader_options(pairs: list[str] | None, flag: str = "--option", example: str = "side=both") -> dict[str, Any]:
     """``["side=both", "faults.flat_s=0.5"]`` → ``{"side": "both", "faults": {"flat_s": 0.5}}`` (YAML values)."""
     options: dict[str, Any] = {}
     for pair in pairs or []:
         key, sep, text = pair.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--option {pair!r}: expected KEY=VALUE, e.g. --option side=both")
+            raise ConfigError(f"{flag} {pair!r}: expected KEY=VALUE, e.g. {flag} {example}")
         try:
             value = yaml.safe_load(text) if text.strip() else ""
         except yaml.YAMLError:
@@ -130,18 +133,20 @@ def reader_options(pairs: list[str] | None) -> dict[str, Any]:
         for k in parents:
             node = node.setdefault(k, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"--option {pair!r}: '{k}' is given both as a value and as a group")
+                raise ConfigError(f"{flag} {pair!r}: '{k}' is given both as a value and as a group")
         node[leaf] = value
     return options
 
 
 def _raw_config(config: Path | None, data: str | None, data_format: str | None,
-                options: list[str] | None = None) -> tuple[dict, str]:
-    """A config file's settings as plain data with ``--data`` / ``--format`` / ``--option`` applied, and the
-    source that errors name (the file, or ``command-line options``)."""
+                options: list[str] | None = None, settings: list[str] | None = None) -> tuple[dict, str]:
+    """A config file's settings as plain data with ``--set`` / ``--data`` / ``--format`` / ``--option`` applied,
+    and the source that errors name (the file, or ``command-line options``)."""
     from .config import load_config, merge_settings
 
     raw = load_config(config).model_dump(mode="json")
+    if settings:
+        raw = merge_settings(raw, reader_options(settings, "--set", "train.augment.rotate_deg=15"))
     if data is not None:
         raw["data"]["path"] = data
     if data_format is not None:
@@ -373,6 +378,7 @@ def fit_cmd(
     data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
+    settings: Optional[List[str]] = SET_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
@@ -414,7 +420,7 @@ def fit_cmd(
     if tasks is None:
         _fail("give --tasks (e.g. --tasks gait_phase), or --resume RUNDIR to continue an interrupted fit")
     names = _split_tasks(tasks)
-    raw, source = _raw_config(config, data, data_format, option)
+    raw, source = _raw_config(config, data, data_format, option, settings)
     if epochs is not None:
         raw["train"]["epochs"] = epochs
     if seed is not None:
@@ -609,6 +615,7 @@ def data_efficiency_cmd(
                                        " default: the config's (the built-in synthetic set)"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
+    settings: Optional[List[str]] = SET_OPTION,
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
@@ -625,7 +632,7 @@ def data_efficiency_cmd(
     from .config import parse_config
     from .experiments.data_efficiency import data_efficiency
 
-    raw, source = _raw_config(config, data, data_format, option)
+    raw, source = _raw_config(config, data, data_format, option, settings)
     for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
         if value is not None:
             raw["experiment"][key] = value
@@ -647,6 +654,7 @@ def gait_phase_cmd(
     data: Optional[str] = typer.Option(None, "--data", help="recordings; default: the config's"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
+    settings: Optional[List[str]] = SET_OPTION,
     splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
     seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
     folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests"
@@ -660,7 +668,7 @@ def gait_phase_cmd(
     from .config import parse_config
     from .experiments.gait_phase import gait_phase
 
-    raw, source = _raw_config(config, data, data_format, option)
+    raw, source = _raw_config(config, data, data_format, option, settings)
     kinds = [k.strip() for k in splits.split(",") if k.strip()]
     bad = [k for k in kinds if k not in ("random", "recording", "subject")]
     if bad:

@@ -158,3 +158,15 @@ def test_transfer_cli_adds_terrain_and_reports_missing_classes(fitted, tmp_path)
     res = runner.invoke(app, ["transfer", "--from", str(ckpt), "--task", "terrain", "--calibrate",
                               "--out", str(tmp_path / "nothing")])
     assert res.exit_code == 2 and "no task 'terrain' to calibrate" in res.output and "Traceback" not in res.output
+
+
+def test_set_overrides_config_settings_and_the_run_keeps_them(tmp_path):
+    cfg = tiny_config(tmp_path)
+    out = tmp_path / "run"
+    run_ok("fit", "--tasks", "gait_phase", "--config", cfg, "--out", out, "--set", "train.epochs=1",
+           "--set", "train.augment.rotate_deg=10")
+    saved = (out / "config.yaml").read_text()
+    assert "rotate_deg: 10" in saved and "epochs: 1\n" in saved
+    bad = runner.invoke(app, ["fit", "--tasks", "gait_phase", "--config", str(cfg), "--out", str(tmp_path / "r2"),
+                              "--set", "train.rotate=10"])
+    assert bad.exit_code == 2 and "unknown field 'train.rotate'" in bad.output
