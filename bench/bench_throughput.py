@@ -1,6 +1,10 @@
 """Window-pipeline and training throughput of exotask, against a plain PyTorch loop over the same model and data.
 
-    python bench/bench_throughput.py [--epochs 2] [--write docs/benchmarks.md]
+    python bench/bench_throughput.py [--epochs 2] [--write docs/benchmarks.md] [--profile]
+
+``--profile`` adds where a training step's time goes (window building, forward, loss, backward, optimiser, and
+what Lightning adds: logging and hooks) and the windows per second of ways to make a step cheaper (larger
+batches, loading overlapped in a worker process, torch.compile, bfloat16 autocast), all measured in this run.
 
 Both training paths use the same window set, the same batch loader (windows built per batch), the same
 backbone + gait-phase head, Adam and the masked MSE; the Lightning path is exactly what `exotask fit` runs
@@ -67,6 +71,66 @@ def plain_loop(ws, train_idx, epochs, batch, seed) -> float:
     return time.perf_counter() - t
 
 
+def phase_profile(ws, train_idx, batch, steps, seed, compiled: bool = False, autocast: bool = False) -> dict:
+    """Seconds per phase of ``steps`` training steps of the backbone + gait-phase head (the plain loop's
+    pieces, timed one by one; CPU work is synchronous, so the clock splits them)."""
+    torch.manual_seed(seed)
+    task = GaitPhaseTask()
+    backbone = Backbone(BackboneSpec())
+    head = task.build_head(backbone.feature_shapes["block9"])
+
+    def run(x):
+        return head(backbone(x, ["block9"])["block9"])
+
+    fwd = torch.compile(run) if compiled else run
+    params = list(backbone.parameters()) + list(head.parameters())
+    opt = torch.optim.Adam(params, lr=1e-4)
+    backbone.train(), head.train()
+    idx = np.random.default_rng(seed).permutation(train_idx)
+    t = dict(windows=0.0, forward=0.0, loss=0.0, backward=0.0, optimiser=0.0)
+    warm = 3
+    for i in range(steps + warm):
+        s = time.perf_counter()
+        b = ws.batch(idx[(i * batch) % (idx.size - batch):][:batch])
+        x, target, valid = torch.as_tensor(b["x"]), torch.as_tensor(b["target"]["gait_phase"]), torch.as_tensor(b["valid"]["gait_phase"])
+        s1 = time.perf_counter()
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+            out = fwd(x)
+        s2 = time.perf_counter()
+        per = ((out.float() - target) ** 2).mean(dim=1)
+        loss = (per * valid).sum() / valid.sum().clamp(min=1)
+        s3 = time.perf_counter()
+        opt.zero_grad()
+        loss.backward()
+        s4 = time.perf_counter()
+        opt.step()
+        s5 = time.perf_counter()
+        if i >= warm:
+            for k, (a, z) in zip(t, ((s, s1), (s1, s2), (s2, s3), (s3, s4), (s4, s5))):
+                t[k] += z - a
+    return t
+
+
+def loader_throughput(ws, train_idx, batch, seed, workers: int, epochs: int) -> float:
+    """Seconds of the plain loop over ``train_idx`` with windows built in ``workers`` worker processes."""
+    torch.manual_seed(seed)
+    task = GaitPhaseTask()
+    backbone = Backbone(BackboneSpec())
+    head = task.build_head(backbone.feature_shapes["block9"])
+    opt = torch.optim.Adam(list(backbone.parameters()) + list(head.parameters()), lr=1e-4)
+    loader = batch_loader(ws, train_idx, batch, True, seed, num_workers=workers)
+    t = time.perf_counter()
+    for _ in range(epochs):
+        for b in loader:
+            out = head(backbone(b["x"], ["block9"])["block9"])
+            valid = b["valid"]["gait_phase"]
+            loss = ((((out - b["target"]["gait_phase"]) ** 2).mean(dim=1)) * valid).sum() / valid.sum().clamp(min=1)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return time.perf_counter() - t
+
+
 class _Timer(L.Callback):
     def on_train_start(self, trainer, pl_module):
         self.t = time.perf_counter()
@@ -93,6 +157,8 @@ def main() -> None:
     ap.add_argument("--train-windows", type=int, default=30000)
     ap.add_argument("--repeats", type=int, default=2, help="alternating runs of each training path; best is kept")
     ap.add_argument("--write", type=Path, default=None, help="write the markdown report here")
+    ap.add_argument("--profile", action="store_true", help="also profile a step and measure ways to speed it up")
+    ap.add_argument("--steps", type=int, default=60, help="--profile: steps timed per variant")
     args = ap.parse_args()
     with quiet_lightning():
         run(args)
@@ -150,10 +216,56 @@ def run(args) -> None:
         "(masked multi-task loss, metric bookkeeping, logging hooks).",
         "",
     ]
+    if args.profile:
+        lines += profile_report(ws, train_idx, args, (min(light), n))
     report = "\n".join(lines)
     print(report)
     if args.write:
         args.write.write_text(report)
+
+
+def profile_report(ws, train_idx, args, lightning: tuple[float, int]) -> list[str]:
+    """Where a step's time goes, and the windows per second of cheaper steps, measured in this run."""
+    steps = args.steps
+    base = phase_profile(ws, train_idx, 128, steps, 0)
+    per_step = {k: 1000 * v / steps for k, v in base.items()}
+    plain_step = sum(per_step.values())
+    light_step = 1000 * lightning[0] / (lightning[1] / 128)
+    lines = ["## Where a training step goes (batch 128, backbone + gait-phase head, Adam)", "",
+             f"Each phase timed over {steps} steps (after 3 warm-up steps) in a loop of the plain loop's pieces;"
+             " Lightning's share is its measured step (training throughput above) minus the plain pieces' sum.", "",
+             "| phase | ms per step | share |", "|---|---|---|"]
+    total = max(light_step, plain_step)
+    for k, v in per_step.items():
+        lines.append(f"| {k} | {v:.2f} | {100 * v / total:.0f} % |")
+    lines.append(f"| Lightning: hooks, logging, loss bookkeeping | {max(light_step - plain_step, 0):.2f} |"
+                 f" {100 * max(light_step - plain_step, 0) / total:.0f} % |")
+    lines += ["", "## Ways to a cheaper step, measured side by side (windows per second of training)", "",
+              "| variant | windows/s | vs batch 128 |", "|---|---|---|"]
+    rows = []
+
+    def wps(t: dict, batch: int) -> float:
+        return steps * batch / sum(t.values())  # windows per second over the timed steps
+
+    ref = wps(base, 128)
+    rows.append(("batch 128 (the default)", ref))
+    for b in (256, 512, 1024):
+        n_steps = max(steps * 128 // b, 10)  # about the same windows per variant
+        rows.append((f"batch {b}", n_steps * b / sum(phase_profile(ws, train_idx, b, n_steps, 0).values())))
+    try:
+        rows.append(("batch 128, torch.compile (compile time excluded)",
+                     wps(phase_profile(ws, train_idx, 128, steps, 0, compiled=True), 128)))
+    except Exception as exc:  # noqa: BLE001 (a compiler missing on the machine is a result, not a crash)
+        rows.append((f"batch 128, torch.compile: failed ({type(exc).__name__})", float("nan")))
+    rows.append(("batch 128, bfloat16 autocast", wps(phase_profile(ws, train_idx, 128, steps, 0, autocast=True), 128)))
+    sub = train_idx[: steps * 128]
+    t0 = loader_throughput(ws, sub, 128, 0, 0, 1)
+    t1 = loader_throughput(ws, sub, 128, 0, 1, 1)
+    rows.append(("batch 128, plain loop, windows built in the main process (DataLoader)", sub.size / t0))
+    rows.append(("batch 128, plain loop, windows built in 1 worker process (overlapped)", sub.size / t1))
+    for name, v in rows:
+        lines.append(f"| {name} | {v:,.0f} | {v / ref:.2f}× |" if v == v else f"| {name} | - | - |")
+    return lines + [""]
 
 
 if __name__ == "__main__":
