@@ -1,0 +1,118 @@
+"""Where in the gait cycle unseen-subject gait-phase errors lie, per terrain: from the runs of a leave-one-subject-out
+experiment, each run's model on its own test person.
+
+    python bench/bench_phase_errors.py --runs results/hugadb-gait-phase-loso/subject [--data ../shared/data/hugadb]
+        [--write FILE.md]
+
+For every run folder (``seed*/`` with ``model.ckpt`` and ``metrics.json`` naming its test subjects), every labelled
+sample of the test person's left-leg `walking` and `various` recordings is predicted (one window per sample).
+Errors (model − label, circular, % of the cycle) are pooled over people per terrain and per tenth of the cycle
+(by the label): RMSE and bias (mean signed error). Also per terrain: the median cycle duration and stance
+fraction of the labels, the share of the training people's labelled samples (of the first run), and the RMSE of
+the same predictions against labels that run linearly from foot-off to foot-off (no foot-strike anchor at 40 %):
+if the error falls there, it is the foot-strike's place in the cycle the model cannot follow.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import command, emit  # noqa: E402
+
+from exotask.contracts.reader import open_data  # noqa: E402
+from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
+from exotask.model.checkpoint import load_model  # noqa: E402
+from exotask.workflows.predict import predict_recording, true_columns  # noqa: E402
+
+TERRAINS = ("level_walking", "stair_ascent", "stair_descent")
+
+
+def main() -> None:
+    shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "hugadb"
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, required=True, help="folder of seed*/ run folders")
+    ap.add_argument("--data", type=Path, default=shared)
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    if not args.data.is_dir():
+        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
+    recs, _ = open_data(args.data, "hugadb", {"side": "left", "activities": ["walking", "various"]})
+    errors: dict[str, list[np.ndarray]] = defaultdict(list)
+    linear: dict[str, list[np.ndarray]] = defaultdict(list)
+    phases: dict[str, list[np.ndarray]] = defaultdict(list)
+    cycles: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    samples: dict[str, int] = defaultdict(int)
+    runs = sorted(p for p in args.runs.glob("seed*") if (p / "model.ckpt").is_file())
+    if not runs:
+        raise SystemExit(f"no run folders with model.ckpt under {args.runs}")
+    for run in runs:
+        tested = json.loads((run / "metrics.json").read_text()).get("test_subjects", [])
+        loaded = load_model(run / "model.ckpt")
+        for rec in (r for r in recs if r.subject in tested):
+            true = true_columns(loaded, rec, ["gait_phase"]).get("gait_phase_true")
+            if true is None:
+                continue
+            pred = predict_recording(loaded, rec, ["gait_phase"])[0]["gait_phase"]
+            true = true.astype(float)
+            terrain = rec.labels.get("terrain", np.full(rec.n_samples, ""))
+            m = ~np.isnan(pred) & ~np.isnan(true)
+            for t in TERRAINS:
+                k = m & (terrain == t)
+                errors[t].append((pred[k] - true[k] + 50.0) % 100.0 - 50.0)
+                phases[t].append(true[k])
+            cyc = recording_cycles(rec, ContactSettings())
+            straight = np.full(rec.n_samples, np.nan)
+            for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
+                straight[s:e] = 100.0 * np.arange(e - s) / (e - s)
+                t = terrain[s:e]
+                if (t == t[0]).all() and t[0] in TERRAINS:
+                    cycles[t[0]].append(((e - s) / rec.rate, (e - f) / (e - s)))
+            for t in TERRAINS:
+                k = m & (terrain == t) & ~np.isnan(straight)
+                linear[t].append((pred[k] - straight[k] + 50.0) % 100.0 - 50.0)
+    first = json.loads((runs[0] / "metrics.json").read_text()).get("test_subjects", [])
+    for rec in (r for r in recs if r.subject not in first):
+        true = true_columns(load_model(runs[0] / "model.ckpt"), rec, ["gait_phase"]).get("gait_phase_true")
+        if true is None:
+            continue
+        terrain = rec.labels.get("terrain", np.full(rec.n_samples, ""))
+        for t in TERRAINS:
+            samples[t] += int((~np.isnan(true.astype(float)) & (terrain == t)).sum())
+    total = sum(samples.values()) or 1
+    lines = [f"Measured with `{command()}` ({len(runs)} runs).", "",
+             "| terrain | test samples | RMSE % | bias % | RMSE against foot-off-to-foot-off labels % | cycles |"
+             " median duration s | median stance | share of training samples (first run) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for t in TERRAINS:
+        e = np.concatenate(errors[t]) if errors[t] else np.zeros(0)
+        c = np.array(cycles[t]) if cycles[t] else np.zeros((0, 2))
+        if e.size == 0:
+            continue
+        lin = np.concatenate(linear[t])
+        lines.append(f"| {t} | {e.size} | {np.sqrt(np.mean(e ** 2)):.2f} | {e.mean():+.2f} |"
+                     f" {np.sqrt(np.mean(lin ** 2)):.2f} | {len(c)} |"
+                     f" {np.median(c[:, 0]):.2f} | {np.median(c[:, 1]):.3f} | {100 * samples[t] / total:.1f} % |")
+    lines += ["", "RMSE (bias) per tenth of the cycle, by the label's phase (foot-off 0 %, foot-strike 40 %):", "",
+              "| terrain | " + " | ".join(f"{10 * i}–{10 * i + 10} %" for i in range(10)) + " |",
+              "|---|" + "---|" * 10]
+    for t in TERRAINS:
+        if not errors[t]:
+            continue
+        e, p = np.concatenate(errors[t]), np.concatenate(phases[t])
+        cells = []
+        for i in range(10):
+            k = (p >= 10 * i) & (p < 10 * i + 10)
+            cells.append(f"{np.sqrt(np.mean(e[k] ** 2)):.1f} ({e[k].mean():+.1f})" if k.any() else "-")
+        lines.append(f"| {t} | " + " | ".join(cells) + " |")
+    emit(lines, args.write)
+
+
+if __name__ == "__main__":
+    main()
