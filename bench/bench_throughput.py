@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from exotask.model.backbone import Backbone, BackboneSpec
+from exotask.data.augment import AugmentSettings
 from exotask.data.loaders import batch_loader
 from exotask.data.windowset import WindowSet
 from exotask.model.module import MultiTaskModule
@@ -35,13 +36,13 @@ from exotask.data.pipeline import PipelineSettings
 from exotask_plugins.gait_phase import GaitPhaseTask
 
 
-def pipeline_throughput(ws: WindowSet, batch: int, n_batches: int) -> tuple[float, float]:
+def pipeline_throughput(ws: WindowSet, batch: int, n_batches: int, augment=None) -> tuple[float, float]:
     idx = np.random.default_rng(0).permutation(len(ws))[: batch * n_batches]
-    ws.batch(idx[:batch])  # warm-up
+    ws.batch(idx[:batch], augment)  # warm-up
     tracemalloc.start()
     t = time.perf_counter()
     for i in range(n_batches):
-        ws.batch(idx[i * batch : (i + 1) * batch])
+        ws.batch(idx[i * batch : (i + 1) * batch], augment)
     dt = time.perf_counter() - t
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -173,6 +174,7 @@ def run(args) -> None:
     ws = WindowSet(recs, {"gait_phase": GaitPhaseTask()}, PipelineSettings())
     index_s = time.perf_counter() - t
     win_per_s, peak_mb = pipeline_throughput(ws, 128, 200)
+    turned_per_s, _ = pipeline_throughput(ws, 128, 200, AugmentSettings(rotate_deg=25, gain=0.1))
     full_bytes = len(ws) * 6 * 200 * 4
 
     train_idx = np.random.default_rng(0).permutation(len(ws))[: args.train_windows]
@@ -199,6 +201,7 @@ def run(args) -> None:
         f"| synthetic set generated | {len(recs)} recordings, {sum(r.n_samples for r in recs)} samples in {synth_s:.2f} s |",
         f"| window index built (labels + window ends) | {len(ws)} windows in {index_s:.3f} s |",
         f"| windows built per second (batches of 128, random order) | {win_per_s:,.0f} |",
+        f"| the same with sensor-frame augmentation (train.augment: rotate_deg 25, gain 0.1) | {turned_per_s:,.0f} |",
         f"| peak memory allocated while building batches (tracemalloc) | {peak_mb:.1f} MiB |",
         f"| all windows materialised up front would take | {full_bytes / 2**20:,.0f} MiB |",
         "",
