@@ -331,12 +331,13 @@ def _print_mounting(report: dict) -> None:
     rows = report["subjects"]
     table = Table(title=f"sensor mounting per person (gravity while {report['posture']}; angular rate in gait"
                   " cycles)", title_justify="left")
-    for col in ("subject", "posture samples", "gravity in sensor frame", "° from the others'", "rate spread rad/s",
-                "× the others'", "flag"):
+    for col in ("subject", "posture samples", "gravity in sensor frame", "° from the others'", "swing axis ° from"
+                " the others'", "rate spread rad/s", "× the others'", "flag"):
         table.add_column(col, overflow="fold")
     for m in rows:
         g = "-" if m["gravity"] is None else "(" + ", ".join(f"{v:+.2f}" for v in m["gravity"]) + ")"
         table.add_row(m["subject"], str(m["posture_samples"]), g, "-" if m["angle_deg"] is None else f"{m['angle_deg']:.1f}",
+                      "-" if m.get("axis_deg") is None else f"{m['axis_deg']:.1f}",
                       "-" if m["rate_spread"] is None else f"{m['rate_spread']:.2f}",
                       "-" if m["rate_ratio"] is None else f"{m['rate_ratio']:.2f}", "; ".join(m["flags"]) or "ok")
     out_console.print(table)

@@ -52,3 +52,16 @@ def test_without_the_posture_nothing_is_estimated_or_flagged():
     with pytest.raises(ValueError, match="LABEL=VALUE"):
         parse_posture("standing")
     assert parse_posture(" activity = standing ") == ("activity", "standing")
+
+
+def test_a_sensor_turned_about_the_vertical_shows_in_its_swing_axis_not_in_gravity():
+    recs = [person(f"{i:02d}", seed=i) for i in range(5)] + [person("09", seed=9)]
+    turned = person("09", seed=9)  # rebuilt turned about x, the thigh's long axis (vertical while standing)
+    imu = turned.imu.astype(np.float64)
+    spin = Rotation.from_euler("x", 60, degrees=True)
+    imu = np.concatenate([spin.apply(imu[:, :3]), spin.apply(imu[:, 3:])], axis=1).astype(np.float32)
+    recs[-1] = Recording(rate=60.0, imu=imu, labels=turned.labels, subject="09", recording_id="09_00")
+    out = {m.subject: m for m in mounting(recs, ("activity", "standing"), walking_mask(recs))}
+    assert out["09"].angle_deg < 12.0  # standing cannot see a turn about gravity
+    assert out["09"].axis_deg == pytest.approx(60.0, abs=8.0) and "turned about the leg" in out["09"].flags[0]
+    assert all(out[s].axis_deg < 10.0 and not out[s].flags for s in out if s != "09")
