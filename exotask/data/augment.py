@@ -50,10 +50,9 @@ def augment_windows(windows: np.ndarray, settings: AugmentSettings, rng: np.rand
         raise ValueError(f"sensor-frame augmentation needs the 6 IMU channels (acc xyz, gyro xyz), got {windows.shape[-1]}")
     b = windows.shape[0]
     out = windows.astype(np.float32, copy=True)
-    if settings.rotate_deg > 0:
+    if settings.rotate_deg > 0:  # acc and gyro as 2·length row vectors per window, times Rᵀ: one batched matmul
         r = rotations(b, settings.rotate_deg, rng).astype(np.float32)
-        out[..., :3] = np.einsum("bij,btj->bti", r, out[..., :3])
-        out[..., 3:] = np.einsum("bij,btj->bti", r, out[..., 3:])
+        out = (out.reshape(b, -1, 3) @ r.transpose(0, 2, 1)).reshape(windows.shape)
     if settings.gain > 0:
         g = rng.uniform(1 - settings.gain, 1 + settings.gain, size=(b, 1, 2)).astype(np.float32)
         out[..., :3] *= g[..., :1]
