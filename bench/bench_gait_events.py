@@ -23,7 +23,7 @@ from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.gait.contact import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
-from exotask.gait.foot_imu import detect  # noqa: E402
+from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
 from exotask.recordings.recording import Recording  # noqa: E402
 
 
@@ -94,27 +94,40 @@ def label_agreement(feet, factor: int, settings=None, raw: bool = False) -> dict
             "coverage": 100.0 * e.size / max(annotated, 1)}
 
 
+EVENTS = ("foot_off", "foot_strike")
+
+
+def trial_counts(f, factor: int, tol_s: float, settings: FootEventSettings,
+                 margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
+    """(timing errors in ms, missed, false, annotated) per event kind for one foot recording; the U-turn is
+    widened by ``margin_s`` on each side."""
+    ev = detect(*resampled(f, factor), settings)
+    lo, hi = f.walk
+    u0, u1 = f.uturn
+    m = margin_s * f.rate  # annotations are in PacketCounter units, at the recorded rate
+
+    def inside(x):
+        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
+
+    out = {}
+    for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
+        true = f.events[:, k].astype(float)
+        true = true[inside(true)]
+        det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
+        errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
+        out[col] = ([e * 1000 / f.rate for e in errors], missed, false, int(true.size))
+    return out
+
+
 def score(feet, factor: int, tol_s: float, settings=None):
-    out = {"foot_off": [[], 0, 0, 0], "foot_strike": [[], 0, 0, 0]}
+    out = {e: [[], 0, 0, 0] for e in EVENTS}
     for f in feet:
-        ev = detect(*resampled(f, factor), settings)
-        to_counter = lambda x: x * factor + f.first  # noqa: E731  (detected sample → PacketCounter units)
-        lo, hi = f.walk
-        u0, u1 = f.uturn
-
-        def inside(x):
-            return (x >= lo) & (x <= hi) & ~((x >= u0 - 20) & (x <= u1 + 20))
-
-        for k, (col, found) in enumerate((("foot_off", ev.foot_off), ("foot_strike", ev.foot_strike))):
-            true = f.events[:, k].astype(float)
-            true = true[inside(true)]
-            det = to_counter(np.asarray(found, dtype=float))
-            errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
+        for col, (errors, missed, false, n) in trial_counts(f, factor, tol_s, settings or FootEventSettings()).items():
             o = out[col]
-            o[0] += [e * 1000 / f.rate for e in errors]
+            o[0] += errors
             o[1] += missed
             o[2] += false
-            o[3] += true.size
+            o[3] += n
     rows = {}
     for col, (errors, missed, false, n) in out.items():
         e = np.array(errors)

@@ -32,14 +32,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_gait_events import label_agreement, match, resampled  # noqa: E402
+from bench_gait_events import EVENTS, label_agreement, trial_counts  # noqa: E402
 from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
-from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
+from exotask.gait.foot_imu import FootEventSettings  # noqa: E402
 
 RATES = ((1, "100 Hz"), (2, "50 Hz"))
-EVENTS = ("foot_off", "foot_strike")
 
 # what each candidate draws from: the settings that decide which peaks are steps, and where the events fall
 SPACE = {
@@ -69,28 +68,6 @@ def candidates(n: int, seed: int) -> list[FootEventSettings]:
         if key not in seen:
             seen.add(key)
             out.append(s)
-    return out
-
-
-def trial_counts(f, factor: int, tol_s: float, settings: FootEventSettings,
-                 margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
-    """(timing errors in ms, missed, false, annotated) per event kind for one foot recording; the U-turn is
-    widened by ``margin_s`` on each side."""
-    ev = detect(*resampled(f, factor), settings)
-    lo, hi = f.walk
-    u0, u1 = f.uturn
-    m = margin_s * f.rate  # annotations are in PacketCounter units, at the recorded rate
-
-    def inside(x):
-        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
-
-    out = {}
-    for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
-        true = f.events[:, k].astype(float)
-        true = true[inside(true)]
-        det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
-        errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
-        out[col] = ([e * 1000 / f.rate for e in errors], missed, false, int(true.size))
     return out
 
 
