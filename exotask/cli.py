@@ -284,8 +284,8 @@ def inspect_cmd(
 ) -> None:
     """Per subject and recording: duration, rate, samples per label value (terrain, activity, ...), gait cycles
     and stance fraction per value of one label (--by), and every sensor fault found with the action taken.
-    Then per person: how the input sensor sits (gravity in its frame while standing, angular-rate scale while
-    walking) against the other people, with outliers flagged."""
+    Then per person: how the input sensor sits (gravity in its frame while standing; the swing axis and the
+    angular-rate scale while walking) against the other people, with outliers flagged."""
     from .fileio import atomic_write_text
     from .workflows.inspect import inspect, plot_recording
 
