@@ -110,6 +110,10 @@ def test_gait_phase_experiment_end_to_end(tmp_path):
     assert "| subject |" in md and "±" in md
     again = gait_phase(cfg, tmp_path / "gp", ["random", "subject"], [0, 1], folds=2, say=lambda m: None)
     assert again["runs"] == res["runs"]  # resumed from the run folders
+    for r in res["runs"]:  # every run is a row of the per-run table, with its test people
+        assert f"| {r['split']} | {r['seed']} | {', '.join(r['test_subjects']) or '-'} |" in md
+    one = gait_phase(cfg, tmp_path / "fold1", ["subject"], [0, 1], folds=2, say=lambda m: None, fold=1)
+    assert [r["test_subjects"] for r in one["runs"]] == [subj[1], subj[1]]  # --fold: both seeds test fold 1
 
 
 def test_subject_filters_on_data_settings():
