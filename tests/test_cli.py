@@ -170,3 +170,10 @@ def test_set_overrides_config_settings_and_the_run_keeps_them(tmp_path):
     bad = runner.invoke(app, ["fit", "--tasks", "gait_phase", "--config", str(cfg), "--out", str(tmp_path / "r2"),
                               "--set", "train.rotate=10"])
     assert bad.exit_code == 2 and "unknown field 'train.rotate'" in bad.output
+
+
+def test_gait_phase_experiment_fold_out_of_range_is_one_line(tmp_path):
+    bad = runner.invoke(app, ["experiment", "gait-phase", "--config", str(tiny_config(tmp_path)), "--folds", "4",
+                              "--fold", "4", "--out", str(tmp_path / "gp")])
+    assert bad.exit_code != 0 and "--fold 4: the folds are numbered 0 to 3 (--folds 4)" in bad.output
+    assert not (tmp_path / "gp").exists()
