@@ -2,6 +2,8 @@
 # Run: exotask fit --tasks gait_phase --data ../shared/data/hugadb --config configs/hugadb_gpr.yaml
 # Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 24 epochs (the paper: every sample, 20),
 # with a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
+# Training windows are seen through a randomly turned sensor (up to 25°): lower error on people never seen, for
+# every one of them (leave one subject out, docs/results-hugadb.md).
 seed: 0
 tasks:
   gait_phase:
@@ -28,3 +30,4 @@ train:
   schedule: cosine
   batch_size: 128
   epochs: 24
+  augment: {rotate_deg: 25}
