@@ -78,8 +78,9 @@ def main() -> None:
                 k = m & (terrain == t) & ~np.isnan(straight)
                 linear[t].append((pred[k] - straight[k] + 50.0) % 100.0 - 50.0)
     first = json.loads((runs[0] / "metrics.json").read_text()).get("test_subjects", [])
+    labeller = load_model(runs[0] / "model.ckpt")  # its task's label function: loaded once, not per recording
     for rec in (r for r in recs if r.subject not in first):
-        true = true_columns(load_model(runs[0] / "model.ckpt"), rec, ["gait_phase"]).get("gait_phase_true")
+        true = true_columns(labeller, rec, ["gait_phase"]).get("gait_phase_true")
         if true is None:
             continue
         terrain = rec.labels.get("terrain", np.full(rec.n_samples, ""))

@@ -49,16 +49,20 @@ def pipeline_throughput(ws: WindowSet, batch: int, n_batches: int, augment=None)
     return batch * n_batches / dt, peak / 2**20
 
 
-def plain_loop(ws, train_idx, epochs, batch, seed) -> float:
+def plain_model(seed: int):
+    """The plain loop's backbone + gait-phase head (training mode) and its Adam, seeded."""
     torch.manual_seed(seed)
-    task = GaitPhaseTask()
     backbone = Backbone(BackboneSpec())
-    head = task.build_head(backbone.feature_shapes["block9"])
-    params = list(backbone.parameters()) + list(head.parameters())
-    opt = torch.optim.Adam(params, lr=1e-4)
-    loader = batch_loader(ws, train_idx, batch, True, seed)
-    backbone.train()
-    head.train()
+    head = GaitPhaseTask().build_head(backbone.feature_shapes["block9"])
+    opt = torch.optim.Adam(list(backbone.parameters()) + list(head.parameters()), lr=1e-4)
+    backbone.train(), head.train()
+    return backbone, head, opt
+
+
+def plain_loop(ws, train_idx, epochs, batch, seed, workers: int = 0) -> float:
+    """Seconds of a plain PyTorch training loop over ``train_idx`` (windows built in ``workers`` processes)."""
+    backbone, head, opt = plain_model(seed)
+    loader = batch_loader(ws, train_idx, batch, True, seed, num_workers=workers)
     t = time.perf_counter()
     for _ in range(epochs):
         for b in loader:
@@ -75,18 +79,12 @@ def plain_loop(ws, train_idx, epochs, batch, seed) -> float:
 def phase_profile(ws, train_idx, batch, steps, seed, compiled: bool = False, autocast: bool = False) -> dict:
     """Seconds per phase of ``steps`` training steps of the backbone + gait-phase head (the plain loop's
     pieces, timed one by one; CPU work is synchronous, so the clock splits them)."""
-    torch.manual_seed(seed)
-    task = GaitPhaseTask()
-    backbone = Backbone(BackboneSpec())
-    head = task.build_head(backbone.feature_shapes["block9"])
+    backbone, head, opt = plain_model(seed)
 
     def run(x):
         return head(backbone(x, ["block9"])["block9"])
 
     fwd = torch.compile(run) if compiled else run
-    params = list(backbone.parameters()) + list(head.parameters())
-    opt = torch.optim.Adam(params, lr=1e-4)
-    backbone.train(), head.train()
     idx = np.random.default_rng(seed).permutation(train_idx)
     t = dict(windows=0.0, forward=0.0, loss=0.0, backward=0.0, optimiser=0.0)
     warm = 3
@@ -110,26 +108,6 @@ def phase_profile(ws, train_idx, batch, steps, seed, compiled: bool = False, aut
             for k, (a, z) in zip(t, ((s, s1), (s1, s2), (s2, s3), (s3, s4), (s4, s5))):
                 t[k] += z - a
     return t
-
-
-def loader_throughput(ws, train_idx, batch, seed, workers: int, epochs: int) -> float:
-    """Seconds of the plain loop over ``train_idx`` with windows built in ``workers`` worker processes."""
-    torch.manual_seed(seed)
-    task = GaitPhaseTask()
-    backbone = Backbone(BackboneSpec())
-    head = task.build_head(backbone.feature_shapes["block9"])
-    opt = torch.optim.Adam(list(backbone.parameters()) + list(head.parameters()), lr=1e-4)
-    loader = batch_loader(ws, train_idx, batch, True, seed, num_workers=workers)
-    t = time.perf_counter()
-    for _ in range(epochs):
-        for b in loader:
-            out = head(backbone(b["x"], ["block9"])["block9"])
-            valid = b["valid"]["gait_phase"]
-            loss = ((((out - b["target"]["gait_phase"]) ** 2).mean(dim=1)) * valid).sum() / valid.sum().clamp(min=1)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-    return time.perf_counter() - t
 
 
 class _Timer(L.Callback):
@@ -262,8 +240,8 @@ def profile_report(ws, train_idx, args, lightning: tuple[float, int]) -> list[st
         rows.append((f"batch 128, torch.compile: failed ({type(exc).__name__})", float("nan")))
     rows.append(("batch 128, bfloat16 autocast", wps(phase_profile(ws, train_idx, 128, steps, 0, autocast=True), 128)))
     sub = train_idx[: steps * 128]
-    t0 = loader_throughput(ws, sub, 128, 0, 0, 1)
-    t1 = loader_throughput(ws, sub, 128, 0, 1, 1)
+    t0 = plain_loop(ws, sub, 1, 128, 0, workers=0)
+    t1 = plain_loop(ws, sub, 1, 128, 0, workers=1)
     rows.append(("batch 128, plain loop, windows built in the main process (DataLoader)", sub.size / t0))
     rows.append(("batch 128, plain loop, windows built in 1 worker process (overlapped)", sub.size / t1))
     for name, v in rows:

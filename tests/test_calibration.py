@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from exotask.config import parse_config
+from exotask.errors import ConfigError
 from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows
 from exotask.data.pipeline import PipelineSettings, build_inputs, build_windows, resample_windows, smooth
 from exotask.data.specs import FewShotSplit
@@ -299,5 +300,16 @@ def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_p
     assert set(module.tasks) == {"gait_phase", "terrain"}
     assert [p.requires_grad for p in module.heads["gait_phase"].parameters()] == [False] * len(
         list(module.heads["gait_phase"].parameters()))
+    # joint_head*: the pretrained terrain head itself trains, every block and the other head frozen
+    joint, _ = _build("joint_head_calibrated", cfg, ckpt, "terrain", TerrainTask(), "block4", cfg.backbone)
+    kept = joint.heads["terrain"].state_dict()
+    assert old.keys() == kept.keys() and all(torch.equal(old[k], kept[k]) for k in old)
+    assert all(p.requires_grad for p in joint.heads["terrain"].parameters())
+    assert not any(p.requires_grad for p in joint.backbone.parameters())
+    assert not any(p.requires_grad for p in joint.heads["gait_phase"].parameters())
+    with pytest.raises(ConfigError, match="pretrained with a head of 'terrain' at block3"):
+        _build("joint_head", cfg, ckpt, "terrain", TerrainTask(), "block3", cfg.backbone)
+    with pytest.raises(ConfigError, match="pretrain_task must include it"):
+        parse_config({"experiment": {"models": ["joint_head"], "pretrain_task": "gait_phase"}})
     # a string is one task
     assert parse_config({"experiment": {"pretrain_task": "gait_phase"}}).experiment.pretrain_tasks == ["gait_phase"]

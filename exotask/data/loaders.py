@@ -23,7 +23,7 @@ class WindowBatches(Dataset):
     def __init__(self, windows: WindowSet, indices: np.ndarray, augment: AugmentSettings | None = None, seed: int = 0):
         self.windows = windows
         self.indices = np.asarray(indices, dtype=np.int64)
-        self.augment = augment if augment is not None and augment.active else None
+        self.augment = augment  # WindowSet.batch ignores settings that are all off
         self.seed = seed
 
     def __len__(self) -> int:
@@ -165,16 +165,15 @@ class IndexDataModule(L.LightningDataModule):
         trainer = getattr(self, "trainer", None)
         return (trainer.global_rank, trainer.world_size) if trainer is not None else (0, 1)
 
-    def _loader(self, part: str, shuffle: bool) -> DataLoader:
+    def _loader(self, part: str, shuffle: bool, augment: AugmentSettings | None = None) -> DataLoader:
         rank, world = self._where()
         return batch_loader(self.windows, self.parts[part], self.batch_size, shuffle, self.seed, self.num_workers,
-                            rank, world)
+                            rank, world, augment)
 
     def train_dataloader(self) -> DataLoader:
-        rank, world = self._where()
         if self.balance is None:
-            return batch_loader(self.windows, self.parts["train"], self.batch_size, True, self.seed, self.num_workers,
-                                rank, world, self.augment)
+            return self._loader("train", True, self.augment)
+        rank, world = self._where()
         return balanced_loader(self.windows, self.parts["train"], self.balance, self.batch_size, self.seed,
                                self.num_workers, rank, world, self.augment)
 

@@ -154,7 +154,7 @@ class WindowSet:
         value at the window's end, -1 where it is empty)."""
         if task not in self.tasks:
             values = self.label_at_ends(task, np.asarray(windows, dtype=np.int64) // self.n_copies)
-            names, codes = np.unique(values, return_inverse=True)
+            codes = np.unique(values, return_inverse=True)[1]
             return np.where(values == "", -1, codes.astype(np.int64))
         ends = self.ends[np.asarray(windows, dtype=np.int64) // self.n_copies]
         return np.where(self.valid[task][ends], self.targets[task][ends].astype(np.int64), -1)

@@ -82,28 +82,23 @@ def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str
            backbone: BackboneSpec, head_state: dict | None = None):
     optim = head_optim(config.train, config.transfer)  # every model trains what it trains with the head's settings
     scaled = (config.tasks.get(name) or TaskSettings()).window_scale  # every model gets the same inputs
-    if model in JOINT:  # the head pretrained with the backbone, every block frozen
-        loaded = load_model(pretrained)
-        module = loaded.module.train()
-        if name not in module.tasks or module.attach[name] != attach:
-            raise ConfigError(f"{config.source}: model {model} needs the backbone {pretrained} pretrained with a head of"
-                              f" '{name}' at {attach}; it has {dict(module.attach)}")
-        keep_eval = freeze(module, list(module.backbone.names), config.transfer.bn_fixed,
-                           [t for t in module.tasks if t != name])
-        module.optim = optim
-        return module, [KeepFrozenInEval(keep_eval)]
-    if model in ("pretrained", "pretrained_bn", "finetuned", *POPULATION):
+    if model in ("pretrained", "pretrained_bn", "finetuned", *POPULATION, *JOINT):
         loaded = load_model(pretrained)
         module = loaded.module.train()  # Lightning keeps module modes; frozen parts go back to eval per batch
         blocks = [] if model == "finetuned" else list(module.backbone.names)
-        if name in module.tasks:  # pretrained jointly with the task: Model 1 learns a new head of it
+        if model in JOINT:  # the head pretrained with the backbone is the one that trains
+            if name not in module.tasks or module.attach[name] != attach:
+                raise ConfigError(f"{config.source}: model {model} needs the backbone {pretrained} pretrained with a"
+                                  f" head of '{name}' at {attach}; it has {dict(module.attach)}")
+        elif name in module.tasks:  # pretrained jointly with the task: Model 1 learns a new head of it
             module.remove_task(name)
-        old = list(module.tasks)
-        bn_fixed = model in ("pretrained", *POPULATION) and config.transfer.bn_fixed
+        old = [t for t in module.tasks if t != name]
+        bn_fixed = model in ("pretrained", *POPULATION, *JOINT) and config.transfer.bn_fixed
         keep_eval = freeze(module, blocks, bn_fixed, old)
-        module.add_task(name, task, attach, window_scale=scaled)
-        if head_state is not None:
-            module.heads[name].load_state_dict(head_state)
+        if model not in JOINT:
+            module.add_task(name, task, attach, window_scale=scaled)
+            if head_state is not None:
+                module.heads[name].load_state_dict(head_state)
         module.optim = optim
         return module, [KeepFrozenInEval(keep_eval)]
     if model == "scratch":  # Model 1's structure up to the attach block, from random weights

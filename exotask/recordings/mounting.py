@@ -114,7 +114,7 @@ def mounting(recordings: Sequence[Recording], posture: tuple[str, str], gait: di
             _, sv, vt = np.linalg.svd(centred, full_matrices=False)
             spread[s] = float(sv[0] / np.sqrt(centred.shape[0]))
             axes[s] = vt[0]
-    if axes:  # an axis has no sign: orient every one like the first, then like their mean
+    if axes:  # an axis has no sign: orient every one like the first (_median_direction then needs no sign)
         ref = next(iter(axes.values()))
         axes = {s: a if a @ ref >= 0 else -a for s, a in axes.items()}
     median_dir = _median_direction(list(gravity.values()))
