@@ -50,17 +50,27 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     **{f"population_block{b}": (f"H7 + H3: head from the other people's windows, block {b}",
                                 merge_settings(BEST, {"tasks": {"terrain": {"attach": f"block{b}"}},
                                                       "experiment": {"models": ["population", "population_calibrated"]}}))
-       for b in (2, 3, 4, 5, 6)},
+       for b in range(1, 9)},  # block 9: the variant "population"
     "population_gentle": ("H7: head from the other people's windows, block 9, lr 1e-4 when calibrating",
                           merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"lr": 1e-4},
                                                 "experiment": {"models": ["population_calibrated"]}})),
     "population_scale": ("H7 + H2: head from the other people's windows, block 9, window_scale",
                          merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
                                                "experiment": {"models": ["population", "population_calibrated"]}})),
+    "held_back": ("H1: block 4, epochs chosen on one held-back calibration cycle per terrain (up to 40), then all 5 train",
+                  merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}}, "transfer": {"held_back_cycles": 1}})),
+    "population_held_back": ("H7 + H1: head from the other people's windows, block 4, epochs chosen on one held-back"
+                             " calibration cycle per terrain (up to 40)",
+                             merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}},
+                                                   "transfer": {"held_back_cycles": 1},
+                                                   "experiment": {"models": ["population_calibrated"]}})),
     "scale_one_class": ("H2 + H4: block 9, window_scale, one-terrain training windows",
                         merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
                                               "transfer": {"train_windows": "one_class"}})),
 }
+
+#: variants that calibrate another variant's population heads (the same heads; only the calibration differs)
+REUSES = {"population_gentle": "population", "population_held_back": "population_block4"}
 
 
 def variant_config(name: str, seeds: list[int], data: Path | None):
@@ -136,10 +146,10 @@ def main() -> None:
                 title = VARIANTS[name][0] if model == "pretrained" else f"{VARIANTS[name][0]}: {SHORT[model]}"
                 rows.append((title, summarise(res, model), 0.0))
             continue
-        if name == "population_gentle":  # the population variant's heads (trained at lr 1e-3); only calibration differs
-            source = args.out / "population" / "population"
+        if name in REUSES:  # the same population heads; only the calibration differs
+            source = args.out / REUSES[name] / "population"
             if not source.is_dir():
-                raise SystemExit("run the variant 'population' first: population_gentle calibrates its heads")
+                raise SystemExit(f"run the variant '{REUSES[name]}' first: {name} calibrates its heads")
             shutil.copytree(source, args.out / name / "population", dirs_exist_ok=True)
         res = data_efficiency(cfg, args.out / name, say=lambda m: print(m, flush=True))
         for model in cfg.experiment.models:

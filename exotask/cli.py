@@ -464,6 +464,9 @@ def transfer_cmd(
                                    " of --task further on these recordings (e.g. one trained on other people), with"
                                    " its attach block and options, instead of a new head"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs"),
+    held_back: Optional[int] = typer.Option(None, "--held-back-cycles", min=0, help="hold this many of the K cycles"
+                                            " per class back to choose the epoch count (up to --epochs), then train on"
+                                            " all K for it (transfer.held_back_cycles; default 0: --epochs)"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
     accelerator: Optional[str] = ACCELERATOR_OPTION,
     devices: Optional[str] = DEVICES_OPTION,
@@ -485,7 +488,7 @@ def transfer_cmd(
         if train_seconds is not None:
             _fail("give --train-cycles or --train-seconds, not both")
         t["train_cycles"], t["train_seconds"] = train_cycles, None
-    for key, value in (("freeze", freeze), ("epochs", epochs)):
+    for key, value in (("freeze", freeze), ("epochs", epochs), ("held_back_cycles", held_back)):
         if value is not None:
             t[key] = value
     if update_bn_stats:
@@ -497,7 +500,8 @@ def transfer_cmd(
     if seed is not None:
         raw["seed"] = seed
     trains = _train_options(raw, accelerator, devices, strategy, precision, logger)
-    given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, seed)) \
+    given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, held_back,
+                                                              seed)) \
         or update_bn_stats or keep_overlap or calibrate or bool(option) or trains
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -170,6 +170,20 @@ class TransferSettings(_Strict):
     train_windows: Literal["all", "one_class"] = Field(
         default="all", description="all: every window ending in a training interval trains (labelled by its end);"
         " one_class: only those lying wholly in one class (not the ones starting on the previous terrain)")
+    held_back_cycles: int = Field(
+        default=0, ge=0, description="of the train_cycles (or train_seconds pieces) per class, this many are held back"
+        " to choose how long the head trains: it trains on the rest for up to `epochs`, the epoch of lowest loss on"
+        " the held-back windows is kept as the count, and the head then trains afresh on all of them for that many"
+        " epochs; 0: train for `epochs`")
+
+    @model_validator(mode="after")
+    def _held_back_leaves_some(self):
+        per_class = (max(int(-(-self.train_seconds // self.piece_seconds)), 1) if self.train_seconds is not None
+                     else self.train_cycles)
+        if self.held_back_cycles and per_class is not None and self.held_back_cycles >= per_class:
+            raise ValueError(f"held_back_cycles {self.held_back_cycles} must be below the {per_class} training"
+                             " cycles (pieces) per class, so that some train")
+        return self
 
 
 def head_optim(train: TrainSettings, transfer: TransferSettings) -> dict:

@@ -2,6 +2,7 @@
 heads trained on stored frozen features, the experiment's scoring and its people folds."""
 
 import copy
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -139,6 +140,63 @@ def test_calibration_never_tests_a_training_cycle_or_a_window_overlapping_one(wi
             assert not np.any((windows.ends[split.test] >= s) & (starts < e))
 
 
+def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(windows):
+    cand = cycle_intervals(windows, "terrain", ContactSettings())
+
+    def cycles_of(ends):  # the candidate cycle each window end lies in
+        return set(np.unique(np.searchsorted(cand.start, windows.ends[ends], side="right") - 1).tolist())
+
+    for seed in range(3):
+        full, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings()))
+        held, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings(),
+                                                                   held_back=1))
+        assert held.val.size and not set(held.val) & set(held.train)
+        # the same K cycles per terrain: train + held back = the plain split's training windows, and the same test
+        np.testing.assert_array_equal(np.union1d(held.train, held.val), full.train)
+        np.testing.assert_array_equal(held.test, full.test)
+        train_cls = windows.targets["terrain"][windows.ends[held.train]]
+        val_cls = windows.targets["terrain"][windows.ends[held.val]]
+        assert set(val_cls.tolist()) == {0, 1, 2} == set(train_cls.tolist())
+        assert len(cycles_of(held.val)) == 3 and len(cycles_of(held.train)) == 6  # one cycle per terrain held back
+        starts = windows.ends[held.test] - windows.spans.max() + 1
+        for c in cycles_of(held.val):  # no test window shares a sample with a held-back cycle
+            assert not np.any((windows.ends[held.test] >= cand.start[c]) & (starts < cand.end[c]))
+    with pytest.raises(ValueError, match="leaves none to train"):
+        FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings(), held_back=3)
+    with pytest.raises(ConfigError, match="held_back_cycles 3 must be below the 3"):
+        config(transfer={"held_back_cycles": 3})
+
+
+def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
+    from exotask.workflows.transfer import held_back_epochs
+
+    class Fake:
+        def __init__(self, losses):
+            self.losses = losses
+
+        def __call__(self, curve):
+            for loss in self.losses:  # what Lightning hands the callback after each epoch's validation
+                curve.on_train_epoch_end(SimpleNamespace(callback_metrics={"val/terrain/loss": torch.tensor(loss)}), None)
+
+    assert held_back_epochs(Fake([0.9, 0.5, 0.4, 0.45, 0.4]), "terrain") == (3, pytest.approx([0.9, 0.5, 0.4, 0.45, 0.4]))
+    assert held_back_epochs(Fake([0.3, 0.5]), "terrain")[0] == 1
+    with pytest.raises(ValueError, match="no validation loss"):
+        held_back_epochs(lambda curve: None, "terrain")
+
+
+def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs(gpr, tmp_path):
+    msgs = []
+    cfg = config(tasks={"terrain": {"attach": "block4"}}, transfer={"epochs": 4, "held_back_cycles": 1})
+    run = transfer(gpr, "terrain", cfg, None, tmp_path / "held", say=msgs.append)
+    history = load_model(run.out / "model.ckpt").meta["history"][-1]
+    losses = history["held_back"]["loss_per_epoch"]
+    assert len(losses) == 4 and history["epochs"] == int(np.argmin(losses)) + 1
+    assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in msgs)
+    # every one of the 3 cycles per terrain trains the final head: as many training windows as without holding back
+    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "plain", say=quiet)
+    assert run.metrics["windows"] == plain.metrics["windows"]
+
+
 def _model1(gpr, seed=0):
     loaded = load_model(gpr)
     module = loaded.module.train()
@@ -225,6 +283,17 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
     by = {(r["subject"], r["model"]): r for r in runs}
     assert by[("S01", "population")]["train_windows"] == by[("S01", "population_calibrated")]["train_windows"]
     assert by[("S01", "population")]["cross_entropy"] != by[("S01", "population_calibrated")]["cross_entropy"]
+    # held-back cycles (same backbones, people and draws): each calibrated run picks its epoch count, then all K train
+    exp = cfg.experiment.model_copy(update={"models": ["pretrained", "population", "population_calibrated"]})
+    held = cfg.model_copy(update={"experiment": exp, "transfer": cfg.transfer.model_copy(
+        update={"held_back_cycles": 1, "epochs": 3})})
+    again = {(r["subject"], r["model"]): r for r in data_efficiency(held, tmp_path / "held", say=quiet)["runs"]}
+    for key, run in again.items():
+        assert run["train_windows"] == by[key]["train_windows"]
+        if key[1] == "population":  # trained on the other people only: nothing to choose
+            assert "held_back_loss" not in run
+        else:
+            assert len(run["held_back_loss"]) == 3 and run["epochs"] == int(np.argmin(run["held_back_loss"])) + 1
 
 
 def test_a_person_without_every_class_cannot_be_calibrated(tmp_path):

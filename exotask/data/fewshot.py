@@ -131,35 +131,61 @@ def one_class_windows(windows, task: str, end_positions: np.ndarray) -> np.ndarr
     return (changes[ends] == changes[starts]) & (unlabelled[ends + 1] == unlabelled[starts])
 
 
+def _inside(windows, intervals: Intervals) -> tuple[np.ndarray, np.ndarray]:
+    """Per window end: whether it lies inside one of ``intervals`` (disjoint, sorted), and whether its (longest)
+    window overlaps one."""
+    ends = windows.ends
+    k = np.searchsorted(intervals.start, ends, side="right") - 1
+    has = k >= 0
+    kk = np.maximum(k, 0)
+    span = windows.spans.max(axis=1)[windows.end_recording]
+    # intervals are disjoint and sorted, so the last one starting at or before the end is the only candidate
+    return has & (ends < intervals.end[kk]), has & (intervals.end[kk] > ends - span + 1)
+
+
+def hold_back(chosen: Intervals, per_class: int, seed: int) -> tuple[Intervals, Intervals]:
+    """``per_class`` of the chosen intervals of every class, drawn at random (seeded), set apart: (the rest, the
+    held-back ones). The held-back intervals choose how long a head trains; fewer than one left is an error."""
+    rng = np.random.default_rng([seed, 1])
+    held = []
+    for c in np.unique(chosen.cls):
+        pool = np.flatnonzero(chosen.cls == c)
+        if pool.size <= per_class:
+            raise DataError(f"{per_class} of the {pool.size} training intervals of class {int(c)} held back would leave"
+                            " none to train; hold back fewer (transfer.held_back_cycles) or draw more")
+        held.append(rng.choice(pool, size=per_class, replace=False))
+    held_idx = np.sort(np.concatenate(held))
+    rest = np.setdiff1d(np.arange(len(chosen)), held_idx)
+    return chosen.take(rest), chosen.take(held_idx)
+
+
 def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool,
-                       train_windows: str = "all") -> tuple[Split, int]:
-    """Train = window ends inside a chosen interval; test = the other labelled ends (minus overlapping ones).
-    ``train_windows="one_class"`` trains only on the windows that lie wholly in their end's class (a window that
-    starts on the previous terrain is left out of training; it is not tested either).
+                       train_windows: str = "all", held: Intervals | None = None) -> tuple[Split, int]:
+    """Train = window ends inside a chosen interval; val = those inside a ``held`` (held-back) interval; test =
+    the other labelled ends (minus those overlapping a training or held-back interval).
+    ``train_windows="one_class"`` trains (and validates) only on the windows that lie wholly in their end's class (a
+    window that starts on the previous terrain is left out of training; it is not tested either).
 
     Returns the split and how many test windows were excluded for overlapping a training interval.
     """
     ends = windows.ends
-    k = np.searchsorted(chosen.start, ends, side="right") - 1
-    has = k >= 0
-    kk = np.maximum(k, 0)
-    inside = has & (ends < chosen.end[kk])
+    inside, overlaps = _inside(windows, chosen)
+    held_inside = np.zeros_like(inside)
+    if held is not None and len(held):
+        held_inside, held_overlaps = _inside(windows, held)
+        overlaps = overlaps | held_overlaps
     labelled = windows.valid[task][ends]
-    span = windows.spans.max(axis=1)[windows.end_recording]
-    window_start = ends - span + 1
-    # intervals are disjoint and sorted, so the last one starting at or before the end is the only candidate
-    overlaps = has & (chosen.end[kk] > window_start)
-    test = labelled & ~inside
+    test = labelled & ~inside & ~held_inside
     excluded = int((test & overlaps).sum())
     if not keep_overlap:
         test &= ~overlaps
     pos = np.arange(ends.size)
-    train = pos[inside & labelled]
+    train, val = pos[inside & labelled], pos[held_inside & labelled]
     if train_windows == "one_class":
-        train = train[one_class_windows(windows, task, train)]
+        train, val = train[one_class_windows(windows, task, train)], val[one_class_windows(windows, task, val)]
     if train.size == 0:
         raise DataError("no window ends inside the chosen training intervals; recordings too short for the windows?")
-    return Split("few-shot", train, np.zeros(0, dtype=np.int64), pos[test]), excluded
+    return Split("few-shot", train, val, pos[test]), excluded
 
 
 def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
@@ -171,7 +197,10 @@ def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
         candidates = piece_intervals(windows, task, spec.piece_seconds)
         unit = f"{spec.piece_seconds:g}-s pieces"
     chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
-    return split_by_intervals(windows, task, chosen, spec.keep_overlap, spec.train_windows or "all")
+    held = None
+    if spec.held_back:  # the same K intervals are drawn; some of them choose the epochs instead of training
+        chosen, held = hold_back(chosen, spec.held_back, spec.seed)
+    return split_by_intervals(windows, task, chosen, spec.keep_overlap, spec.train_windows or "all", held)
 
 
 def balanced_ends(windows, task: str, seed: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from ..errors import CheckpointError, format_validation_error
 from ..gait.contact import ContactSettings
@@ -76,19 +76,31 @@ class FewShotSplit(_Spec):
     keep_overlap: bool = False
     contact: ContactSettings | None = None
     train_windows: Literal["one_class"] | None = None  # None: every window ending in a training interval
+    held_back: int = Field(default=0, ge=0)  # of the per_class intervals: held back (the split's val part)
+
+    @model_validator(mode="after")
+    def _some_train(self):
+        if self.held_back >= self.per_class:
+            raise ValueError(f"held_back {self.held_back} of {self.per_class} intervals per class leaves none to train")
+        return self
+
+    def record(self) -> dict[str, Any]:
+        """As :meth:`_Spec.record`; ``held_back`` only where some intervals were held back (0.1's records stay)."""
+        return self.model_dump(mode="json", exclude_none=True, exclude={"held_back"} if not self.held_back else None)
 
     @classmethod
     def of(cls, train_cycles: int | None, train_seconds: float | None, piece_seconds: float, seed: int,
-           keep_overlap: bool, contact: ContactSettings, train_windows: str = "all") -> "FewShotSplit":
+           keep_overlap: bool, contact: ContactSettings, train_windows: str = "all", held_back: int = 0) -> "FewShotSplit":
         """The spec for K cycles (``train_cycles``) or S seconds (``train_seconds``, which wins when given);
-        ``train_windows``: ``all`` or ``one_class`` (:func:`exotask.data.fewshot.split_by_intervals`)."""
+        ``train_windows``: ``all`` or ``one_class`` (:func:`exotask.data.fewshot.split_by_intervals`);
+        ``held_back``: that many of the K intervals per class form the val part (they choose the epochs)."""
         train_windows = None if train_windows == "all" else train_windows
         if train_seconds is not None:
             per_class = max(int(np.ceil(train_seconds / piece_seconds)), 1)
             return cls(by="seconds", seconds=float(train_seconds), piece_seconds=piece_seconds, per_class=per_class,
-                       seed=seed, keep_overlap=keep_overlap, train_windows=train_windows)
+                       seed=seed, keep_overlap=keep_overlap, train_windows=train_windows, held_back=held_back)
         return cls(by="cycles", per_class=int(train_cycles), seed=seed, keep_overlap=keep_overlap, contact=contact,
-                   train_windows=train_windows)
+                   train_windows=train_windows, held_back=held_back)
 
     def make(self, windows, task: str | None = None) -> tuple[Split, int]:
         if task is None:
@@ -101,7 +113,9 @@ class FewShotSplit(_Spec):
                   else f"{self.seconds:g} s {each} in {self.piece_seconds:g}-s stretches")
         overlap = "kept (the paper's protocol)" if self.keep_overlap else "excluded"
         pure = "; only windows lying wholly in one class train" if self.train_windows == "one_class" else ""
-        return f"{amount} (seed {self.seed}); test windows overlapping a training interval {overlap}{pure}"
+        held = (f"; {self.held_back} of them {each} held back to choose the epochs, then all train"
+                if self.held_back else "")
+        return f"{amount} (seed {self.seed}); test windows overlapping a training interval {overlap}{pure}{held}"
 
 
 class AllWindows(_Spec):

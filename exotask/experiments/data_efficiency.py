@@ -24,7 +24,6 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import Callback
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..config import ExotaskConfig, TaskSettings, head_optim
@@ -43,7 +42,7 @@ from ..workflows.recordings import describe_data, load_recordings
 from ..workflows.reports import class_summary
 from ..workflows.tasks import require_tasks, resolve_task
 from ..workflows.trainer import Say, quiet_lightning
-from ..workflows.transfer import KeepFrozenInEval, freeze, train_only
+from ..workflows.transfer import EpochCurve, KeepFrozenInEval, freeze, held_back_epochs, train_only
 from .frozen import frozen_for, train_head_on_features
 from .summary import mean_std
 
@@ -63,19 +62,6 @@ JOINT = ("joint_head", "joint_head_calibrated")  # the task is one of experiment
 SHORT_TITLES = {"pretrained": "Model 1", "scratch": "Model 2", "mlp": "Model 3", "population": "population head",
                 "population_calibrated": "population head calibrated", "joint_head": "joint head",
                 "joint_head_calibrated": "joint head calibrated"}
-
-
-class CurveRecorder(Callback):
-    """Test-subset accuracy and loss of ``task`` after every epoch (logged as validation)."""
-
-    def __init__(self, task: str):
-        self.task = task
-        self.epochs: list[dict[str, float]] = []
-
-    def on_train_epoch_end(self, trainer, pl_module) -> None:  # runs after the epoch's validation
-        m = trainer.callback_metrics
-        keys = {k: f"val/{self.task}/{k}" for k in ("accuracy", "loss")}
-        self.epochs.append({k: float(m[v]) for k, v in keys.items() if v in m})
 
 
 def _build(model: str, config: ExotaskConfig, pretrained: Path | None, name: str, task, attach: str,
@@ -191,7 +177,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                     runs += _run_models(config, windows, task_name, task, attach, backbone, ckpt, seed, k, person,
                                         out, names, bar, job, quiet, say, population)
     protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact,
-                               ts.train_windows)
+                               ts.train_windows, min(ts.held_back_cycles, exp.cycles[0] - 1))
     summary = _summarise(runs, exp.cycles, exp.models, task_name)
     results = {
         "task": task_name,
@@ -279,9 +265,11 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
     """Every model on one K-cycle training set (seed ``seed``; of ``person`` only, when calibrating per user);
     ``population``: the weights of the head trained on the other people (models ``population*``)."""
     exp, ts = config.experiment, config.transfer
-    spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact, ts.train_windows)
+    # held-back cycles need one left to train: at K = 1 the head trains for transfer.epochs
+    spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact, ts.train_windows,
+                           min(ts.held_back_cycles, k - 1))
     split, _ = spec.make(windows, task_name)
-    train_idx, test_idx = windows.windows_of(split.train), scored_windows(windows, split.test, exp.test_lengths)
+    train_idx, test_idx = windows.windows_of(np.union1d(split.train, split.val)), scored_windows(windows, split.test, exp.test_lengths)
     rng = np.random.default_rng(seed)
     curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
     spans = np.where(one_class_windows(windows, task_name, test_idx // windows.n_copies), "one terrain", "terrain change")
@@ -295,26 +283,37 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
             runs.append(json.loads(path.read_text()))
             bar.advance(job)
             continue
-        L.seed_everything(seed, workers=True, verbose=False)
-        module, callbacks = _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
-                                   population if model in POPULATION else None)
-        curve = CurveRecorder(task_name)
-        if model in ("population", "joint_head"):
-            pass  # trained on the other people only: nothing of this person trains it
-        elif (model in ("mlp", "population_calibrated", "joint_head_calibrated") or (model == "pretrained" and ts.bn_fixed)) \
-                and frozen_for(module, task_name):
-            # what the head reads cannot change while it trains: computed once per window, not once per epoch
-            train_head_on_features(module, task_name, windows, train_idx, ts.epochs, config.train.batch_size, seed,
-                                   [curve], curve_idx, config.train.accelerator)
-        else:
-            train_only(module, windows, train_idx, ts.epochs, config.train.batch_size, seed, [*callbacks, curve],
-                       curve_idx, config.train.accelerator)
+        def built():
+            L.seed_everything(seed, workers=True, verbose=False)
+            return _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
+                          population if model in POPULATION else None)
+
+        def train(module, callbacks, idx, epochs, curve, scored):
+            if (model in ("mlp", "population_calibrated", "joint_head_calibrated")
+                    or (model == "pretrained" and ts.bn_fixed)) and frozen_for(module, task_name):
+                # what the head reads cannot change while it trains: computed once per window, not once per epoch
+                train_head_on_features(module, task_name, windows, idx, epochs, config.train.batch_size, seed,
+                                       [curve], scored, config.train.accelerator)
+            else:
+                train_only(module, windows, idx, epochs, config.train.batch_size, seed, [*callbacks, curve],
+                           scored, config.train.accelerator)
+
+        module, callbacks = built()
+        curve, epochs, held_losses = EpochCurve(task_name), ts.epochs, None
+        if model not in ("population", "joint_head"):  # those train on the other people only
+            if split.val.size:  # the epoch count from held-back cycles, then a fresh head on all K
+                epochs, held_losses = held_back_epochs(lambda c: train(
+                    module, callbacks, windows.windows_of(split.train), ts.epochs, c, windows.windows_of(split.val)),
+                    task_name)
+                module, callbacks = built()
+            train(module, callbacks, train_idx, epochs, curve, curve_idx)
         scores = score_windows(module, task_name, windows, test_idx, {"span": spans})
         run = {
             "seed": seed, "cycles": k, "model": model, **({"subject": person} if person is not None else {}),
             **{key: scores.get(key) for key in ("accuracy", "balanced_accuracy", "macro_f1", "cross_entropy", "recall")},
             "majority_baseline": majority, "train_windows": int(train_idx.size), "test_windows": int(test_idx.size),
             "curve": curve.epochs, "confusion": scores["confusion"], "by_window_span": scores["by"]["span"],
+            **({"epochs": epochs, "held_back_loss": held_losses} if held_losses else {}),
         }
         atomic_write_text(path, json.dumps(run, indent=1) + "\n")
         runs.append(run)

@@ -10,9 +10,10 @@ from __future__ import annotations
 import copy
 import time
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import lightning as L
+import numpy as np
 from lightning.pytorch.callbacks import Callback
 from torch import nn
 
@@ -78,6 +79,31 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
         module.weighting.requires_grad_(False)
         keep_eval.append(module.weighting)
     return keep_eval
+
+
+class EpochCurve(Callback):
+    """The validation accuracy and loss of ``task`` after every training epoch (``epochs``, one dict each)."""
+
+    def __init__(self, task: str):
+        self.task = task
+        self.epochs: list[dict[str, float]] = []
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:  # runs after the epoch's validation
+        m = trainer.callback_metrics
+        keys = {k: f"val/{self.task}/{k}" for k in ("accuracy", "loss")}
+        self.epochs.append({k: float(m[v]) for k, v in keys.items() if v in m})
+
+
+def held_back_epochs(train: Callable[[Callback], None], task: str) -> tuple[int, list[float]]:
+    """How many epochs a head should train, from held-back windows: ``train(callback)`` trains a copy of the
+    head on the other training windows, validating on the held-back ones after every epoch. Returns the epoch
+    count of the lowest held-back loss (the first, on ties) and the loss after every epoch."""
+    curve = EpochCurve(task)
+    train(curve)
+    losses = [e["loss"] for e in curve.epochs if "loss" in e]
+    if not losses:
+        raise ValueError(f"no validation loss of '{task}' was logged: the held-back windows were not scored")
+    return int(np.argmin(losses)) + 1, losses
 
 
 def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
@@ -152,10 +178,11 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     windows = WindowSet(recordings, {task_name: new.task}, pipeline)
     report_labels(windows, say)
     spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
-                           user.seed, ts.keep_overlap, ts.contact, ts.train_windows)
+                           user.seed, ts.keep_overlap, ts.contact, ts.train_windows, ts.held_back_cycles)
     split, excluded = spec.make(windows, task_name)
     protocol = spec.describe(new.task.class_names() is not None)
-    say(f"Few-shot split: {protocol}: {split.train.size} training / {split.test.size} test window"
+    held = f" (+ {split.val.size} held back)" if split.val.size else ""
+    say(f"Few-shot split: {protocol}: {split.train.size} training{held} / {split.test.size} test window"
         f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
         f"{'kept' if ts.keep_overlap else 'excluded'}")
 
@@ -173,11 +200,22 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         module.heads[task_name].load_state_dict(head_state)
         say(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
     module.optim = head_optim(user.train, user.transfer)
+    epochs, held_losses = ts.epochs, None
+    if split.val.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
+        probe, probe_eval = copy.deepcopy((module, keep_eval))
+        with quiet_lightning():
+            epochs, held_losses = held_back_epochs(lambda curve: train_only(
+                probe, windows, windows.windows_of(split.train), ts.epochs, user.train.batch_size, user.seed,
+                [KeepFrozenInEval(probe_eval), curve], windows.windows_of(split.val), user.train.accelerator), task_name)
+        say(f"Held-back cycles: lowest loss after epoch {epochs} of {ts.epochs} ({min(held_losses):.4f});"
+            f" the head trains on all {split.train.size + split.val.size} training window ends for {epochs} epochs")
     meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
     meta.setdefault("history", []).append({
         "transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.bn_fixed,
-        "epochs": ts.epochs, "train": user.train.model_dump(mode="json"), "optim": dict(module.optim),
+        "epochs": epochs, "train": user.train.model_dump(mode="json"), "optim": dict(module.optim),
         "calibrated": ts.calibrate,
+        **({"held_back": {"cycles_per_class": ts.held_back_cycles, "max_epochs": ts.epochs,
+                          "loss_per_epoch": held_losses}} if held_losses else {}),
     })
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
     served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}
@@ -186,8 +224,9 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     saved = user.model_copy(update={"tasks": served})
 
     with quiet_lightning(), run.writing() as tmp:
-        train_idx, test_idx = windows.windows_of(split.train), windows.windows_of(split.test)
-        test, matrices = train_and_test(module, windows, train_idx, test_idx, ts.epochs, user.train.batch_size,
+        train_idx = windows.windows_of(np.union1d(split.train, split.val))  # the held-back cycles train too
+        test_idx = windows.windows_of(split.test)
+        test, matrices = train_and_test(module, windows, train_idx, test_idx, epochs, user.train.batch_size,
                                         user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
                                         accelerator=user.train.accelerator, hardware=user.train.hardware(),
                                         loggers=user.train.loggers, run_name=Path(out).name)
