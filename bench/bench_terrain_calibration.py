@@ -2,7 +2,7 @@
 
     python bench/bench_terrain_calibration.py [--variants paper,lr,...] [--seeds 0,1,2,3,4] [--write FILE]
 
-Each variant is ``configs/hugadb_tc_calibration.yaml`` with a few settings changed, run by the data-efficiency
+Each variant is ``configs/hugadb_tc_calibration_gpr.yaml`` with a few settings changed, run by the data-efficiency
 experiment itself (``exotask.experiments.data_efficiency``: per-user calibration, leave-one-fold-out backbones
 shared in ``experiment.pretrain_dir``), Model 1 only, K = 5 gait cycles per terrain of each person, and tested on
 every other terrain-labelled window of that person at the deployed window length (1.6 s), minus the windows
@@ -27,7 +27,7 @@ from report import command, emit  # noqa: E402
 from exotask.config import load_config, merge_settings, parse_config  # noqa: E402
 from exotask.experiments.data_efficiency import calibration_folds, data_efficiency  # noqa: E402
 
-BASE = Path(__file__).resolve().parents[1] / "configs" / "hugadb_tc_calibration.yaml"
+BASE = Path(__file__).resolve().parents[1] / "configs" / "hugadb_tc_calibration_gpr.yaml"
 SHORT = {"population": "no calibration", "population_calibrated": "then calibrated on the person's cycles"}
 BEST = {"transfer": {"lr": 1e-3, "epochs": 40}, "pipeline": {"stride": 1}}
 

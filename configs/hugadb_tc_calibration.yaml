@@ -1,34 +1,45 @@
-# Terrain for a new user (issue 10): per-user calibration. For each person below, a gait-phase backbone is
-# pretrained on the other people (one per fold of two); then K gait cycles per terrain of that person train the
-# terrain head (Models 1/2/3, and a head trained on the other people then calibrated, on the same cycles per seed)
-# and every other terrain-labelled window of that person tests. Head settings measured by
-# bench/bench_terrain_calibration.py (lr 1e-3, 40 epochs, a window at every sample, block 4).
-# Run: exotask experiment data-efficiency --config configs/hugadb_tc_calibration.yaml --out results/hugadb-tc-calibration
-# Time on the 2-core CPU: see docs/results-hugadb.md ("Terrain for a new user"); --cycles 5 runs the K = 5 table alone.
+# Terrain for a new user (issue 10): per-user calibration, with the settings measured best
+# (docs/results-hugadb.md, "Terrain for a new user"). For each person below, a backbone is pretrained on the
+# other people only (one per fold of two): gait phase and terrain jointly, every training window seen through a
+# randomly turned sensor (up to 25°). Then K gait cycles per terrain of that person calibrate the backbone's own
+# terrain head (joint_head_calibrated: the best model), beside Models 1/2/3 on the same cycles per seed; every
+# other terrain-labelled window of that person tests. Nothing of the person calibrated is seen before the
+# calibration walk. The paper's gait-phase-only pretraining, with the head trained on other people:
+# configs/hugadb_tc_calibration_gpr.yaml.
+# Run: exotask experiment data-efficiency --config configs/hugadb_tc_calibration.yaml --out results/hugadb-tc-calibration-joint-rotate25
+# Time on the 2-core CPU: 44 min measured from nothing for Model 1 and the joint head (three backbones of 9-12 min
+# alone on the machine, the first one slowed by test runs beside it; the heads about 1 min per two people);
+# Models 2 and 3 about 14 min more.
 seed: 0
 tasks:
   gait_phase: {attach: block9}
   terrain:
-    attach: block4                     # measured best for the population head (bench/bench_terrain_calibration.py)
+    attach: block4                     # measured best for a head that transfers across people
     options: {classes: [level_walking, stair_ascent, stair_descent], hidden: [100]}
 data:
   path: ../shared/data/hugadb
   format: hugadb
   options: {side: left, rate_hz: 58.8, activities: [walking, various]}
 pipeline: {window_seconds: [1.5, 1.6, 1.7], length: 200, smoothing: 5, stride: 1}
-train: {optimizer: adam, lr: 1.0e-3, schedule: cosine, batch_size: 128, epochs: 24}   # the backbones' pretraining (epochs: experiment.pretrain_epochs)
+train:                                 # the backbones' pretraining (epochs: experiment.pretrain_epochs)
+  optimizer: adam
+  lr: 1.0e-3
+  schedule: cosine
+  batch_size: 128
+  epochs: 24
+  augment: {rotate_deg: 25}            # training windows only; calibration and tests see the sensor as it is
 transfer: {epochs: 40, lr: 1.0e-3, schedule: constant, freeze: all, bn_fixed: true, train_cycles: 5, keep_overlap: false}
 experiment:
   protocol: per_subject
+  pretrain_task: [gait_phase, terrain]
   # every person whose left-leg files hold all three terrains (11's stairs are clean on the right leg only,
   # 13 has no stair descent, 05 and 15 no stairs)
   calibration_subjects: ["01", "02", "03", "06", "07", "09"]
   calibration_folds: 3              # backbones without 01+02, 03+06, 07+09
-  pretrain_dir: runs/hugadb-tc-calibration-pretrain   # shared by the runs of issue 10's table
+  pretrain_dir: runs/hugadb-tc-calibration-pretrain-joint-rotate25
   seeds: [0, 1, 2, 3, 4]
-  cycles: [1, 2, 5, 10, 20]
-  models: [pretrained, scratch, mlp, population, population_calibrated]
-  models_at: {pretrained: [5], scratch: [5], mlp: [5], population: [5]}   # the K sweep: the calibrated population head
+  cycles: [5]
+  models: [pretrained, scratch, mlp, joint_head, joint_head_calibrated]
   pretrain_epochs: 12
   pretrain_stride: 4
   population_stride: 4

@@ -1,4 +1,4 @@
-# Issue 10, hypothesis 6: configs/hugadb_tc_calibration.yaml with the backbones pretrained on both legs of the
+# Issue 10, hypothesis 6: configs/hugadb_tc_calibration_gpr.yaml with the backbones pretrained on both legs of the
 # other people (every usable leg, the right mirrored into the left frame; data.options still reads the left leg for
 # the terrain heads and the tests). Same pretraining compute as the left-leg backbones: twice the recordings at
 # half the window density (pretrain_stride 8 instead of 4).

@@ -1,6 +1,6 @@
 # Terrain for a new user (issue 10), H8: the backbone of each fold is pretrained jointly on gait phase and terrain
 # of the other people (multitask pretraining, the paper's framework applied to the pretraining itself), then
-# calibrated per person exactly as configs/hugadb_tc_calibration.yaml does (same people, folds, cycles, seeds,
+# calibrated per person exactly as configs/hugadb_tc_calibration_gpr.yaml does (same people, folds, cycles, seeds,
 # heads and test windows). Nothing of the person calibrated is seen before the calibration walk.
 # Run: exotask experiment data-efficiency --config configs/hugadb_tc_calibration_joint.yaml --out results/hugadb-tc-calibration-joint
 seed: 0

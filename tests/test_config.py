@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from exotask.config import ExotaskConfig, load_config, parse_config
@@ -11,6 +13,24 @@ def test_shipped_gait_phase_config_has_the_papers_settings():
     assert (cfg.train.optimizer, cfg.train.lr, cfg.train.batch_size, cfg.train.epochs) == ("adam", 1e-4, 128, 20)
     assert cfg.tasks["gait_phase"].attach == "block9"
     assert cfg.pipeline.window_seconds == [1.5, 1.6, 1.7] and cfg.pipeline.length == 200
+
+
+def test_every_shipped_config_is_valid():
+    paths = sorted(Path("configs").glob("*.yaml"))
+    assert len(paths) > 10
+    for path in paths:
+        load_config(path)
+
+
+def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_measured():
+    user, exp = load_config("configs/hugadb_gpr_tc.yaml"), load_config("configs/hugadb_tc_calibration.yaml")
+    assert set(user.tasks) == set(exp.experiment.pretrain_tasks) == {"gait_phase", "terrain"}
+    assert all(user.tasks[name] == exp.tasks[name] for name in user.tasks)  # attach blocks and options
+    assert user.data == exp.data and user.train.augment == exp.train.augment and user.train.augment.rotate_deg == 25
+    assert (user.train.epochs, user.pipeline.stride) == (exp.experiment.pretrain_epochs, exp.experiment.pretrain_stride)
+    assert user.pipeline.model_copy(update={"stride": 1}) == exp.pipeline  # the experiment calibrates at stride 1
+    same = ("epochs", "lr", "schedule", "freeze", "bn_fixed", "train_cycles", "held_back_cycles", "train_windows")
+    assert all(getattr(user.transfer, k) == getattr(exp.transfer, k) for k in same) and user.transfer.stride == 1
 
 
 @pytest.mark.parametrize("data, message", [

@@ -376,7 +376,7 @@ def score_windows(module: MultiTaskModule, name: str, windows: WindowSet, idx: n
 #: starting from a head trained on other people adds
 PAIRED = [("pretrained", "scratch"), ("scratch", "mlp"), ("population_calibrated", "pretrained"),
           ("population_calibrated", "population"), ("joint_head_calibrated", "joint_head"),
-          ("joint_head_calibrated", "population_calibrated")]
+          ("joint_head_calibrated", "population_calibrated"), ("joint_head_calibrated", "pretrained")]
 
 
 def _paired(runs, k: int, a: str, b: str) -> dict[str, Any] | None:
