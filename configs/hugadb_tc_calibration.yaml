@@ -38,10 +38,8 @@ experiment:
   calibration_folds: 3              # backbones without 01+02, 03+06, 07+09
   pretrain_dir: runs/hugadb-tc-calibration-pretrain-joint-rotate25
   seeds: [0, 1, 2, 3, 4]
-  cycles: [1, 2, 5, 10, 20]
+  cycles: [5]
   models: [pretrained, scratch, mlp, joint_head, joint_head_calibrated]
-  # the K sweep: Model 1 and the calibrated joint head; Models 2 and 3 over K are in the _gpr config's results
-  models_at: {scratch: [5], mlp: [5], joint_head: [5]}
   pretrain_epochs: 12
   pretrain_stride: 4
   population_stride: 4

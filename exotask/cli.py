@@ -627,13 +627,17 @@ def data_efficiency_cmd(
     cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
     models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
-                                         " (Model 2), mlp (Model 3), and the diagnostics finetuned, pretrained_bn"),
+                                         " (Model 2), mlp (Model 3); per-user calibration also population,"
+                                         " population_calibrated (a head trained on the other people), joint_head,"
+                                         " joint_head_calibrated (the backbone's own head, with experiment."
+                                         "pretrain_task naming the task); the diagnostics finetuned, pretrained_bn"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs (each model's training)"),
     subjects: Optional[str] = typer.Option(None, "--subjects", help="per-user calibration (experiment.protocol"
                                            " per_subject): the people to calibrate, e.g. 06,07"),
 ) -> None:
-    """Models 1/2/3 (pretrained frozen blocks 1-2, same from scratch, raw-input MLP) on K gait cycles per
-    terrain, over seeds: results.json, results.md, curves, confusion matrix, data-efficiency curve."""
+    """Models 1/2/3 (frozen pretrained blocks up to the task's attach block + a new head, the same from scratch,
+    a raw-input MLP) on K gait cycles per terrain, over seeds: results.json, results.md, curves, confusion matrix,
+    data-efficiency curve. experiment.protocol per_subject: per-user calibration of each person."""
     from .config import parse_config
     from .experiments.data_efficiency import data_efficiency
 
