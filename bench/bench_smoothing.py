@@ -2,6 +2,7 @@
 probabilities gains in accuracy and costs in delay at terrain changes, on one person the model never saw.
 
     python bench/bench_smoothing.py --ckpt runs/hugadb_tc_user07/model.ckpt --subject 07 [--write FILE]
+    python bench/bench_smoothing.py --ckpt A.ckpt --subject 01 --ckpt B.ckpt --subject 02 ...   # several people
 
 ``--ckpt``: a gait-phase + terrain model whose terrain head was calibrated on that person (see
 bench/bench_calibration.py). Every recording of the person is predicted sample by sample (one window per
@@ -33,18 +34,17 @@ from exotask.workflows.predict import predict_recording, smooth_probabilities  #
 TAUS = [0.0, 0.25, 0.5, 1.0, 2.0]
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ckpt", type=Path, required=True)
-    ap.add_argument("--subject", default="07")
-    ap.add_argument("--write", type=Path, default=None)
-    args = ap.parse_args()
-    start = time.perf_counter()
-    loaded = load_model(args.ckpt)
+def score_person(ckpt: Path, subject: str) -> dict:
+    """Every recording of ``subject`` predicted sample by sample by ``ckpt``, its terrain probabilities smoothed
+    with each time constant of ``TAUS``: per time constant the confusion matrix over the scored samples and the
+    delay at every change between two labelled terrains."""
+    loaded = load_model(ckpt)
     rec_meta = loaded.meta["tasks"]["terrain"]
     desc = rec_meta["data"]
     recs, _ = open_data(desc["path"], desc["format"], desc["options"])
-    recs = [r for r in recs if r.subject == args.subject]
+    recs = [r for r in recs if r.subject == subject]
+    if not recs:
+        raise SystemExit(f"{ckpt}: no recordings of subject {subject} in {desc['path']}")
     task = loaded.module.tasks["terrain"]
     names = task.class_names()
     # the samples whose windows trained the head or overlap a training cycle: the transfer's own draw, rebuilt
@@ -82,18 +82,44 @@ def main() -> None:
                     results[tau]["delays"].append(1000 * hit[0] / rec.rate)
                 else:
                     results[tau]["missed"] += 1
-    lines = [f"Command: `{command()}` ({time.perf_counter() - start:.0f} s). Subject {args.subject}, model"
-             f" `{args.ckpt}` (terrain head calibrated on that person; its training cycles and the windows overlapping"
-             " them are not scored).", "",
+    return results
+
+
+def balanced(conf: np.ndarray) -> float:
+    support = conf.sum(1)
+    return float((np.diag(conf)[support > 0] / support[support > 0]).mean())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ckpt", type=Path, action="append", required=True,
+                    help="a calibrated checkpoint (repeat it, one per --subject, for several people)")
+    ap.add_argument("--subject", action="append", default=None, help="the person it was calibrated on (default 07)")
+    ap.add_argument("--write", type=Path, default=None)
+    args = ap.parse_args()
+    subjects = args.subject or ["07"]
+    if len(subjects) != len(args.ckpt):
+        raise SystemExit(f"{len(args.ckpt)} --ckpt and {len(subjects)} --subject: give one subject per checkpoint")
+    start = time.perf_counter()
+    people = {subject: score_person(ckpt, subject) for ckpt, subject in zip(args.ckpt, subjects)}
+    who = (f"Subject {subjects[0]}, model `{args.ckpt[0]}`" if len(people) == 1 else
+           f"Subjects {', '.join(subjects)}, one model each")
+    lines = [f"Command: `{command()}` ({time.perf_counter() - start:.0f} s). {who} (terrain head calibrated on that"
+             " person; its training cycles and the windows overlapping them are not scored). Balanced accuracy and"
+             " accuracy: the mean over people of each person's figure; delays: every terrain change of every person.", "",
              "| time constant s | balanced accuracy % | accuracy % | delay at a terrain change, median ms |"
-             " p90 ms | changes missed (3 s) |", "|---|---|---|---|---|---|"]
-    for tau, r in results.items():
-        conf = r["conf"]
-        support = conf.sum(1)
-        recall = np.diag(conf)[support > 0] / support[support > 0]
-        d = np.array(r["delays"]) if r["delays"] else np.array([np.nan])
-        lines.append(f"| {tau:g} | {100 * recall.mean():.1f} | {100 * np.trace(conf) / support.sum():.1f} |"
-                     f" {np.median(d):.0f} | {np.percentile(d, 90):.0f} | {r['missed']} of {len(r['delays']) + r['missed']} |")
+             " p90 ms | changes missed (3 s) |"
+             + ("" if len(people) == 1 else " balanced accuracy per person % |"),
+             "|---|---|---|---|---|---|" + ("" if len(people) == 1 else "---|")]
+    for tau in TAUS:
+        per = {p: balanced(r[tau]["conf"]) for p, r in people.items()}
+        acc = np.mean([np.trace(r[tau]["conf"]) / r[tau]["conf"].sum() for r in people.values()])
+        delays = [d for r in people.values() for d in r[tau]["delays"]]
+        missed = sum(r[tau]["missed"] for r in people.values())
+        d = np.array(delays) if delays else np.array([np.nan])
+        lines.append(f"| {tau:g} | {100 * np.mean(list(per.values())):.1f} | {100 * acc:.1f} |"
+                     f" {np.median(d):.0f} | {np.percentile(d, 90):.0f} | {missed} of {len(delays) + missed} |"
+                     + ("" if len(people) == 1 else " " + " ".join(f"{p} {100 * v:.1f}" for p, v in per.items()) + " |"))
     emit(lines, args.write)
 
 

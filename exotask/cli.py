@@ -464,6 +464,7 @@ def transfer_cmd(
                                    " of --task further on these recordings (e.g. one trained on other people), with"
                                    " its attach block and options, instead of a new head"),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.epochs"),
+    settings: Optional[List[str]] = SET_OPTION,
     held_back: Optional[int] = typer.Option(None, "--held-back-cycles", min=0, help="hold this many of the K cycles"
                                             " per class back to choose the epoch count (up to --epochs), then train on"
                                             " all K for it (transfer.held_back_cycles; default 0: --epochs)"),
@@ -480,7 +481,7 @@ def transfer_cmd(
     from .workflows.transfer import transfer
 
     # the settings: the config file's, with the command line's on top
-    raw, source = _raw_config(config, None, None, option)
+    raw, source = _raw_config(config, None, None, option, settings)
     t = raw["transfer"]
     if train_seconds is not None:
         t["train_seconds"], t["train_cycles"] = train_seconds, None
@@ -502,7 +503,7 @@ def transfer_cmd(
     trains = _train_options(raw, accelerator, devices, strategy, precision, logger)
     given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, held_back,
                                                               seed)) \
-        or update_bn_stats or keep_overlap or calibrate or bool(option) or trains
+        or update_bn_stats or keep_overlap or calibrate or bool(option) or bool(settings) or trains
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
     result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,

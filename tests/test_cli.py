@@ -153,9 +153,10 @@ def test_transfer_cli_adds_terrain_and_reports_missing_classes(fitted, tmp_path)
                               "--config", str(cfg), "--out", str(tmp_path / "again")])
     assert res.exit_code == 2 and "--replace" in res.output
     res = run_ok("transfer", "--from", tmp_path / "tc" / "model.ckpt", "--task", "terrain", "--config", cfg,
-                 "--train-seconds", "2", "--epochs", "2", "--calibrate", "--held-back-cycles", "1",
+                 "--train-seconds", "2", "--set", "transfer.epochs=2", "--calibrate", "--held-back-cycles", "1",
                  "--out", tmp_path / "cal")
-    assert "Calibrating the checkpoint's 'terrain' head" in res.output and "Held-back cycles: lowest loss" in res.output
+    assert "Calibrating the checkpoint's 'terrain' head" in res.output
+    assert "Held-back cycles: lowest loss after epoch" in res.output and " of 2 (" in res.output  # --set reached it
     res = runner.invoke(app, ["transfer", "--from", str(ckpt), "--task", "terrain", "--config", str(cfg),
                               "--train-seconds", "2", "--held-back-cycles", "2", "--out", str(tmp_path / "none")])
     assert res.exit_code == 2 and "held_back_cycles 2 must be below the 2" in res.output
