@@ -30,14 +30,15 @@ from exotask.data.specs import parse_split  # noqa: E402
 from exotask.data.windowset import WindowSet  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
 from exotask.workflows.predict import predict_recording, smooth_probabilities  # noqa: E402
+from exotask.workflows.reports import class_summary  # noqa: E402
 
 TAUS = [0.0, 0.25, 0.5, 1.0, 2.0]
 
 
-def score_person(ckpt: Path, subject: str) -> dict:
+def score_person(ckpt: Path, subject: str) -> tuple[list[str], dict]:
     """Every recording of ``subject`` predicted sample by sample by ``ckpt``, its terrain probabilities smoothed
-    with each time constant of ``TAUS``: per time constant the confusion matrix over the scored samples and the
-    delay at every change between two labelled terrains."""
+    with each time constant of ``TAUS``: the terrain names, and per time constant the confusion matrix over the
+    scored samples and the delay at every change between two labelled terrains."""
     loaded = load_model(ckpt)
     rec_meta = loaded.meta["tasks"]["terrain"]
     desc = rec_meta["data"]
@@ -82,12 +83,7 @@ def score_person(ckpt: Path, subject: str) -> dict:
                     results[tau]["delays"].append(1000 * hit[0] / rec.rate)
                 else:
                     results[tau]["missed"] += 1
-    return results
-
-
-def balanced(conf: np.ndarray) -> float:
-    support = conf.sum(1)
-    return float((np.diag(conf)[support > 0] / support[support > 0]).mean())
+    return names, results
 
 
 def main() -> None:
@@ -112,10 +108,11 @@ def main() -> None:
              + ("" if len(people) == 1 else " balanced accuracy per person % |"),
              "|---|---|---|---|---|---|" + ("" if len(people) == 1 else "---|")]
     for tau in TAUS:
-        per = {p: balanced(r[tau]["conf"]) for p, r in people.items()}
-        acc = np.mean([np.trace(r[tau]["conf"]) / r[tau]["conf"].sum() for r in people.values()])
-        delays = [d for r in people.values() for d in r[tau]["delays"]]
-        missed = sum(r[tau]["missed"] for r in people.values())
+        summary = {p: class_summary(r[tau]["conf"], names) for p, (names, r) in people.items()}
+        per = {p: v["balanced_accuracy"] for p, v in summary.items()}
+        acc = np.mean([v["accuracy"] for v in summary.values()])
+        delays = [d for _, r in people.values() for d in r[tau]["delays"]]
+        missed = sum(r[tau]["missed"] for _, r in people.values())
         d = np.array(delays) if delays else np.array([np.nan])
         lines.append(f"| {tau:g} | {100 * np.mean(list(per.values())):.1f} | {100 * acc:.1f} |"
                      f" {np.median(d):.0f} | {np.percentile(d, 90):.0f} | {missed} of {len(delays) + missed} |"

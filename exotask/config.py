@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from .data.augment import AugmentSettings
 from .data.pipeline import PipelineSettings
-from .data.specs import GroupSplit, RandomSplit
+from .data.specs import GroupSplit, RandomSplit, pieces_per_class
 from .errors import ConfigError, format_validation_error
 from .gait.contact import ContactSettings
 from .model.specs import BackboneSpec
@@ -178,7 +178,7 @@ class TransferSettings(_Strict):
 
     @model_validator(mode="after")
     def _held_back_leaves_some(self):
-        per_class = (max(int(-(-self.train_seconds // self.piece_seconds)), 1) if self.train_seconds is not None
+        per_class = (pieces_per_class(self.train_seconds, self.piece_seconds) if self.train_seconds is not None
                      else self.train_cycles)
         if self.held_back_cycles and per_class is not None and self.held_back_cycles >= per_class:
             raise ValueError(f"held_back_cycles {self.held_back_cycles} must be below the {per_class} training"

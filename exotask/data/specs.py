@@ -63,6 +63,11 @@ class GroupSplit(_Spec):
         return f"{self.kind} split{fold}{named}"
 
 
+def pieces_per_class(train_seconds: float, piece_seconds: float) -> int:
+    """How many ``piece_seconds`` stretches per class ``train_seconds`` asks for (at least one)."""
+    return max(int(np.ceil(train_seconds / piece_seconds)), 1)
+
+
 class FewShotSplit(_Spec):
     """K gait cycles (``by: cycles``) or S seconds in ``piece_seconds`` stretches (``by: seconds``) per class
     train, for classification tasks; in all, for tasks without classes. The rest tests."""
@@ -96,8 +101,8 @@ class FewShotSplit(_Spec):
         ``held_back``: that many of the K intervals per class form the val part (they choose the epochs)."""
         train_windows = None if train_windows == "all" else train_windows
         if train_seconds is not None:
-            per_class = max(int(np.ceil(train_seconds / piece_seconds)), 1)
-            return cls(by="seconds", seconds=float(train_seconds), piece_seconds=piece_seconds, per_class=per_class,
+            return cls(by="seconds", seconds=float(train_seconds), piece_seconds=piece_seconds,
+                       per_class=pieces_per_class(train_seconds, piece_seconds),
                        seed=seed, keep_overlap=keep_overlap, train_windows=train_windows, held_back=held_back)
         return cls(by="cycles", per_class=int(train_cycles), seed=seed, keep_overlap=keep_overlap, contact=contact,
                    train_windows=train_windows, held_back=held_back)
