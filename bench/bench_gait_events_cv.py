@@ -15,9 +15,11 @@ unmatched and lies inside the walk and outside the widened U-turn** (``--uturn-m
 annotated U-turn itself) (detections before the walk starts, after it
 ends, or in the U-turn are not counted either way). Both feet of every trial, at 100 Hz and resampled to 50 Hz.
 
-Choice rule (on the eight tuning people, both rates and both event kinds pooled): among candidates whose p95
-timing error is ≤ 30 ms and median ≤ 10 ms, the fewest missed + false events per 100 annotated events; ties by
-p95. Label noise: the gait-phase labels of the detected events against the labels of the annotated events, on the
+Choice rule (on the eight tuning people): among candidates whose timing meets the targets **for each rate and
+each event kind** (p95 ≤ 30 ms and median ≤ 10 ms, as the targets are stated), the fewest missed + false events
+per 100 annotated events (both rates and event kinds pooled); ties by the pooled p95. ``--pooled-timing`` applies
+the timing limits to both rates and event kinds pooled instead (the rule before: it let a candidate whose
+foot-strike p95 alone exceeded 30 ms through on the strength of foot-off's). Label noise: the gait-phase labels of the detected events against the labels of the annotated events, on the
 left-out person, with the settings chosen without them.
 """
 
@@ -82,13 +84,21 @@ def pooled(parts) -> dict[str, float]:
             "p95": float(np.percentile(a, 95)) if a.size else float("nan")}
 
 
-def choose(table, people: list[str], n_cand: int) -> int:
+def timing_ok(fig: dict[str, float]) -> bool:
+    return fig["p95"] <= 30.0 and fig["median"] <= 10.0
+
+
+def choose(table, people: list[str], n_cand: int, pooled_timing: bool = False) -> int:
     """The candidate the choice rule picks on ``people`` (see the module docstring)."""
     best, best_key = 0, None
     for c in range(n_cand):
         parts = [table[c][p][r][e] for p in people for r, _ in RATES for e in EVENTS]
         fig = pooled([x for part in parts for x in part])
-        ok = fig["p95"] <= 30.0 and fig["median"] <= 10.0
+        if pooled_timing:
+            ok = timing_ok(fig)
+        else:
+            ok = all(timing_ok(pooled([x for p in people for x in table[c][p][r][e]]))
+                     for r, _ in RATES for e in EVENTS)
         key = (not ok, fig["wrong"], fig["p95"])
         if best_key is None or key < best_key:
             best, best_key = c, key
@@ -102,6 +112,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="seed of the random draws")
     ap.add_argument("--tolerance", type=float, default=0.15, help="s; a detection this close to an annotation matches")
     ap.add_argument("--uturn-margin", type=float, default=0.2, help="s the U-turn is widened by on each side")
+    ap.add_argument("--pooled-timing", action="store_true",
+                    help="apply the p95/median limits to both rates and events pooled (the earlier rule)")
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
     t0 = time.perf_counter()
@@ -118,8 +130,8 @@ def main() -> None:
         if c % 20 == 19:
             print(f"{c + 1}/{len(cands)} candidates ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
-    chosen = {p: choose(table, [q for q in people if q != p], len(cands)) for p in people}
-    everyone = choose(table, people, len(cands))
+    chosen = {p: choose(table, [q for q in people if q != p], len(cands), args.pooled_timing) for p in people}
+    everyone = choose(table, people, len(cands), args.pooled_timing)
 
     def rows(pick) -> dict[tuple[int, str], dict[str, float]]:
         return {(r, e): pooled([x for p in people for x in table[pick(p)][p][r][e]]) for r, _ in RATES for e in EVENTS}
@@ -129,7 +141,9 @@ def main() -> None:
     best_all = rows(lambda p: everyone)
     lines = [f"Measured with `{command()}` on {len(feet)} foot recordings ({len({f.trial for f in feet})} trials,"
              f" {len(people)} people); {len(cands)} candidate settings (the defaults + {len(cands) - 1} seeded random"
-             f" draws); match tolerance ±{1000 * args.tolerance:.0f} ms. False events: unmatched detections inside"
+             f" draws); match tolerance ±{1000 * args.tolerance:.0f} ms. Timing limits of the choice rule:"
+             f" {'both rates and events pooled' if args.pooled_timing else 'for each rate and event kind'}."
+             " False events: unmatched detections inside"
              " the annotated walk and outside the U-turn widened by"
              f" {args.uturn_margin:g} s on each side.", "",
              "| settings | scored on | rate | event | annotated | found % | false per 100 | median abs error ms |"
