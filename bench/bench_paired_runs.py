@@ -2,7 +2,8 @@
 
     python bench/bench_paired_runs.py A_FOLDER:MODEL B_FOLDER:MODEL [MORE_A:MODEL MORE_B:MODEL ...] [--cycles 5] [--write FILE]
 
-Each argument pair is one comparison: the runs of MODEL in folder A (``runs/subject*/seed*/cycles{K}/MODEL.json``)
+Each argument pair is one comparison: the runs of MODEL in folder A (``runs/subject*/seed*/cycles{K}/MODEL.json``,
+or where those are absent, as on a clean checkout, the ``runs`` list of the folder's ``results.json``)
 against those of MODEL in folder B, paired by (person, seed), i.e. on the same calibration cycles, with the same
 test windows (checked: a pair whose test-window counts differ is an error). The experiment's own report pairs
 models inside one folder; this compares settings that live in different folders (another backbone, another
@@ -23,12 +24,18 @@ from report import command, emit  # noqa: E402
 
 
 def runs(folder: Path, model: str, k: int) -> dict[tuple[str, int], dict]:
+    """The runs of ``model`` at ``k``: the per-run files under ``folder/runs`` (kept where the experiment ran), or
+    else the ``runs`` list of ``folder/results.json`` (what a clean checkout holds)."""
     found = {}
     for path in sorted(folder.glob(f"runs/subject*/seed*/cycles{k}/{model}.json")):
         run = json.loads(path.read_text())
         found[(run["subject"], run["seed"])] = run
+    if not found and (folder / "results.json").is_file():
+        for run in json.loads((folder / "results.json").read_text()).get("runs", []):
+            if run["model"] == model and run["cycles"] == k:
+                found[(run["subject"], run["seed"])] = run
     if not found:
-        raise SystemExit(f"no runs of {model} at K = {k} under {folder}/runs")
+        raise SystemExit(f"no runs of {model} at K = {k} under {folder}/runs or in {folder}/results.json")
     return found
 
 

@@ -625,7 +625,8 @@ def data_efficiency_cmd(
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
-    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"),
+    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20;"
+                                         " with --models, narrows the config's experiment.models_at to them"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
     models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
                                          " (Model 2), mlp (Model 3); per-user calibration also population,"
@@ -642,12 +643,16 @@ def data_efficiency_cmd(
     from .config import parse_config
     from .experiments.data_efficiency import data_efficiency
 
+    from .config import narrow_models_at
+
     raw, source = _raw_config(config, data, data_format, option, settings)
     for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
         if value is not None:
             raw["experiment"][key] = value
     if models is not None:
         raw["experiment"]["models"] = [m.strip() for m in models.split(",") if m.strip()]
+    if models is not None or cycles is not None:  # the sweep named here: the config's limits follow it
+        raw["experiment"] = narrow_models_at(raw["experiment"])
     if epochs is not None:
         raw["transfer"]["epochs"] = epochs
     if subjects is not None:

@@ -332,6 +332,23 @@ def load_config(path: str | os.PathLike | None) -> ExotaskConfig:
     return parse_config(data, str(p))
 
 
+def narrow_models_at(experiment: dict[str, Any]) -> dict[str, Any]:
+    """A raw ``experiment`` mapping whose ``models_at`` follows its ``models`` and ``cycles`` (as the command line
+    names them): entries of models not run are dropped, each entry keeps the K that are run, and an entry left with
+    none is dropped (that model then runs at every K given). Unchanged where ``models_at`` is absent."""
+    limits = experiment.get("models_at")
+    if not isinstance(limits, dict):
+        return experiment
+    models = experiment.get("models", ExperimentSettings().models)
+    cycles = experiment.get("cycles", ExperimentSettings().cycles)
+    narrowed = {}
+    for model, ks in limits.items():
+        kept = [k for k in ks if k in cycles] if isinstance(ks, list) else ks
+        if model in models and kept:
+            narrowed[model] = kept
+    return {**experiment, "models_at": narrowed}
+
+
 def merge_settings(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
     """``base`` with ``extra`` on top, nested mappings merged key by key (``{"faults": {"flat_s": 2}}`` changes one
     fault setting, not all of them)."""

@@ -343,6 +343,21 @@ def test_models_at_limits_a_model_to_some_k_and_is_validated():
         parse_config({"experiment": {"models": ["pretrained", "population"]}})
 
 
+
+def test_command_line_sweep_narrows_the_configs_models_at():
+    from exotask.config import narrow_models_at
+
+    config = {"models": ["pretrained", "scratch", "mlp", "population"], "cycles": [1, 5, 20],
+              "models_at": {"pretrained": [5], "scratch": [5, 20], "mlp": [5], "population": [5]}}
+    # --models scratch,mlp --cycles 20: the entries of models not run go, scratch keeps 20, mlp (no K left) runs at 20
+    narrowed = narrow_models_at({**config, "models": ["scratch", "mlp"], "cycles": [20]})
+    assert narrowed["models_at"] == {"scratch": [20]}
+    exp = parse_config({"experiment": narrowed}).experiment
+    assert exp.runs_at("scratch", 20) and exp.runs_at("mlp", 20)
+    assert narrow_models_at(config)["models_at"] == {"pretrained": [5], "scratch": [5, 20], "mlp": [5],
+                                                     "population": [5]}
+    assert narrow_models_at({"models": ["mlp"]}) == {"models": ["mlp"]}  # nothing to narrow
+
 def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_path):
     from exotask.experiments.data_efficiency import _build, data_efficiency
 
