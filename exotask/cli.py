@@ -625,8 +625,9 @@ def data_efficiency_cmd(
     from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
-    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20;"
-                                         " with --models, narrows the config's experiment.models_at to them"),
+    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"
+                                         " (--cycles and --models narrow the config's experiment.models_at to the"
+                                         " K and models given)"),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
     models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
                                          " (Model 2), mlp (Model 3); per-user calibration also population,"
