@@ -19,8 +19,9 @@ Choice rule (on the eight tuning people): among candidates whose timing meets th
 each event kind** (p95 ≤ 30 ms and median ≤ 10 ms, as the targets are stated), the fewest missed + false events
 per 100 annotated events (both rates and event kinds pooled); ties by the pooled p95. ``--pooled-timing`` applies
 the timing limits to both rates and event kinds pooled instead (the rule before: it let a candidate whose
-foot-strike p95 alone exceeded 30 ms through on the strength of foot-off's). Label noise: the gait-phase labels of the detected events against the labels of the annotated events, on the
-left-out person, with the settings chosen without them.
+foot-strike p95 alone exceeded 30 ms through on the strength of foot-off's). Label noise: the gait-phase labels
+of the detected events against the labels of the annotated events, on the left-out person, with the settings
+chosen without them.
 """
 
 from __future__ import annotations

@@ -641,10 +641,8 @@ def data_efficiency_cmd(
     """Models 1/2/3 (frozen pretrained blocks up to the task's attach block + a new head, the same from scratch,
     a raw-input MLP) on K gait cycles per terrain, over seeds: results.json, results.md, curves, confusion matrix,
     data-efficiency curve. experiment.protocol per_subject: per-user calibration of each person."""
-    from .config import parse_config
+    from .config import narrow_models_at, parse_config
     from .experiments.data_efficiency import data_efficiency
-
-    from .config import narrow_models_at
 
     raw, source = _raw_config(config, data, data_format, option, settings)
     for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):

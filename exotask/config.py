@@ -339,8 +339,9 @@ def narrow_models_at(experiment: dict[str, Any]) -> dict[str, Any]:
     limits = experiment.get("models_at")
     if not isinstance(limits, dict):
         return experiment
-    models = experiment.get("models", ExperimentSettings().models)
-    cycles = experiment.get("cycles", ExperimentSettings().cycles)
+    defaults = ExperimentSettings()
+    models = experiment.get("models", defaults.models)
+    cycles = experiment.get("cycles", defaults.cycles)
     narrowed = {}
     for model, ks in limits.items():
         kept = [k for k in ks if k in cycles] if isinstance(ks, list) else ks

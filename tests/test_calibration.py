@@ -343,7 +343,6 @@ def test_models_at_limits_a_model_to_some_k_and_is_validated():
         parse_config({"experiment": {"models": ["pretrained", "population"]}})
 
 
-
 def test_command_line_sweep_narrows_the_configs_models_at():
     from exotask.config import narrow_models_at
 
@@ -357,6 +356,7 @@ def test_command_line_sweep_narrows_the_configs_models_at():
     assert narrow_models_at(config)["models_at"] == {"pretrained": [5], "scratch": [5, 20], "mlp": [5],
                                                      "population": [5]}
     assert narrow_models_at({"models": ["mlp"]}) == {"models": ["mlp"]}  # nothing to narrow
+
 
 def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_path):
     from exotask.experiments.data_efficiency import _build, data_efficiency
