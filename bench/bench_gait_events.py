@@ -1,6 +1,9 @@
 """Accuracy of exotask's foot-IMU gait-event detector against hand-annotated foot-off / foot-strike times.
 
     python bench/bench_gait_events.py [--data ../shared/data/gait-events] [--write docs/gait-events-bench.md]
+        [--set toe_prominence=0 ...]
+
+``--set NAME=VALUE`` scores the detector with one of its settings (``FootEventSettings``) changed.
 
 Scored inside each trial's walk boundaries, excluding the U-turn; an annotated event counts as found when a
 detected event of the same kind lies within ±``--tolerance`` s of it (each detection matched once); unmatched
@@ -136,12 +139,29 @@ def score(feet, factor: int, tol_s: float, settings=None):
     return rows
 
 
+def detector_settings(pairs: list[str]) -> FootEventSettings:
+    """``FootEventSettings`` with ``NAME=VALUE`` pairs changed; a bad name or value ends with a one-line message."""
+    changed = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or name not in FootEventSettings.model_fields:
+            raise SystemExit(f"--set {pair!r}: expected NAME=VALUE with NAME one of {', '.join(FootEventSettings.model_fields)}")
+        changed[name] = float(value)
+    try:
+        return FootEventSettings(**changed)
+    except ValueError as e:
+        raise SystemExit(f"--set: {e.errors()[0]['loc'][0]}: {e.errors()[0]['msg']}") from None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None)
     ap.add_argument("--tolerance", type=float, default=0.15, help="s; a detection this close to an annotation matches")
     ap.add_argument("--write", type=Path, default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a detector setting (FootEventSettings) to change; repeatable")
     args = ap.parse_args()
+    settings = detector_settings(args.set)
     t = time.perf_counter()
     feet = list(trials(data_root(args.data)))
     lines = [f"Measured with `{command()}`" + f" on {len(feet)} foot"
@@ -150,7 +170,7 @@ def main() -> None:
              "| rate | event | annotated | found % | false per 100 | median abs error ms | p95 abs error ms | bias ms |",
              "|---|---|---|---|---|---|---|---|"]
     for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
-        for col, r in score(feet, factor, args.tolerance).items():
+        for col, r in score(feet, factor, args.tolerance, settings).items():
             lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
                          f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
     lines += ["", "Gait-phase labels (FLP 0 %, FSP 40 %) from the detected events against labels from the annotated"
@@ -158,7 +178,7 @@ def main() -> None:
               "| rate | RMSE, % of the cycle | median abs error % | samples off by > 10 % | RMSE of the rest % |"
               " annotation-labelled samples also labelled % |", "|---|---|---|---|---|---|"]
     for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
-        a = label_agreement(feet, factor)
+        a = label_agreement(feet, factor, settings)
         lines.append(f"| {label} | {a['rmse']:.2f} | {a['median']:.2f} | {a['gross']:.2f} % | {a['rmse_rest']:.2f} |"
                      f" {a['coverage']:.1f} |")
     lines += ["", f"({time.perf_counter() - t:.0f} s)"]

@@ -2,7 +2,7 @@
 experiment, each run's model on its own test person.
 
     python bench/bench_phase_errors.py --runs results/hugadb-gait-phase-loso/subject [--data ../shared/data/hugadb]
-        [--write FILE.md]
+        [--detector toe_prominence=0 ...] [--write FILE.md]
 
 For every run folder (``seed*/`` with ``model.ckpt`` and ``metrics.json`` naming its test subjects), every labelled
 sample of the test person's left-leg `walking` and `various` recordings is predicted (one window per sample).
@@ -10,7 +10,9 @@ Errors (model − label, circular, % of the cycle) are pooled over people per te
 (by the label): RMSE and bias (mean signed error). Also per terrain: the median cycle duration and stance
 fraction of the labels, the share of the training people's labelled samples (of the first run), and the RMSE of
 the same predictions against labels that run linearly from foot-off to foot-off (no foot-strike anchor at 40 %):
-if the error falls there, it is the foot-strike's place in the cycle the model cannot follow.
+if the error falls there, it is the foot-strike's place in the cycle the model cannot follow. ``--detector NAME=VALUE``
+labels with a foot-event detector setting changed (``FootEventSettings``; e.g. ``toe_prominence=0``, the detector
+before its toe-first landing rule), for every model.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
+from bench_gait_events import detector_settings  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
@@ -34,13 +37,24 @@ from exotask.workflows.predict import predict_recording, true_columns  # noqa: E
 TERRAINS = ("level_walking", "stair_ascent", "stair_descent")
 
 
+def relabelled(loaded, contact: ContactSettings, changed: list[str]):
+    """The model with its gait-phase labels made by ``contact``'s foot-event detector, when settings were changed."""
+    if changed:
+        task = loaded.module.tasks["gait_phase"]
+        task.options = task.options.model_copy(update={"contact": task.options.contact.model_copy(update={"foot": contact.foot})})
+    return loaded
+
+
 def main() -> None:
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "hugadb"
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, required=True, help="folder of seed*/ run folders")
     ap.add_argument("--data", type=Path, default=shared)
     ap.add_argument("--write", type=Path, default=None)
+    ap.add_argument("--detector", action="append", default=[], metavar="NAME=VALUE",
+                    help="a foot-event detector setting to label with (FootEventSettings); repeatable")
     args = ap.parse_args()
+    contact = ContactSettings(foot=detector_settings(args.detector))
     if not args.data.is_dir():
         raise SystemExit(f"HuGaDB not found at {args.data}; pass --data")
     recs, _ = open_data(args.data, "hugadb", {"side": "left", "activities": ["walking", "various"]})
@@ -54,7 +68,7 @@ def main() -> None:
         raise SystemExit(f"no run folders with model.ckpt under {args.runs}")
     for run in runs:
         tested = json.loads((run / "metrics.json").read_text()).get("test_subjects", [])
-        loaded = load_model(run / "model.ckpt")
+        loaded = relabelled(load_model(run / "model.ckpt"), contact, args.detector)
         for rec in (r for r in recs if r.subject in tested):
             true = true_columns(loaded, rec, ["gait_phase"]).get("gait_phase_true")
             if true is None:
@@ -67,7 +81,7 @@ def main() -> None:
                 k = m & (terrain == t)
                 errors[t].append((pred[k] - true[k] + 50.0) % 100.0 - 50.0)
                 phases[t].append(true[k])
-            cyc = recording_cycles(rec, ContactSettings())
+            cyc = recording_cycles(rec, contact)
             straight = np.full(rec.n_samples, np.nan)
             for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
                 straight[s:e] = 100.0 * np.arange(e - s) / (e - s)
@@ -78,7 +92,7 @@ def main() -> None:
                 k = m & (terrain == t) & ~np.isnan(straight)
                 linear[t].append((pred[k] - straight[k] + 50.0) % 100.0 - 50.0)
     first = json.loads((runs[0] / "metrics.json").read_text()).get("test_subjects", [])
-    labeller = load_model(runs[0] / "model.ckpt")  # its task's label function: loaded once, not per recording
+    labeller = relabelled(load_model(runs[0] / "model.ckpt"), contact, args.detector)  # its task's label function: loaded once, not per recording
     for rec in (r for r in recs if r.subject not in first):
         true = true_columns(labeller, rec, ["gait_phase"]).get("gait_phase_true")
         if true is None:

@@ -295,6 +295,57 @@ def test_gait_initiation_step_with_a_small_swing_is_found(rate):
     np.testing.assert_allclose(ev.foot_strike[-1], fs[-1], atol=0.03 * rate)  # the flat last landing
 
 
+def landing_foot(rate: float, landing: str, seed: int = 0):
+    """A foot IMU whose strides land ``toe`` first (stair descent) or swing with a ``notch``, with known strikes.
+
+    ``toe``: push-off trough (−6 rad/s) → the swing's peak (+4.5) → a 40-ms dip at −0.3 where the toes land → the heel
+    dropping onto the step (+6, taller than the swing) → still, no loading trough: foot-strike is at the dip.
+    ``notch``: a swing with two humps (+6, a notch at +3.5, +5.5) that then falls through zero into the loading
+    trough (−3) like any heel strike: foot-strike is where the rate crosses ``fs_fraction`` of that trough."""
+    s = FootEventSettings()
+    rng = np.random.default_rng(seed)
+    strikes, knots_t, knots_v, t = [], [], [], 0.5
+    for _ in range(10):
+        stride = 1.1 * (1 + 0.03 * rng.standard_normal())
+        tr = t + 0.6 * stride  # push-off trough
+        if landing == "toe":
+            knots_t += [tr - 0.12, tr, tr + 0.1, tr + 0.24, tr + 0.28, tr + 0.38, tr + 0.5]
+            knots_v += [0, -6, 4.5, -0.3, -0.3, 6, 0]
+            strikes.append(tr + 0.26)
+        else:
+            st = tr + 0.38
+            knots_t += [tr - 0.12, tr, tr + 0.1, tr + 0.18, tr + 0.26, st - 0.06, st, st + 0.1]
+            knots_v += [0, -6, 6, 3.5, 5.5, 0, -3, 0]
+            strikes.append(st - 0.06 + 0.06 * s.fs_fraction)
+        t += stride
+    n = int((t + 0.5) * rate)
+    time = np.arange(n) / rate
+    w = np.interp(time, knots_t, knots_v)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    gyro = np.stack([np.zeros(n), np.zeros(n), w], axis=1) @ q.T + rng.normal(0, 0.02, (n, 3))
+    acc = np.tile(q @ np.array([0, 9.81, 0]), (n, 1)) + rng.normal(0, 0.05, (n, 3))
+    return acc, gyro, np.array(strikes) * rate
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_toe_first_landing_strikes_at_the_dip_not_at_foot_flat(rate):
+    acc, gyro, fs = landing_foot(rate, "toe", seed=int(rate))
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # within 30 ms of the dip
+    off = detect(acc, gyro, rate, FootEventSettings(toe_prominence=0))  # the rule off: the heel drop's end
+    assert off.foot_strike.size == fs.size and np.all(off.foot_strike - fs > 0.08 * rate)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_a_notched_swing_is_not_a_toe_landing(rate):
+    acc, gyro, fs = landing_foot(rate, "notch", seed=int(rate) + 1)
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # at the loading trough, as any heel strike
+    np.testing.assert_allclose(ev.foot_strike, detect(acc, gyro, rate, FootEventSettings(toe_prominence=0)).foot_strike)
+
+
 @needs_shared
 def test_real_hugadb_files_units_faults_and_events():
     recs, reader = open_data(SHARED, "hugadb", {"activities": ["walking", "standing", "running"]})

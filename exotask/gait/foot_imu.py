@@ -15,7 +15,16 @@ algorithm evaluation", IEEE TBME):
    where the rate has recovered to ``fo_fraction`` of that trough (interpolated between samples);
 4. foot-strike: after the mid-swing peak the rate falls through zero into the loading trough; foot-strike is
    where it crosses ``fs_fraction`` of that trough on the way down. The last step of a walk often lands flat
-   with no trough; there foot-strike is where the rate has fallen to ``fs_end_fraction`` of the peak.
+   with no trough; there foot-strike is where the rate has fallen to ``fs_end_fraction`` of the peak;
+5. toe-first landings (stair descent): the toes land first and the heel then lowers onto the step, so the
+   rate shows two prominent positive peaks, the swing and the heel's drop, with a dip between them where the
+   foot stops at contact. When two such peaks (prominence ≥ ``toe_prominence``, height ≥ ``toe_peak_fraction``
+   × the mid-swing peak, at most ``toe_gap_s`` apart) lie between the push-off trough and the loading trough,
+   and the rate between them falls to ``toe_dip_fraction`` of the lower peak or below, foot-strike is at that
+   dip. Without this rule, on the stair descents of HuGaDB, foot-strike landed either at the dip or at the end
+   of the heel's drop (foot-flat), about 150 ms later, from one cycle to the next: the stance fraction was
+   bimodal (0.42–0.48 and 0.62–0.68); with it, one mode at 0.62–0.69 (docs/data-hugadb.md). A swing with a
+   shallow notch (the dip well above zero) is not a landing and keeps rule 4.
 
 Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
 initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
@@ -53,6 +62,13 @@ class FootEventSettings(BaseModel):
     fs_fraction: float = Field(default=0.7, gt=0, lt=1)
     fs_min_trough: float = Field(default=0.5, ge=0, description="rad/s: a shallower loading trough means a flat landing")
     fs_end_fraction: float = Field(default=0.1, gt=0, lt=1, description="flat landing: foot-strike at this × the peak")
+    toe_prominence: float = Field(default=1.0, ge=0, description="rad/s: toe-first landing, the prominence of the"
+                                  " swing's and the heel drop's peaks (0: rule off)")
+    toe_peak_fraction: float = Field(default=0.3, gt=0, le=1, description="toe-first landing: both peaks at least"
+                                     " this × the mid-swing peak")
+    toe_dip_fraction: float = Field(default=0.1, lt=1, description="toe-first landing: the dip between the peaks at"
+                                    " most this × the lower peak (the foot stops at contact)")
+    toe_gap_s: float = Field(default=0.4, gt=0, description="toe-first landing: the two peaks at most this far apart")
 
 
 @dataclass(frozen=True)
@@ -134,6 +150,30 @@ def _foot_strike(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSe
     return _crossing(wf, p, stop, s.fs_end_fraction * wf[p], rising=False)
 
 
+def _toe_landing(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSettings) -> float | None:
+    """Foot-strike of a toe-first landing around the mid-swing peak at ``p`` (rule 5 above), or None.
+
+    The peaks are searched from the push-off trough before ``p`` to the loading trough after it (the rate's
+    first fall below ``-fs_min_trough``), so ``p`` may be either the swing's peak or the heel drop's."""
+    if s.toe_prominence <= 0:
+        return None
+    lo = max(p - reach, 0)
+    start = lo + int(np.argmin(wf[lo:p])) if p - lo >= 2 else lo
+    stop = min(p + reach, wf.size)
+    below = np.flatnonzero(wf[p:stop] < -s.fs_min_trough)
+    end = p + int(below[0]) if below.size else stop
+    if end - start < 3:
+        return None
+    found, _ = find_peaks(wf[start:end], height=max(s.toe_peak_fraction * wf[p], s.min_peak), prominence=s.toe_prominence)
+    if found.size < 2:
+        return None
+    a, b = start + int(found[0]), start + int(found[1])
+    dip = a + int(np.argmin(wf[a : b + 1]))
+    if b - a > s.toe_gap_s * rate or wf[dip] > s.toe_dip_fraction * min(wf[a], wf[b]):
+        return None
+    return float(dip)
+
+
 def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSettings | None = None) -> FootEvents:
     """Foot-off and foot-strike times of a foot IMU (acc m/s², gyro rad/s, any orientation)."""
     s = settings or FootEventSettings()
@@ -157,7 +197,9 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
                 x = _crossing(w, t, p + 1, s.fo_fraction * w[t], rising=True)
                 if x is not None:
                     fo.append(x)
-        x = _foot_strike(wf, p, reach, rate, s)
+        x = _toe_landing(wf, p, reach, rate, s)
+        if x is None:
+            x = _foot_strike(wf, p, reach, rate, s)
         if x is not None:
             fs.append(x)
     return FootEvents(np.array(fo), np.array(fs), w, axis)
