@@ -4,7 +4,8 @@
 # with a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
 # Training windows are seen through a randomly turned sensor (up to 25°): lower error on people never seen, for
 # every one of them (leave one subject out, docs/results-hugadb.md). No validation part: the 10 % it held train
-# too and the last epoch is kept (the cosine schedule ends there), 1.44 % against 1.54 % on the same test windows.
+# too and the last epoch is kept (the cosine schedule ends there), 1.44 % against 1.54 % on the same test windows
+# (old labels); 1.34 % with the toe-first landing labels of the foot-event detector (stair descent 2.14 -> 1.63 %).
 seed: 0
 tasks:
   gait_phase:
