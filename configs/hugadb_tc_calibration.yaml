@@ -7,9 +7,8 @@
 # calibration walk. The paper's gait-phase-only pretraining, with the head trained on other people:
 # configs/hugadb_tc_calibration_gpr.yaml.
 # Run: exotask experiment data-efficiency --config configs/hugadb_tc_calibration.yaml --out results/hugadb-tc-calibration-joint-rotate25
-# Time on the 2-core CPU: 44 min measured from nothing for Model 1 and the joint head (three backbones of 9-12 min
-# alone on the machine, the first one slowed by test runs beside it; the heads about 1 min per two people);
-# Models 2 and 3 about 14 min more.
+# Time on the 2-core CPU: 48 min 37 s measured from nothing for every model, alone on the machine (three backbones
+# of about 11 min; Models 1, 2, 3 and the joint heads of two people about 5 min per fold).
 seed: 0
 tasks:
   gait_phase: {attach: block9}
