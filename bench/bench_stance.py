@@ -13,7 +13,6 @@ lands at foot-flat instead of contact shortens stance; two such modes in one ter
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections import defaultdict
@@ -23,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_gait_events import detector_settings  # noqa: E402
-from report import command, emit  # noqa: E402
+from report import command, emit, hugadb_arguments  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
@@ -48,15 +47,10 @@ def stances(recs, settings: ContactSettings) -> dict[tuple[str, str], list[float
 
 
 def main() -> None:
-    shared = Path(os.environ.get("EXOTASK_SHARED", Path(__file__).resolve().parents[2] / "shared"))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=shared / "data" / "hugadb", help="the HuGaDB folder")
     ap.add_argument("--against", action="append", default=None, metavar="NAME=VALUE",
                     help="detector settings (FootEventSettings) of the compared row; default toe_prominence=0")
-    ap.add_argument("--write", type=Path, default=None)
-    args = ap.parse_args()
-    if not args.data.is_dir():
-        raise SystemExit(f"HuGaDB not found at {args.data}; pass --data or set EXOTASK_SHARED")
+    args = hugadb_arguments(__doc__, ap)
     against = args.against or ["toe_prominence=0"]
     t0 = time.perf_counter()
     recs, _ = open_data(args.data, "hugadb", {"side": "left", "activities": ["walking", "various"]})

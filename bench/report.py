@@ -24,11 +24,11 @@ def emit(lines: list[str], write: Path | None) -> str:
     return report
 
 
-def hugadb_arguments(doc: str) -> argparse.Namespace:
-    """``--data`` (default: ``$EXOTASK_SHARED/data/hugadb``, else ``../shared/data/hugadb``) and ``--write``; a
-    missing folder ends the script with a one-line message."""
+def hugadb_arguments(doc: str, parser: argparse.ArgumentParser | None = None) -> argparse.Namespace:
+    """``--data`` (default: ``$EXOTASK_SHARED/data/hugadb``, else ``../shared/data/hugadb``) and ``--write``, added
+    to ``parser`` when a script has arguments of its own; a missing folder ends the script with a one-line message."""
     shared = Path(os.environ.get("EXOTASK_SHARED", Path(__file__).resolve().parents[2] / "shared"))
-    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap = parser or argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--data", type=Path, default=shared / "data" / "hugadb", help="the HuGaDB folder")
     ap.add_argument("--write", type=Path, default=None, help="also write the report to this file")
     args = ap.parse_args()

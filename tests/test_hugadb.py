@@ -266,13 +266,18 @@ def synthetic_foot(rate: float, seed: int = 0, first_peak: float = 6.0):
             knots_v += [0, trough, peak, peak, 0, 0]
         fo_true.append(fo), fs_true.append(fs)
         t += stride
-    n = int((t + 0.5) * rate)
-    time = np.arange(n) / rate
-    w = np.interp(time, knots_t, knots_v)
+    acc, gyro = mounted_foot(knots_t, knots_v, t + 0.5, rate, rng)
+    return acc, gyro, np.array(fo_true) * rate, np.array(fs_true) * rate
+
+
+def mounted_foot(knots_t: list[float], knots_v: list[float], seconds: float, rate: float, rng):
+    """acc and gyro of a foot whose sagittal rate runs linearly through the knots, in a random mounting, with noise."""
+    n = int(seconds * rate)
+    w = np.interp(np.arange(n) / rate, knots_t, knots_v)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))  # random mounting
     gyro = np.stack([np.zeros(n), np.zeros(n), w], axis=1) @ q.T + rng.normal(0, 0.02, (n, 3))
     acc = np.tile(q @ np.array([0, 9.81, 0]), (n, 1)) + rng.normal(0, 0.05, (n, 3))
-    return acc, gyro, np.array(fo_true) * rate, np.array(fs_true) * rate
+    return acc, gyro
 
 
 @pytest.mark.parametrize("rate", [50.0, 100.0])
@@ -318,12 +323,7 @@ def landing_foot(rate: float, landing: str, seed: int = 0):
             knots_v += [0, -6, 6, 3.5, 5.5, 0, -3, 0]
             strikes.append(st - 0.06 + 0.06 * s.fs_fraction)
         t += stride
-    n = int((t + 0.5) * rate)
-    time = np.arange(n) / rate
-    w = np.interp(time, knots_t, knots_v)
-    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    gyro = np.stack([np.zeros(n), np.zeros(n), w], axis=1) @ q.T + rng.normal(0, 0.02, (n, 3))
-    acc = np.tile(q @ np.array([0, 9.81, 0]), (n, 1)) + rng.normal(0, 0.05, (n, 3))
+    acc, gyro = mounted_foot(knots_t, knots_v, t + 0.5, rate, rng)
     return acc, gyro, np.array(strikes) * rate
 
 
