@@ -1,6 +1,6 @@
 """Terrain for a new user (issue 10): the same-person ceiling beside per-user calibration, per person.
 
-    python bench/bench_terrain_ceilings.py [--config configs/hugadb_tc_calibration_gpr.yaml] [--write FILE]
+    python bench/bench_terrain_ceilings.py [--config configs/hugadb_tc_calibration_gpr.yaml] [--pretrain-dir DIR] [--write FILE]
 
 Model 1's structure (the fold's gait-phase backbone, pretrained without the fold's people, frozen; a terrain
 head at the config's attach block, trained with the config's head settings on stored features). Each person's
@@ -13,7 +13,8 @@ walk. (The other ceiling, a head trained on the other people without calibration
 ``population`` model.)
 
 Tests use the deployed window length (1.6 s) at every sample. Backbones come from the config's
-``experiment.pretrain_dir`` (run the calibration experiment or ``bench_terrain_calibration.py`` first).
+``experiment.pretrain_dir``, or ``--pretrain-dir`` (run the calibration experiment or ``bench_terrain_calibration.py``
+first).
 """
 
 from __future__ import annotations
@@ -77,6 +78,8 @@ def main() -> None:
     ap.add_argument("--config", type=Path, default=Path("configs/hugadb_tc_calibration_gpr.yaml"))
     ap.add_argument("--stride", type=int, default=2, help="a training window every this many samples")
     ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--pretrain-dir", type=Path, default=None, help="the fold backbones' folder (default: the"
+                    " config's experiment.pretrain_dir)")
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
     cfg = load_config(args.config)
@@ -90,7 +93,7 @@ def main() -> None:
     classes = list(resolved.task.class_names())
     with quiet_lightning():
         for fold in calibration_folds(people, exp.calibration_folds):
-            ckpt = Path(exp.pretrain_dir or "pretrain") / _fold_dir(fold) / "model.ckpt"
+            ckpt = (args.pretrain_dir or Path(exp.pretrain_dir or "pretrain")) / _fold_dir(fold) / "model.ckpt"
             if not ckpt.is_file():
                 raise SystemExit(f"{ckpt} is missing: run the calibration experiment first (it pretrains the backbones)")
             for person in fold:

@@ -154,6 +154,8 @@ class TransferSettings(_Strict):
 
     epochs: int = Field(default=10, ge=1, description="training epochs of the new head (the paper's TC: 10)")
     lr: float | None = Field(default=None, gt=0, description="learning rate of the new head; null = train.lr")
+    weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the new head; null ="
+                                       " train.weight_decay")
     schedule: Literal["constant", "cosine"] | None = Field(default=None, description="its schedule; null = train.schedule")
     freeze: str = Field(default="all", description="blocks kept fixed: all, none, N (blocks 1..N) or block1,block2,...")
     bn_fixed: bool = Field(default=True, description="keep BatchNorm statistics of frozen blocks fixed")
@@ -170,6 +172,15 @@ class TransferSettings(_Strict):
     train_windows: Literal["all", "one_class"] = Field(
         default="all", description="all: every window ending in a training interval trains (labelled by its end);"
         " one_class: only those lying wholly in one class (not the ones starting on the previous terrain)")
+    augment: AugmentSettings = Field(
+        default_factory=AugmentSettings, description="the head's training windows seen through a randomly turned,"
+        " re-gained sensor, drawn anew in every epoch (rotate_deg, gain; default off; as train.augment for a fit);"
+        " the test and held-back windows are never augmented")
+    transitions: int = Field(
+        default=0, ge=0, description="class changes made from the training cycles (exotask.data.transitions): for"
+        " every training cycle of a class and every other class, this many cycles of that class put before it, so"
+        " that windows starting in one class and ending in another train too (a fifth of a walk's windows span a"
+        " terrain change); 0: off")
     held_back_cycles: int = Field(
         default=0, ge=0, description="of the train_cycles (or train_seconds pieces) per class, this many are held back"
         " to choose how long the head trains: it trains on the rest for up to `epochs`, the epoch of lowest loss on"
@@ -187,13 +198,15 @@ class TransferSettings(_Strict):
 
 
 def head_optim(train: TrainSettings, transfer: TransferSettings) -> dict:
-    """The optimiser settings of a transferred head: ``train``'s, with ``transfer.lr`` / ``transfer.schedule``
-    where set (so a config can pretrain and calibrate with different learning rates)."""
+    """The optimiser settings of a transferred head: ``train``'s, with ``transfer.lr`` / ``transfer.schedule`` /
+    ``transfer.weight_decay`` where set (so a config can pretrain and calibrate with different learning rates)."""
     optim = train.optim()
     if transfer.lr is not None:
         optim["lr"] = transfer.lr
     if transfer.schedule is not None:
         optim["schedule"] = transfer.schedule
+    if transfer.weight_decay is not None:
+        optim["weight_decay"] = transfer.weight_decay
     return optim
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from exotask.config import parse_config
+from exotask.config import load_config, parse_config
 from exotask.errors import ConfigError
 from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows
 from exotask.data.pipeline import PipelineSettings, build_inputs, build_windows, resample_windows, smooth
@@ -138,6 +138,35 @@ def test_calibration_never_tests_a_training_cycle_or_a_window_overlapping_one(wi
         starts = windows.ends[split.test] - windows.spans.max() + 1
         for s, e in zip(cand.start[k], cand.end[k]):  # no test window shares a sample with a training cycle
             assert not np.any((windows.ends[split.test] >= s) & (starts < e))
+
+
+def test_changes_made_from_training_cycles_start_in_another_class_and_use_only_what_training_reads(windows):
+    from exotask.data.transitions import training_intervals, with_transitions
+
+    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings()))
+    intervals = training_intervals(windows, "terrain", split.train)
+    assert np.isin(windows.ends[split.train], np.concatenate([np.arange(s, e) for s, e in
+                                                              zip(intervals.start, intervals.end)])).all()
+    combined, idx = with_transitions(windows, "terrain", split.train, 2, seed=0)
+    n = len(windows.recordings)
+    assert np.array_equal(combined.ends[: windows.ends.size], windows.ends)  # the person's windows keep their indices
+    assert np.array_equal(idx[: split.train.size * windows.n_copies], windows.windows_of(split.train))
+    made = np.unique(idx[split.train.size * windows.n_copies:] // combined.n_copies)
+    assert (combined.end_recording[made] >= n).all()
+    assert len(combined.recordings) - n == 2 * len(intervals)  # two changes into each training interval
+    assert not one_class_windows(combined, "terrain", made).any()  # every window made starts in another class
+    # the last window span of an A interval, then the start of a B interval: every sample is one training reads
+    read = np.zeros(windows.signal.shape[0], dtype=bool)
+    span = windows.spans.max()
+    for e in windows.ends[split.train]:
+        read[e - span + 1 : e + 1] = True
+    pool = windows.signal[read]
+    for rec in combined.recordings[n:]:
+        assert all((np.abs(pool - row).sum(axis=1) == 0).any() for row in rec.imu[:: 7])
+        label = rec.labels["terrain"]
+        assert (label[:span] == "").all() and (label[span:] != "").all() and len(set(label[span:])) == 1
+    again, idx2 = with_transitions(windows, "terrain", split.train, 2, seed=0)
+    assert np.array_equal(idx, idx2) and np.array_equal(again.signal, combined.signal)  # seeded
 
 
 def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(windows):
@@ -294,6 +323,48 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
             assert "held_back_loss" not in run
         else:
             assert len(run["held_back_loss"]) == 3 and run["epochs"] == int(np.argmin(run["held_back_loss"])) + 1
+
+
+    # the head's training windows through a turned sensor: the same windows train, the head is another;
+    # with changes made from the training cycles: more windows train, the same ones test
+    model1 = cfg.experiment.model_copy(update={"models": ["pretrained"]})
+    for name, change in (("turned", {"augment": {"rotate_deg": 40}}), ("changes", {"transitions": 1})):
+        variant = cfg.model_copy(update={"experiment": model1, "transfer": type(cfg.transfer).model_validate(
+            {**cfg.transfer.model_dump(), **change})})
+        for run in data_efficiency(variant, tmp_path / name, say=quiet)["runs"]:
+            plain = by[(run["subject"], "pretrained")]
+            assert run["test_windows"] == plain["test_windows"] and run["cross_entropy"] != plain["cross_entropy"]
+            assert (run["train_windows"] > plain["train_windows"]) == (name == "changes")
+
+
+def test_the_heads_weight_decay_is_the_transfers_where_set():
+    from exotask.config import head_optim
+
+    cfg = config(train={"weight_decay": 1e-4}, transfer={"weight_decay": 0.05, "lr": 3e-3})
+    assert head_optim(cfg.train, cfg.transfer) == {"optimizer": "adam", "lr": 3e-3, "weight_decay": 0.05,
+                                                   "schedule": "constant"}
+    assert head_optim(cfg.train, config().transfer)["weight_decay"] == 1e-4  # null: train.weight_decay
+    with pytest.raises(ConfigError, match="weight_decay"):
+        config(transfer={"weight_decay": -1})
+
+
+def test_transfer_augments_only_the_heads_training_windows_and_makes_class_changes(gpr, tmp_path):
+    base = {"tasks": {"terrain": {"attach": "block4"}}}
+    plain = transfer(gpr, "terrain", config(**base), None, tmp_path / "plain", say=quiet)
+    turned = transfer(gpr, "terrain", config(**base, transfer={"augment": {"rotate_deg": 40}}), None,
+                      tmp_path / "turned", say=quiet)
+    assert turned.metrics["windows"] == plain.metrics["windows"]
+    a, b, before = (load_model(p).module.state_dict() for p in (plain.out / "model.ckpt", turned.out / "model.ckpt", gpr))
+    assert not all(torch.equal(a[k], b[k]) for k in a if k.startswith("heads.terrain."))  # another head
+    for k in before:  # the frozen backbone and the old head are untouched
+        torch.testing.assert_close(b[k], before[k], msg=k)
+    assert load_config(turned.out / "config.yaml").transfer.augment.rotate_deg == 40
+    msgs = []
+    changes = transfer(gpr, "terrain", config(**base, transfer={"transitions": 1}), None, tmp_path / "changes",
+                       say=msgs.append)
+    assert changes.metrics["windows"]["test"] == plain.metrics["windows"]["test"]
+    assert changes.metrics["windows"]["train"] > plain.metrics["windows"]["train"]
+    assert any(m.startswith("Class changes made from the training cycles: ") for m in msgs)
 
 
 def test_a_person_without_every_class_cannot_be_calibrated(tmp_path):

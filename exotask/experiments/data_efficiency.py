@@ -30,6 +30,7 @@ from ..config import ExotaskConfig, TaskSettings, head_optim
 from ..contracts.registry import discover_tasks
 from ..data.specs import FewShotSplit
 from ..data.fewshot import balanced_ends, one_class_windows
+from ..data.transitions import with_transitions
 from ..data.windowset import WindowSet
 from ..errors import ConfigError, DataError
 from ..fileio import atomic_path, atomic_write_text
@@ -270,6 +271,10 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
                            min(ts.held_back_cycles, k - 1))
     split, _ = spec.make(windows, task_name)
     train_idx, test_idx = windows.windows_of(np.union1d(split.train, split.val)), scored_windows(windows, split.test, exp.test_lengths)
+    trained_on = windows  # with transitions: the person's windows and, after them, the changes made from the cycles
+    if ts.transitions:
+        trained_on, train_idx = with_transitions(windows, task_name, np.union1d(split.train, split.val),
+                                                 ts.transitions, seed)
     rng = np.random.default_rng(seed)
     curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
     spans = np.where(one_class_windows(windows, task_name, test_idx // windows.n_copies), "one terrain", "terrain change")
@@ -288,15 +293,15 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
             return _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
                           population if model in POPULATION else None)
 
-        def train(module, callbacks, idx, epochs, curve, scored):
-            if (model in ("mlp", "population_calibrated", "joint_head_calibrated")
-                    or (model == "pretrained" and ts.bn_fixed)) and frozen_for(module, task_name):
+        def train(module, callbacks, idx, epochs, curve, scored, windows=windows):
+            if (not ts.augment.active and (model in ("mlp", "population_calibrated", "joint_head_calibrated")
+                                           or (model == "pretrained" and ts.bn_fixed)) and frozen_for(module, task_name)):
                 # what the head reads cannot change while it trains: computed once per window, not once per epoch
                 train_head_on_features(module, task_name, windows, idx, epochs, config.train.batch_size, seed,
                                        [curve], scored, config.train.accelerator)
             else:
                 train_only(module, windows, idx, epochs, config.train.batch_size, seed, [*callbacks, curve],
-                           scored, config.train.accelerator)
+                           scored, config.train.accelerator, augment=ts.augment)
 
         module, callbacks = built()
         curve, epochs, held_losses = EpochCurve(task_name), ts.epochs, None
@@ -306,7 +311,7 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
                     module, callbacks, windows.windows_of(split.train), ts.epochs, c, windows.windows_of(split.val)),
                     task_name)
                 module, callbacks = built()
-            train(module, callbacks, train_idx, epochs, curve, curve_idx)
+            train(module, callbacks, train_idx, epochs, curve, curve_idx, trained_on)
         scores = score_windows(module, task_name, windows, test_idx, {"span": spans})
         run = {
             "seed": seed, "cycles": k, "model": model, **({"subject": person} if person is not None else {}),

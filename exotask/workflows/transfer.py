@@ -19,8 +19,10 @@ from torch import nn
 
 from ..config import DataSettings, ExotaskConfig, TaskSettings, head_optim
 from ..contracts.registry import discover_tasks
+from ..data.augment import AugmentSettings
 from ..data.loaders import IndexDataModule
 from ..data.specs import FewShotSplit
+from ..data.transitions import with_transitions
 from ..data.windowset import WindowSet
 from ..errors import CheckpointError, ConfigError
 from ..model.backbone import Backbone
@@ -109,25 +111,29 @@ def held_back_epochs(train: Callable[[Callback], None], task: str) -> tuple[int,
 def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
                callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
                progress: bool = False, say: Say = lambda m: None, hardware: Mapping[str, Any] | None = None,
-               data: IndexDataModule | None = None, loggers: Sequence[str] = (), run_name: str = "") -> L.Trainer:
+               data: IndexDataModule | None = None, loggers: Sequence[str] = (), run_name: str = "",
+               augment: AugmentSettings | None = None) -> L.Trainer:
     """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation
     (``hardware``: Lightning's devices and strategy, :meth:`exotask.config.TrainSettings.hardware`; ``data``: the
     loaders to use instead, e.g. with a test part; ``loggers``: trackers beside the CSV log in ``root``, the run
-    named ``run_name`` there)."""
+    named ``run_name`` there; ``augment``: the training windows' sensor-frame augmentation, when ``data`` is not
+    given)."""
     L.seed_everything(seed, workers=True, verbose=False)
     trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks),
                               hardware=hardware, loggers=loggers, run_name=run_name)
     fit_or_interrupt(trainer, module, datamodule=data or IndexDataModule(windows, train_idx, curve_idx, None,
-                                                                         batch_size, seed))
+                                                                         batch_size, seed, augment=augment))
     return trainer
 
 
 def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
                    seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
                    curve_idx=None, accelerator: str = "cpu", hardware: Mapping[str, Any] | None = None,
-                   loggers: Sequence[str] = (), run_name: str = "") -> tuple[dict[str, float], dict[str, list]]:
-    """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices."""
-    data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed)
+                   loggers: Sequence[str] = (), run_name: str = "",
+                   augment: AugmentSettings | None = None) -> tuple[dict[str, float], dict[str, list]]:
+    """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices
+    (``augment``: the training windows' sensor-frame augmentation; tests never see it)."""
+    data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed, augment=augment)
     trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
                          root, progress, say, hardware, data, loggers, run_name)
     return test_phase(trainer, module, data, spawned=(hardware or {}).get("strategy") == "ddp_spawn")
@@ -206,7 +212,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         with quiet_lightning():
             epochs, held_losses = held_back_epochs(lambda curve: train_only(
                 probe, windows, windows.windows_of(split.train), ts.epochs, user.train.batch_size, user.seed,
-                [KeepFrozenInEval(probe_eval), curve], windows.windows_of(split.val), user.train.accelerator), task_name)
+                [KeepFrozenInEval(probe_eval), curve], windows.windows_of(split.val), user.train.accelerator,
+                augment=ts.augment), task_name)
         say(f"Held-back cycles: lowest loss after epoch {epochs} of {ts.epochs} ({min(held_losses):.4f});"
             f" the head trains on all {split.train.size + split.val.size} training window ends for {epochs} epochs")
     meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
@@ -226,10 +233,16 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     with quiet_lightning(), run.writing() as tmp:
         train_idx = windows.windows_of(np.union1d(split.train, split.val))  # the held-back cycles train too
         test_idx = windows.windows_of(split.test)
-        test, matrices = train_and_test(module, windows, train_idx, test_idx, epochs, user.train.batch_size,
+        trained_on = windows  # with transitions: these windows, then the class changes made from the cycles
+        if ts.transitions:
+            trained_on, train_idx = with_transitions(windows, task_name, np.union1d(split.train, split.val),
+                                                     ts.transitions, user.seed)
+            say(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
+                f" ({train_idx.size} training windows in all)")
+        test, matrices = train_and_test(module, trained_on, train_idx, test_idx, epochs, user.train.batch_size,
                                         user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
                                         accelerator=user.train.accelerator, hardware=user.train.hardware(),
-                                        loggers=user.train.loggers, run_name=Path(out).name)
+                                        loggers=user.train.loggers, run_name=Path(out).name, augment=ts.augment)
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
             return RunResult(out, {"test": test}, time.perf_counter() - start)
         metrics = {
