@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -18,6 +19,28 @@ TINY_SYNTH = dict(subjects=3, terrains=["level_walking", "stair_ascent"], cadenc
 @pytest.fixture
 def tiny_recordings():
     return generate(SynthSettings(**TINY_SYNTH))
+
+
+@pytest.fixture
+def console(capsys, monkeypatch):
+    """The console entry point (``exotask.cli.main``, what the ``exotask`` script runs) in this process: the
+    arguments in, the exit status, stdout and stderr out as a ``subprocess.CompletedProcess``, without the seconds
+    a fresh interpreter spends importing torch and Lightning. Each test that checks error lines this way keeps one
+    real subprocess too."""
+
+    def run(*args) -> subprocess.CompletedProcess:
+        from exotask.cli import main
+
+        monkeypatch.setattr(sys, "argv", ["exotask", *map(str, args)])
+        code = 0
+        try:
+            main()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        out = capsys.readouterr()
+        return subprocess.CompletedProcess(["exotask", *map(str, args)], code, out.out, out.err)
+
+    return run
 
 
 #: the modules of the fixture plugins under tests/fixtures/plugins (forgotten when their folder leaves the path)

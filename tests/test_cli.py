@@ -112,19 +112,19 @@ def assert_one_line_error(proc, *needles):
         assert n in err, err
 
 
-def test_bad_config_missing_data_and_malformed_csv_fail_cleanly(tmp_path):
+def test_bad_config_missing_data_and_malformed_csv_fail_cleanly(tmp_path, console):
     bad = tmp_path / "bad.yaml"
     bad.write_text("train:\n  epochs: 0\n")
     assert_one_line_error(cli("fit", "--tasks", "gait_phase", "--config", bad, "--out", tmp_path / "r1"),
-                          "train.epochs", "greater than or equal to 1")
-    assert_one_line_error(cli("fit", "--tasks", "gait_phase", "--data", tmp_path / "nope", "--out", tmp_path / "r2"),
+                          "train.epochs", "greater than or equal to 1")  # the real console script, once
+    assert_one_line_error(console("fit", "--tasks", "gait_phase", "--data", tmp_path / "nope", "--out", tmp_path / "r2"),
                           "does not exist")
     (tmp_path / "csv").mkdir()
     (tmp_path / "csv" / "a.csv").write_text("time,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z\n0,1,2,3,4,5,x\n")
-    assert_one_line_error(cli("fit", "--tasks", "gait_phase", "--data", tmp_path / "csv", "--out", tmp_path / "r3"),
+    assert_one_line_error(console("fit", "--tasks", "gait_phase", "--data", tmp_path / "csv", "--out", tmp_path / "r3"),
                           "a.csv line 2, column 'gyro_z'")
-    assert_one_line_error(cli("fit", "--tasks", "gait_fase", "--out", tmp_path / "r4"), "did you mean gait_phase")
-    assert_one_line_error(cli("evaluate", "--ckpt", bad), "not a readable checkpoint", "not a file written by torch.save")
+    assert_one_line_error(console("fit", "--tasks", "gait_fase", "--out", tmp_path / "r4"), "did you mean gait_phase")
+    assert_one_line_error(console("evaluate", "--ckpt", bad), "not a readable checkpoint", "not a file written by torch.save")
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(("r", ".r"))]
     assert leftovers == []
 

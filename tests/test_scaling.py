@@ -120,14 +120,13 @@ def test_transfer_under_ddp_spawn_trains_and_tests_every_window(tmp_path):
     assert abs(res.metrics["test"]["terrain/accuracy"] - alone.metrics["test"]["terrain/accuracy"]) <= 0.25
 
 
-def test_device_settings_are_validated_in_one_line(tmp_path):
+def test_device_settings_are_validated_in_one_line(tmp_path, console):
     path = tiny_config(tmp_path)
     proc = cli("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "x", "--strategy", "fsdp",
                cwd=tmp_path)
     assert proc.returncode == 2 and "train.strategy" in proc.stderr and "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
-    proc = cli("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "x", "--devices", "0",
-               cwd=tmp_path)
+    proc = console("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "x", "--devices", "0")
     assert proc.returncode == 2 and "devices must be at least 1" in proc.stderr
     assert not (tmp_path / "x").exists() and leftovers(tmp_path) == []
 
@@ -197,10 +196,10 @@ def test_ctrl_c_before_the_first_epoch_ends_leaves_nothing(tmp_path, monkeypatch
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.yaml"]
 
 
-def test_resume_without_an_interrupted_fit_is_one_line(tmp_path):
+def test_resume_without_an_interrupted_fit_is_one_line(tmp_path, console):
     proc = cli("fit", "--resume", tmp_path / "nothing", cwd=tmp_path)
     assert proc.returncode == 2 and "no interrupted fit there" in proc.stderr and "Traceback" not in proc.stderr
-    proc = cli("fit", "--resume", tmp_path / "nothing", "--epochs", "3", cwd=tmp_path)
+    proc = console("fit", "--resume", tmp_path / "nothing", "--epochs", "3")
     assert proc.returncode == 2 and "drop --epochs" in proc.stderr
 
 

@@ -157,7 +157,7 @@ def test_an_existing_out_is_reported_before_any_data_is_read(tmp_path):
     assert (out / "x").read_text() == "mine"
 
 
-def test_unreadable_checkpoints_are_named_without_torchs_text(tmp_path):
+def test_unreadable_checkpoints_are_named_without_torchs_text(tmp_path, console):
     readme = Path(__file__).resolve().parents[1] / "README.md"
     err = one_line_error(cli("evaluate", "--ckpt", readme), "not a readable checkpoint", "not a file written by torch.save")
     assert "weights_only=False" not in err and "WeightsUnpickler" not in err
@@ -168,11 +168,11 @@ def test_unreadable_checkpoints_are_named_without_torchs_text(tmp_path):
 
     evil = tmp_path / "evil.ckpt"
     torch.save({"exotask": {}, "x": Payload()}, evil)
-    err = one_line_error(cli("evaluate", "--ckpt", evil), "could run code")
+    err = one_line_error(console("evaluate", "--ckpt", evil), "could run code")
     assert "weights_only=False" not in err and not (tmp_path / "pwned").exists()
     bare = tmp_path / "bare.ckpt"
     bare.write_bytes(pickle.dumps({"a": 1}))
-    one_line_error(cli("evaluate", "--ckpt", bare), "bare pickle")
+    one_line_error(console("evaluate", "--ckpt", bare), "bare pickle")
     cut = tmp_path / "cut.ckpt"
     cut.write_bytes(LEGACY.read_bytes()[:5000])
     with pytest.raises(CheckpointError, match="truncated or damaged"):
@@ -196,11 +196,11 @@ def test_written_files_follow_the_umask(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "run"]
 
 
-def test_usage_errors_are_one_line(tmp_path):
-    one_line_error(cli("fit", "--tasks", "gait_phase", "--epochs", "0"), "--epochs")
-    one_line_error(cli("transfer", "--from", "x.ckpt", "--task", "terrain", "--train-cycles", "0"), "--train-cycles")
-    one_line_error(cli("fit"), "give --tasks")
-    one_line_error(cli("fit", "--tasks", "gait_phase", "--option", "novalue"), "expected KEY=VALUE")
+def test_usage_errors_are_one_line(tmp_path, console):
+    one_line_error(cli("fit", "--tasks", "gait_phase", "--epochs", "0"), "--epochs")  # the real console script, once
+    one_line_error(console("transfer", "--from", "x.ckpt", "--task", "terrain", "--train-cycles", "0"), "--train-cycles")
+    one_line_error(console("fit"), "give --tasks")
+    one_line_error(console("fit", "--tasks", "gait_phase", "--option", "novalue"), "expected KEY=VALUE")
 
 
 def test_reader_options_from_the_command_line():
