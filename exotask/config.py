@@ -177,10 +177,10 @@ class TransferSettings(_Strict):
         " re-gained sensor, drawn anew in every epoch (rotate_deg, gain; default off; as train.augment for a fit);"
         " the test and held-back windows are never augmented")
     transitions: int = Field(
-        default=0, ge=0, description="class changes made from the training cycles (exotask.data.transitions): for"
-        " every training cycle of a class and every other class, this many cycles of that class put before it, so"
-        " that windows starting in one class and ending in another train too (a fifth of a walk's windows span a"
-        " terrain change); 0: off")
+        default=0, ge=0, description="class changes made from the training cycles (exotask.data.transitions): behind"
+        " every training cycle, this many times, the last window span of a training cycle of another class (drawn at"
+        " random), so that windows starting in one class and ending in another train too (a fifth of a walk's"
+        " windows span a terrain change); 0: off")
     held_back_cycles: int = Field(
         default=0, ge=0, description="of the train_cycles (or train_seconds pieces) per class, this many are held back"
         " to choose how long the head trains: it trains on the rest for up to `epochs`, the epoch of lowest loss on"

@@ -293,14 +293,14 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
             return _build(model, config, ckpt, task_name, copy.deepcopy(task), attach, backbone,
                           population if model in POPULATION else None)
 
-        def train(module, callbacks, idx, epochs, curve, scored, windows=windows):
+        def train(module, callbacks, idx, epochs, curve, scored, on=windows):
             if (not ts.augment.active and (model in ("mlp", "population_calibrated", "joint_head_calibrated")
                                            or (model == "pretrained" and ts.bn_fixed)) and frozen_for(module, task_name)):
                 # what the head reads cannot change while it trains: computed once per window, not once per epoch
-                train_head_on_features(module, task_name, windows, idx, epochs, config.train.batch_size, seed,
+                train_head_on_features(module, task_name, on, idx, epochs, config.train.batch_size, seed,
                                        [curve], scored, config.train.accelerator)
             else:
-                train_only(module, windows, idx, epochs, config.train.batch_size, seed, [*callbacks, curve],
+                train_only(module, on, idx, epochs, config.train.batch_size, seed, [*callbacks, curve],
                            scored, config.train.accelerator, augment=ts.augment)
 
         module, callbacks = built()
