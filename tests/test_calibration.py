@@ -324,7 +324,6 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
         else:
             assert len(run["held_back_loss"]) == 3 and run["epochs"] == int(np.argmin(run["held_back_loss"])) + 1
 
-
     # the head's training windows through a turned sensor: the same windows train, the head is another;
     # with changes made from the training cycles: more windows train, the same ones test
     model1 = cfg.experiment.model_copy(update={"models": ["pretrained"]})

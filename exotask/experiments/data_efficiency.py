@@ -270,11 +270,11 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
     spec = FewShotSplit.of(k, None, ts.piece_seconds, seed, ts.keep_overlap, ts.contact, ts.train_windows,
                            min(ts.held_back_cycles, k - 1))
     split, _ = spec.make(windows, task_name)
-    train_idx, test_idx = windows.windows_of(np.union1d(split.train, split.val)), scored_windows(windows, split.test, exp.test_lengths)
+    train_ends = np.union1d(split.train, split.val)
+    train_idx, test_idx = windows.windows_of(train_ends), scored_windows(windows, split.test, exp.test_lengths)
     trained_on = windows  # with transitions: the person's windows and, after them, the changes made from the cycles
     if ts.transitions:
-        trained_on, train_idx = with_transitions(windows, task_name, np.union1d(split.train, split.val),
-                                                 ts.transitions, seed)
+        trained_on, train_idx = with_transitions(windows, task_name, train_ends, ts.transitions, seed)
     rng = np.random.default_rng(seed)
     curve_idx = np.sort(rng.choice(test_idx, size=min(exp.curve_windows, test_idx.size), replace=False))
     spans = np.where(one_class_windows(windows, task_name, test_idx // windows.n_copies), "one terrain", "terrain change")

@@ -231,12 +231,12 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     saved = user.model_copy(update={"tasks": served})
 
     with quiet_lightning(), run.writing() as tmp:
-        train_idx = windows.windows_of(np.union1d(split.train, split.val))  # the held-back cycles train too
+        train_ends = np.union1d(split.train, split.val)  # the held-back cycles train too
+        train_idx = windows.windows_of(train_ends)
         test_idx = windows.windows_of(split.test)
         trained_on = windows  # with transitions: these windows, then the class changes made from the cycles
         if ts.transitions:
-            trained_on, train_idx = with_transitions(windows, task_name, np.union1d(split.train, split.val),
-                                                     ts.transitions, user.seed)
+            trained_on, train_idx = with_transitions(windows, task_name, train_ends, ts.transitions, user.seed)
             say(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
                 f" ({train_idx.size} training windows in all)")
         test, matrices = train_and_test(module, trained_on, train_idx, test_idx, epochs, user.train.batch_size,
