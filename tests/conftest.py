@@ -1,8 +1,8 @@
-"""Shared fixtures: small deterministic data sets and helpers to expose fixture plugin distributions."""
+"""Fixtures every layer's tests share: small deterministic data, the command line in this process, fixture plugin
+distributions on the path, and small trained checkpoints made once per session."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -10,10 +10,7 @@ import pytest
 
 from exotask.recordings.synth import SynthSettings, generate
 
-FIXTURES = Path(__file__).parent / "fixtures"
-PLUGINS = FIXTURES / "plugins"
-
-TINY_SYNTH = dict(subjects=3, terrains=["level_walking", "stair_ascent"], cadences=[90, 120], seconds=8.0, seed=3)
+from .helpers import FIXTURE_MODULES, PLUGINS, TINY_SYNTH, quiet, small_config
 
 
 @pytest.fixture
@@ -22,29 +19,13 @@ def tiny_recordings():
 
 
 @pytest.fixture
-def console(capsys, monkeypatch):
-    """The console entry point (``exotask.cli.main``, what the ``exotask`` script runs) in this process: the
-    arguments in, the exit status, stdout and stderr out as a ``subprocess.CompletedProcess``, without the seconds
-    a fresh interpreter spends importing torch and Lightning. Each test that checks error lines this way keeps one
-    real subprocess too."""
-
-    def run(*args) -> subprocess.CompletedProcess:
-        from exotask.cli import main
-
-        monkeypatch.setattr(sys, "argv", ["exotask", *map(str, args)])
-        code = 0
-        try:
-            main()
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        out = capsys.readouterr()
-        return subprocess.CompletedProcess(["exotask", *map(str, args)], code, out.out, out.err)
+def cli(monkeypatch):
+    """``cli(*args, cwd=None, env=None)``: ``exotask ARGS`` through the console entry point, in this process
+    (:func:`exotask.testing.run`): exit status, stdout and stderr as a ``subprocess.CompletedProcess``. The e2e
+    tests run the installed script itself where the process is what they test."""
+    from exotask.testing import run
 
     return run
-
-
-#: the modules of the fixture plugins under tests/fixtures/plugins (forgotten when their folder leaves the path)
-FIXTURE_MODULES = ("exotask_demo", "exotask_dupe", "exotask_broken", "exotask_gls", "exotask_raising")
 
 
 @pytest.fixture
@@ -60,19 +41,54 @@ def plugin_path(monkeypatch):
     return add
 
 
-def tiny_config(tmp_path: Path, **overrides) -> Path:
-    """A YAML config for quick end-to-end runs on a tiny synthetic set."""
-    import yaml
+@pytest.fixture(scope="session")
+def gpr(tmp_path_factory) -> Path:
+    """A gait-phase model of the small three-terrain set (one epoch): the checkpoint every test that needs a
+    trained backbone starts from. Tests that change a checkpoint change a copy."""
+    from exotask.workflows.fit import fit
 
-    cfg = {
-        "seed": 1,
-        "data": {"synth": TINY_SYNTH},
-        "pipeline": {"stride": 4},
-        "split": {"kind": "random"},
-        "train": {"epochs": 2, "batch_size": 64, "lr": 1e-3},
-    }
-    for key, value in overrides.items():
-        cfg[key] = value
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    return path
+    out = tmp_path_factory.mktemp("gpr") / "run"
+    fit(small_config(), ["gait_phase"], out, say=quiet)
+    return out / "model.ckpt"
+
+
+@pytest.fixture(scope="session")
+def two_task_ckpt(gpr, tmp_path_factory) -> Path:
+    """:func:`gpr` with a terrain head transferred onto it (3 cycles per terrain, 2 epochs): one checkpoint,
+    two tasks."""
+    from exotask.workflows.transfer import transfer
+
+    out = tmp_path_factory.mktemp("two-tasks") / "run"
+    transfer(gpr, "terrain", small_config(transfer={"epochs": 2}), None, out, say=quiet)
+    return out / "model.ckpt"
+
+
+@pytest.fixture
+def private_cache(tmp_path, monkeypatch):
+    """The parse cache of recordings in this test's own folder (never the user's ``~/.cache/exotask``)."""
+    monkeypatch.setenv("EXOTASK_CACHE_DIR", str(tmp_path / "cache"))
+
+
+@pytest.fixture(scope="session")
+def exported(two_task_ckpt, tmp_path_factory):
+    """:func:`two_task_ckpt` exported to ONNX: (checkpoint, ONNX file, its metadata). Needs the deploy extra."""
+    pytest.importorskip("onnxruntime", reason="install exotask[deploy] for the deployment tests")
+    from exotask.deploy.export import export_model
+
+    onnx_path = tmp_path_factory.mktemp("export") / "model.onnx"
+    meta = export_model(two_task_ckpt, onnx_path, say=quiet)
+    return two_task_ckpt, onnx_path, meta
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    """The recordings of :data:`tests.helpers.SYNTH3`: two people on three terrains."""
+    from .helpers import SYNTH3
+
+    return generate(SynthSettings(**SYNTH3))
+
+
+@pytest.fixture(scope="module")
+def synthetic_set():
+    """The built-in synthetic set with its default settings (what `exotask fit` reads without --data)."""
+    return generate(SynthSettings())

@@ -31,6 +31,7 @@ ALLOWED = {
     "stream": {"errors", "deploy"},  # deploy only when handed a checkpoint; an .onnx file needs numpy + onnxruntime
     "api": {"recordings", "gait", "contracts", "model", "errors"},
     "cli": None,  # the entry point may import anything
+    "testing": {"cli"},  # runs the entry point in-process for tests (exotask's and plugins')
 }
 
 

@@ -1,5 +1,8 @@
 """The activity plugin, through exotask's public API and CLI only: labels at known samples, merging, options,
-discovery, and a joint fit, evaluate and transfer end to end on synthetic recordings with activity labels."""
+discovery, and a joint fit, evaluate and transfer end to end on synthetic recordings with activity labels.
+
+The command line runs in this process (:func:`exotask.testing.run`); the listing of ``exotask tasks`` runs the
+installed console script once, to show that the entry point is found by a fresh interpreter."""
 
 from __future__ import annotations
 
@@ -14,7 +17,8 @@ import pytest
 import torch
 import yaml
 
-from exotask.api import ConfigError, Recording, contract_violations
+from exotask.api import Recording, contract_violations
+from exotask.testing import run
 
 from exotask_har import HUGADB_ACTIVITIES, ActivityTask
 
@@ -81,11 +85,12 @@ EXOTASK = str(Path(sys.executable).with_name("exotask"))
 
 
 def _exotask(*args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([EXOTASK, *args], cwd=cwd, capture_output=True, text=True, env=env)
+    """``exotask ARGS`` in this process, in ``cwd``, with the variables ``env`` set."""
+    return run(*args, cwd=cwd, env=env)
 
 
 def test_exotask_tasks_lists_it_beside_the_built_in_tasks(tmp_path):
-    done = _exotask("tasks", "--json", cwd=tmp_path)
+    done = subprocess.run([EXOTASK, "tasks", "--json"], cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     rows = {r["name"]: r for r in json.loads(done.stdout)}
     assert rows["activity"]["distribution"] == "exotask-har" and rows["activity"]["status"] == "ok"
@@ -160,9 +165,7 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
     assert "activity" in header and "gait_phase" in header
 
     # without the plugin, the checkpoint names the distribution to install, in one line, without a traceback
-    import os
-
-    env = {**os.environ, "EXOTASK_DISABLE_TASKS": "activity"}
+    env = {"EXOTASK_DISABLE_TASKS": "activity"}
     for command in (["evaluate", "--ckpt", "har/model.ckpt"],
                     ["predict", "--ckpt", "har/model.ckpt", "--data", "data", "--out", "predicted"]):
         done = _exotask(*command, cwd=root, env=env)
@@ -179,10 +182,7 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
 def test_a_broken_copy_is_reported_and_the_built_in_tasks_keep_working(monkeypatch, target, reason):
     from importlib.metadata import EntryPoint, entry_points
 
-    from typer.testing import CliRunner
-
     import exotask.contracts.registry as registry
-    from exotask.cli import app
 
     def broken_copy(group):
         found = [e for e in entry_points(group=group) if not (group == "exotask.tasks" and e.name == "activity")]
@@ -195,6 +195,6 @@ def test_a_broken_copy_is_reported_and_the_built_in_tasks_keep_working(monkeypat
     assert {"gait_phase", "terrain"} <= set(tasks.names()) and "activity" not in tasks.names()
     (entry,) = [e for e in tasks.broken if e.name == "activity"]
     assert reason in entry.error
-    listing = CliRunner().invoke(app, ["tasks"])
-    assert listing.exit_code == 0
-    assert "broken" in listing.output and "gait_phase" in listing.output
+    listing = run("tasks")
+    assert listing.returncode == 0
+    assert "broken" in listing.stdout and "gait_phase" in listing.stdout

@@ -1,0 +1,86 @@
+"""What only real processes show: data-parallel training on two CPU processes (ddp and ddp_spawn), and a fit killed like
+a power cut that resumes to the uninterrupted result."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from exotask.config import load_config
+from exotask.workflows.fit import fit
+from tests.helpers import console_script, leftovers, one_torch_thread, quiet, run_config
+
+pytestmark = pytest.mark.e2e
+
+
+def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp_path):
+    path = run_config(tmp_path)
+    single = fit(load_config(path), ["gait_phase"], tmp_path / "one", say=quiet)
+    proc = console_script("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "two", "--devices",
+                          "2", "--strategy", "ddp", "--accelerator", "cpu", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.count("Run folder:") == 1  # one process reports
+    out = tmp_path / "two"
+    assert {"model.ckpt", "metrics.json", "config.yaml", "loss.png"} <= {p.name for p in out.iterdir()}
+    assert not (out / "last.ckpt").exists() and leftovers(tmp_path) == []
+    metrics = json.loads((out / "metrics.json").read_text())
+    # every test window scored once across the two processes (the unpadded shards), metrics synced
+    assert metrics["windows"] == single.metrics["windows"]
+    one, two = single.metrics["test"]["gait_phase/rmse"], metrics["test"]["gait_phase/rmse"]
+    # the stated tolerance (docs/scaling.md): within 1 point of phase RMSE (two processes take half the optimiser
+    # steps at twice the global batch; broken sharding or syncing gives tens of points)
+    assert abs(two - one) <= 1.0, (one, two)
+    saved = load_config(out / "config.yaml").train
+    assert (saved.devices, saved.strategy) == (2, "ddp")
+
+
+def test_transfer_under_ddp_spawn_trains_and_tests_every_window(tmp_path, gpr):
+    from exotask.workflows.transfer import transfer
+
+    cfg = load_config(run_config(tmp_path, transfer={"epochs": 3, "train_cycles": 3}))
+    alone = transfer(gpr, "terrain", cfg, None, tmp_path / "one", say=quiet)
+    spawned = cfg.model_copy(update={"train": cfg.train.model_copy(update={"devices": 2, "strategy": "ddp_spawn"})})
+    res = transfer(gpr, "terrain", spawned, None, tmp_path / "two", say=quiet)
+    assert res.metrics["windows"] == alone.metrics["windows"]
+    assert res.metrics["matrices"]["terrain/confusion"]  # scored in this process after the spawned fit
+    total = np.sum(res.metrics["matrices"]["terrain/confusion"])
+    assert total == np.sum(alone.metrics["matrices"]["terrain/confusion"]) == res.metrics["windows"]["test"]
+    assert abs(res.metrics["test"]["terrain/accuracy"] - alone.metrics["test"]["terrain/accuracy"]) <= 0.25
+
+
+def test_a_killed_fit_resumes_to_the_uninterrupted_result(tmp_path, cli):
+    path = run_config(tmp_path)
+    # the uninterrupted run and the resumed one in this process, on one thread as the killed process computes: the
+    # same float sums
+    with one_torch_thread():
+        assert cli("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "straight").returncode == 0
+    log = open(tmp_path / "killed.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "exotask.cli", "fit", "--config", str(path), "--tasks",
+                             "gait_phase", "--out", str(tmp_path / "run")], stdout=log, stderr=subprocess.STDOUT,
+                            cwd=tmp_path, env={**os.environ, "PYTHONPATH": "", "OMP_NUM_THREADS": "1"})
+    deadline = time.time() + 300
+    while "epoch 2/4" not in (tmp_path / "killed.log").read_text() and time.time() < deadline:
+        time.sleep(0.1)
+    proc.kill()  # like a power cut: no clean-up runs
+    proc.wait()
+    assert not (tmp_path / "run").exists() and (tmp_path / "run.partial" / "last.ckpt").is_file()
+    with one_torch_thread():
+        resumed = cli("fit", "--resume", tmp_path / "run", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "Resuming the interrupted fit after epoch" in resumed.stdout
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    straight = json.loads((tmp_path / "straight" / "metrics.json").read_text())
+    assert metrics["test"] == straight["test"]  # optimiser, schedule, RNG and data order all restored
+    a, b = (torch.load(tmp_path / n / "model.ckpt", weights_only=True)["state_dict"] for n in ("straight", "run"))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # one log, as if never interrupted; no resume state left behind
+    assert (tmp_path / "run" / "logs" / "metrics.csv").read_text() == \
+        (tmp_path / "straight" / "logs" / "metrics.csv").read_text()
+    assert not (tmp_path / "run" / "last.ckpt").exists() and leftovers(tmp_path) == []

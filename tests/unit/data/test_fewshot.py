@@ -1,0 +1,170 @@
+"""Few-shot splits: K gait cycles or S seconds per class, seeded; overlapping test windows excluded; windows in one
+class; held-back cycles; their records."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exotask.config import ExotaskConfig, parse_config
+from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows, piece_intervals
+from exotask.data.pipeline import PipelineSettings
+from exotask.data.specs import AllWindows, FewShotSplit, GroupSplit, RandomSplit, parse_split
+from exotask.data.windowset import WindowSet
+from exotask.errors import CheckpointError, ConfigError, DataError
+from exotask.gait.contact import ContactSettings
+from exotask.recordings.recording import Recording
+from exotask_plugins.terrain import TerrainTask
+from tests.helpers import small_config as config
+
+
+@pytest.fixture(scope="module")
+def windows(recordings):
+    return WindowSet(recordings, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
+
+
+def _record(k, seed, keep=False):
+    return FewShotSplit.of(k, None, 1.0, seed, keep, ContactSettings())
+
+
+def test_k_cycles_exactly_k_per_class_and_seeded(windows):
+    cand = cycle_intervals(windows, "terrain", ContactSettings())
+    split_a, _ = fewshot_split(windows, "terrain", _record(3, seed=1))
+    split_b, _ = fewshot_split(windows, "terrain", _record(3, seed=1))
+    split_c, _ = fewshot_split(windows, "terrain", _record(3, seed=2))
+    np.testing.assert_array_equal(split_a.train, split_b.train)
+    assert not np.array_equal(split_a.train, split_c.train)
+    # which cycles hold the training ends: exactly 3 per class
+    ends = windows.ends[split_a.train]
+    k = np.searchsorted(cand.start, ends, side="right") - 1
+    chosen = np.unique(k)
+    assert np.all(ends < cand.end[k])
+    np.testing.assert_array_equal(np.bincount(cand.cls[chosen], minlength=3), [3, 3, 3])
+    assert not set(split_a.train) & set(split_a.test)
+
+
+def test_overlapping_test_windows_are_excluded_unless_kept(windows):
+    strict, excluded = fewshot_split(windows, "terrain", _record(3, seed=4))
+    kept, excluded_kept = fewshot_split(windows, "terrain", _record(3, seed=4, keep=True))
+    assert excluded > 0 and excluded == excluded_kept
+    assert kept.test.size == strict.test.size + excluded
+    cand = cycle_intervals(windows, "terrain", ContactSettings())
+    train_ends = windows.ends[strict.train]
+    k = np.unique(np.searchsorted(cand.start, train_ends, side="right") - 1)
+    span = int(windows.spans.max())
+    for e in windows.ends[strict.test]:
+        assert not np.any((cand.start[k] <= e) & (cand.end[k] > e - span + 1))
+
+
+def test_seconds_per_class_without_contact(recordings):
+    no_contact = [Recording(rate=r.rate, imu=r.imu, subject=r.subject, recording_id=r.recording_id, labels=r.labels)
+                  for r in recordings]
+    ws = WindowSet(no_contact, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
+    with pytest.raises(DataError, match="use --train-seconds"):
+        cycle_intervals(ws, "terrain", ContactSettings())
+    rec = FewShotSplit.of(None, 3.0, 1.0, 0, False, ContactSettings())
+    split, _ = fewshot_split(ws, "terrain", rec)
+    pieces = piece_intervals(ws, "terrain", 1.0)
+    ends = ws.ends[split.train]
+    k = np.unique(np.searchsorted(pieces.start, ends, side="right") - 1)
+    np.testing.assert_array_equal(np.bincount(pieces.cls[k], minlength=3), [3, 3, 3])  # 3 s = three 1-s stretches
+
+
+def test_test_windows_straddling_a_terrain_change_are_told_apart(recordings):
+    import dataclasses
+
+    from exotask.data.fewshot import one_class_windows
+
+    rec = recordings[0]
+    half = rec.n_samples // 2
+    terrain = np.where(np.arange(rec.n_samples) < half, "level_walking", "stair_ascent")
+    terrain[half + 300 : half + 310] = ""  # a short unlabelled activity
+    rec = dataclasses.replace(rec, labels={"terrain": terrain})
+    ws = WindowSet([rec], {"terrain": TerrainTask()}, PipelineSettings(stride=1))
+    kind = np.where(one_class_windows(ws, "terrain", np.arange(ws.ends.size)), "one terrain", "terrain change")
+    span = int(ws.spans.max())
+    start = ws.ends - span + 1
+    crosses = (start < half) & (ws.ends >= half) | ((start < half + 310) & (ws.ends >= half + 300))
+    labelled = np.isin(ws.ends, np.flatnonzero(terrain != ""))
+    np.testing.assert_array_equal(kind[labelled] == "terrain change", crosses[labelled])
+
+
+@pytest.fixture(scope="module")
+def mixed(recordings):
+    """The recordings relabelled level (first half), ascent, descent (a quarter each): windows after each change
+    span two terrains."""
+    import dataclasses
+
+    out = []
+    for rec in recordings:
+        third = np.searchsorted([0.5, 0.75], np.arange(rec.n_samples) / rec.n_samples, side="right")
+        out.append(dataclasses.replace(rec, labels={"terrain": np.array(TerrainTask().class_names())[third]}))
+    return WindowSet(out, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
+
+
+def test_one_class_training_windows_never_start_on_another_terrain(mixed):
+    windows = mixed
+    spec = FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings(), "one_class")
+    pure, _ = fewshot_split(windows, "terrain", spec)
+    every, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings()))
+    assert one_class_windows(windows, "terrain", pure.train).all()
+    assert not one_class_windows(windows, "terrain", every.train).all()  # some cycles follow a change
+    assert set(pure.train) < set(every.train)
+    np.testing.assert_array_equal(pure.test, every.test)  # what tests does not change
+    assert spec.record()["train_windows"] == "one_class" and "train_windows" not in FewShotSplit.of(
+        3, None, 1.0, 0, False, ContactSettings()).record()  # the 0.1 record is unchanged
+
+
+def test_calibration_never_tests_a_training_cycle_or_a_window_overlapping_one(windows):
+    for seed in range(3):
+        split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, seed, False, ContactSettings()))
+        cand = cycle_intervals(windows, "terrain", ContactSettings())
+        k = np.unique(np.searchsorted(cand.start, windows.ends[split.train], side="right") - 1)
+        starts = windows.ends[split.test] - windows.spans.max() + 1
+        for s, e in zip(cand.start[k], cand.end[k]):  # no test window shares a sample with a training cycle
+            assert not np.any((windows.ends[split.test] >= s) & (starts < e))
+
+
+def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(windows):
+    cand = cycle_intervals(windows, "terrain", ContactSettings())
+
+    def cycles_of(ends):  # the candidate cycle each window end lies in
+        return set(np.unique(np.searchsorted(cand.start, windows.ends[ends], side="right") - 1).tolist())
+
+    for seed in range(3):
+        full, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings()))
+        held, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings(),
+                                                                   held_back=1))
+        assert held.val.size and not set(held.val) & set(held.train)
+        # the same K cycles per terrain: train + held back = the plain split's training windows, and the same test
+        np.testing.assert_array_equal(np.union1d(held.train, held.val), full.train)
+        np.testing.assert_array_equal(held.test, full.test)
+        train_cls = windows.targets["terrain"][windows.ends[held.train]]
+        val_cls = windows.targets["terrain"][windows.ends[held.val]]
+        assert set(val_cls.tolist()) == {0, 1, 2} == set(train_cls.tolist())
+        assert len(cycles_of(held.val)) == 3 and len(cycles_of(held.train)) == 6  # one cycle per terrain held back
+        starts = windows.ends[held.test] - windows.spans.max() + 1
+        for c in cycles_of(held.val):  # no test window shares a sample with a held-back cycle
+            assert not np.any((windows.ends[held.test] >= cand.start[c]) & (starts < cand.end[c]))
+    with pytest.raises(ValueError, match="leaves none to train"):
+        FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings(), held_back=3)
+    with pytest.raises(ConfigError, match="held_back_cycles 3 must be below the 3"):
+        config(transfer={"held_back_cycles": 3})
+
+
+def test_split_specs_dump_to_the_json_of_0_1_and_read_back():
+    cfg = ExotaskConfig()
+    assert cfg.split.spec(1).record() == {"kind": "random", "seed": 1, "test_fraction": 0.1, "val_fraction": 0.1}
+    grouped = parse_config({"split": {"kind": "subject", "folds": 5, "fold": 2}}).split.spec(0).record()
+    assert grouped == {"kind": "subject", "seed": 0, "test_fraction": 0.1, "val_fraction": 0.1, "folds": 5, "fold": 2}
+    few = FewShotSplit.of(5, None, 1.0, 3, False, ContactSettings()).record()
+    assert list(few) == ["kind", "by", "per_class", "seed", "keep_overlap", "contact"]
+    secs = FewShotSplit.of(None, 2.5, 1.0, 0, True, ContactSettings()).record()
+    assert secs == {"kind": "few-shot", "by": "seconds", "seconds": 2.5, "piece_seconds": 1.0, "per_class": 3,
+                    "seed": 0, "keep_overlap": True}
+    for rec, cls in ((grouped, GroupSplit), (few, FewShotSplit), (secs, FewShotSplit), ({"kind": "all"}, AllWindows),
+                     (cfg.split.spec(1).record(), RandomSplit)):
+        spec = parse_split(rec)
+        assert isinstance(spec, cls) and spec.record() == rec
+    with pytest.raises(CheckpointError, match="split"):
+        parse_split({"kind": "sideways"})

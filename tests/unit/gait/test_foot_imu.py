@@ -1,0 +1,48 @@
+"""Foot-off and foot-strike from a foot IMU, on signals whose events are known by construction, at 50 and 100 Hz."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exotask.gait.foot_imu import FootEventSettings, detect
+from tests.signals import landing_foot, synthetic_foot
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_foot_imu_events_at_known_times_any_orientation(rate):
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=int(rate))
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_off.size == fo.size and ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_off, fo, atol=0.02 * rate)  # within 20 ms
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # within 30 ms (the strike is low-passed)
+    mirrored = detect(acc, -gyro, rate)  # the sign comes from the swing, not the mounting
+    np.testing.assert_allclose(mirrored.foot_off, ev.foot_off)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_gait_initiation_step_with_a_small_swing_is_found(rate):
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=3, first_peak=1.3)  # a hesitant first step
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_off.size == fo.size and ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_off[0], fo[0], atol=0.03 * rate)
+    np.testing.assert_allclose(ev.foot_strike[-1], fs[-1], atol=0.03 * rate)  # the flat last landing
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_toe_first_landing_strikes_at_the_dip_not_at_foot_flat(rate):
+    acc, gyro, fs = landing_foot(rate, "toe", seed=int(rate))
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # within 30 ms of the dip
+    off = detect(acc, gyro, rate, FootEventSettings(toe_prominence=0))  # the rule off: the heel drop's end
+    assert off.foot_strike.size == fs.size and np.all(off.foot_strike - fs > 0.08 * rate)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_a_notched_swing_is_not_a_toe_landing(rate):
+    acc, gyro, fs = landing_foot(rate, "notch", seed=int(rate) + 1)
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # at the loading trough, as any heel strike
+    np.testing.assert_allclose(ev.foot_strike, detect(acc, gyro, rate, FootEventSettings(toe_prominence=0)).foot_strike)

@@ -1,0 +1,277 @@
+"""Transfer of a new head onto a trained model: old outputs untouched, partial freezing, its errors, regression tasks,
+window-scale heads, held-back cycles, turned windows and made class changes, calibration of an existing head, and
+heads trained on stored frozen features."""
+
+from __future__ import annotations
+
+import copy
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from exotask.config import load_config, parse_config
+from exotask.data.fewshot import fewshot_split, one_class_windows
+from exotask.data.pipeline import PipelineSettings, build_inputs
+from exotask.data.specs import FewShotSplit
+from exotask.data.windowset import WindowSet
+from exotask.errors import CheckpointError, ConfigError, DataError, PluginError
+from exotask.experiments.data_efficiency import score_windows
+from exotask.experiments.frozen import frozen_for, train_head_on_features
+from exotask.gait.contact import ContactSettings
+from exotask.model.checkpoint import load_model
+from exotask.model.scale import WindowScaleHead
+from exotask.recordings.recording import Recording
+from exotask.workflows.evaluate import evaluate
+from exotask.workflows.transfer import KeepFrozenInEval, freeze, train_and_test, train_only, transfer
+from exotask_plugins.terrain import TerrainTask
+from tests.helpers import quiet, small_config
+
+
+def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_path, recordings):
+    before = load_model(gpr).module
+    out = tmp_path / "tc"
+    result = transfer(gpr, "terrain", small_config(), None, out, say=lambda m: None)
+    after = load_model(out / "model.ckpt")
+    assert set(after.module.tasks) == {"gait_phase", "terrain"}
+    assert after.meta["tasks"]["terrain"]["attach"] == "block4"  # the plugin's default
+    sd0, sd1 = before.state_dict(), after.module.state_dict()
+    for key, value in sd0.items():
+        if not key.startswith(("val_metrics", "test_metrics")):
+            assert torch.equal(value, sd1[key]), key  # backbone, BN statistics and the old head untouched
+    ws = WindowSet(recordings, {"gait_phase": before.tasks["gait_phase"]}, PipelineSettings())
+    x = ws.batch(np.arange(64))["x"]
+    with torch.no_grad():
+        assert torch.equal(before(x)["gait_phase"], after.module(x)["gait_phase"])
+    assert result.metrics["test"]["terrain/accuracy"] > 0.5
+    assert result.metrics["protocol"]["per_class"] == 3 and result.metrics["excluded_overlapping_windows"] > 0
+    # one checkpoint serves both tasks, each on its own test split
+    ev = evaluate(out / "model.ckpt", say=lambda m: None)
+    assert ev["test"]["terrain/accuracy"] == pytest.approx(result.metrics["test"]["terrain/accuracy"])
+    gp = json.loads((gpr.parent / "metrics.json").read_text())["test"]["gait_phase/rmse"]
+    assert ev["test"]["gait_phase/rmse"] == pytest.approx(gp, rel=1e-9)
+
+
+def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path):
+    msgs = []
+    transfer(gpr, "terrain", small_config(transfer={"freeze": "1"}), None, tmp_path / "p", say=msgs.append)
+    assert any("block2" in m and "outputs of task 'gait_phase' will change" in m for m in msgs)
+    a, b = load_model(gpr).module.state_dict(), load_model(tmp_path / "p" / "model.ckpt").module.state_dict()
+    assert torch.equal(a["backbone.blocks.0.0.weight"], b["backbone.blocks.0.0.weight"])
+    assert not torch.equal(a["backbone.blocks.1.0.weight"], b["backbone.blocks.1.0.weight"])
+    # the unfrozen block trains in train mode: its BatchNorm statistics follow the new data; frozen ones do not
+    assert not torch.equal(a["backbone.blocks.1.1.running_mean"], b["backbone.blocks.1.1.running_mean"])
+    assert torch.equal(a["backbone.blocks.0.1.running_mean"], b["backbone.blocks.0.1.running_mean"])
+
+
+def test_transfer_errors(gpr, tmp_path, recordings):
+    quiet = lambda m: None  # noqa: E731
+    out = tmp_path / "once"
+    transfer(gpr, "terrain", small_config(), None, out, say=quiet)
+    with pytest.raises(CheckpointError, match="already has task 'terrain'; pass --replace"):
+        transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "twice", say=quiet)
+    transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "replaced", replace=True, say=quiet)
+    with pytest.raises(PluginError, match="attaches to 'block12'"):
+        transfer(gpr, "terrain", small_config(tasks={"terrain": {"attach": "block12"}}), None, tmp_path / "e1", say=quiet)
+    with pytest.raises(DataError, match="only .* gait cycles of class 'level_walking'.*1000 per class"):
+        transfer(gpr, "terrain", small_config(transfer={"train_cycles": 1000}), None, tmp_path / "e2", say=quiet)
+    ckpt = torch.load(gpr, weights_only=True)
+    ckpt["exotask"]["format_version"] = 99
+    torch.save(ckpt, tmp_path / "future.ckpt")
+    with pytest.raises(CheckpointError, match="format version 99 is newer"):
+        transfer(tmp_path / "future.ckpt", "terrain", small_config(), None, tmp_path / "e3", say=quiet)
+    ckpt["exotask"] = {"format": "something-else"}
+    torch.save(ckpt, tmp_path / "alien.ckpt")
+    with pytest.raises(CheckpointError, match="not an exotask checkpoint"):
+        transfer(tmp_path / "alien.ckpt", "terrain", small_config(), None, tmp_path / "e4", say=quiet)
+    from exotask.recordings.csvformat import write_folder
+
+    unlabelled = [Recording(rate=r.rate, imu=r.imu, fsr=r.fsr, subject=r.subject, recording_id=r.recording_id)
+                  for r in recordings]
+    write_folder(unlabelled, tmp_path / "nolabels")
+    with pytest.raises(DataError, match="task 'terrain' has no labelled samples.*label:terrain"):
+        transfer(gpr, "terrain", small_config(), str(tmp_path / "nolabels"), tmp_path / "e5", say=quiet)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith((".e", "e"))) == []
+
+
+def test_transfer_of_a_regression_task_draws_cycles_or_seconds_in_all(tmp_path, gpr, plugin_path):
+    plugin_path("cadence")
+    cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 4}, "train": {"lr": 1e-3}})
+    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad", say=quiet)
+    assert res.metrics["protocol"]["per_class"] == 4 and "in all" in res.metrics["protocol"]["description"]
+    assert res.metrics["test"]["cadence/mae"] > 0
+    cfg = parse_config({"transfer": {"epochs": 1, "train_seconds": 3}})
+    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad2", say=quiet)
+    assert res.metrics["protocol"]["by"] == "seconds" and res.metrics["windows"]["train"] > 0
+    assert set(load_model(tmp_path / "cad2" / "model.ckpt").module.tasks) == {"gait_phase", "cadence"}
+    assert set(load_config(tmp_path / "cad2" / "config.yaml").tasks) == {"gait_phase", "cadence"}
+
+
+def config(**over):
+    """:func:`small_config` whose new heads train for 2 epochs."""
+    return small_config(**{**over, "transfer": {"epochs": 2, **over.get("transfer", {})}})
+
+
+@pytest.fixture(scope="module")
+def windows(recordings):
+    return WindowSet(recordings, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
+
+
+def test_a_window_scale_head_trains_saves_loads_and_exports(gpr, tmp_path, recordings):
+    cfg = config(tasks={"terrain": {"window_scale": True}})
+    res = transfer(gpr, "terrain", cfg, None, tmp_path / "tc", say=quiet)
+    loaded = load_model(res.out / "model.ckpt")
+    assert loaded.meta["tasks"]["terrain"]["window_scale"] is True
+    assert "window_scale: true" in (res.out / "config.yaml").read_text()
+    module = loaded.module
+    assert isinstance(module.heads["terrain"], WindowScaleHead) and module.window_scale == {"terrain"}
+    assert not isinstance(module.heads["gait_phase"], WindowScaleHead)
+    rec = recordings[0]
+    ends = np.arange(100, 400, 7)
+    x, scale = build_inputs(rec.imu, ends, np.full(ends.size, 80), loaded.pipeline)
+    x, scale = torch.from_numpy(x), torch.from_numpy(scale)
+    with torch.no_grad():
+        out = module(x, None, scale)
+        other = module(x, None, scale * 2.0)
+        with pytest.raises(ValueError, match="window scale"):
+            module(x)
+    assert not torch.allclose(out["terrain"], other["terrain"])  # the head reads the scale
+    head = module.heads["terrain"].train()  # a last training batch of one window (batch statistics undefined)
+    at = module.attach["terrain"]
+    assert head(module.backbone(x[:1], {at})[at], scale[:1]).shape == (1, 3)
+    module.eval()
+    torch.testing.assert_close(out["gait_phase"], other["gait_phase"])  # the others do not
+    pytest.importorskip("onnxruntime")
+    from exotask.deploy.export import export_model
+    from exotask.stream import StreamPredictor
+
+    export_model(res.out / "model.ckpt", tmp_path / "m.onnx", say=quiet)
+    raw = np.stack([rec.imu[e - 79 : e + 1] for e in ends]).astype(np.float32)
+    _, terrain = StreamPredictor(tmp_path / "m.onnx").predict_windows(raw)
+    np.testing.assert_allclose(terrain, torch.softmax(out["terrain"], -1).numpy(), atol=1e-4)
+
+
+def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs(gpr, tmp_path):
+    msgs = []
+    cfg = config(tasks={"terrain": {"attach": "block4"}}, transfer={"epochs": 4, "held_back_cycles": 1})
+    run = transfer(gpr, "terrain", cfg, None, tmp_path / "held", say=msgs.append)
+    history = load_model(run.out / "model.ckpt").meta["history"][-1]
+    losses = history["held_back"]["loss_per_epoch"]
+    assert len(losses) == 4 and history["epochs"] == int(np.argmin(losses)) + 1
+    assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in msgs)
+    # every one of the 3 cycles per terrain trains the final head: as many training windows as without holding back
+    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "plain", say=quiet)
+    assert run.metrics["windows"] == plain.metrics["windows"]
+
+
+def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
+    from exotask.workflows.transfer import held_back_epochs
+
+    class Fake:
+        def __init__(self, losses):
+            self.losses = losses
+
+        def __call__(self, curve):
+            for loss in self.losses:  # what Lightning hands the callback after each epoch's validation
+                curve.on_train_epoch_end(SimpleNamespace(callback_metrics={"val/terrain/loss": torch.tensor(loss)}), None)
+
+    assert held_back_epochs(Fake([0.9, 0.5, 0.4, 0.45, 0.4]), "terrain") == (3, pytest.approx([0.9, 0.5, 0.4, 0.45, 0.4]))
+    assert held_back_epochs(Fake([0.3, 0.5]), "terrain")[0] == 1
+    with pytest.raises(ValueError, match="no validation loss"):
+        held_back_epochs(lambda curve: None, "terrain")
+
+
+def _model1(gpr, seed=0):
+    loaded = load_model(gpr)
+    module = loaded.module.train()
+    keep = freeze(module, list(module.backbone.names), True, list(module.tasks))
+    torch.manual_seed(seed)
+    module.add_task("terrain", TerrainTask(), "block4")
+    module.optim = {"optimizer": "adam", "lr": 1e-3}
+    return module, [KeepFrozenInEval(keep)]
+
+
+def test_a_head_trained_on_stored_frozen_features_equals_the_full_training(gpr, windows):
+    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, 0, False, ContactSettings()))
+    train_idx = windows.windows_of(split.train)
+    full, callbacks = _model1(gpr)
+    stored, _ = _model1(gpr)
+    assert frozen_for(stored, "terrain")
+    train_only(full, windows, train_idx, 3, 32, 0, callbacks)
+    train_head_on_features(stored, "terrain", windows, train_idx, 3, 32, 0)
+    for (name, a), b in zip(full.heads["terrain"].state_dict().items(), stored.heads["terrain"].state_dict().values()):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4, msg=name)
+    unfrozen = copy.deepcopy(stored)
+    unfrozen.backbone.blocks[0].requires_grad_(True)
+    assert not frozen_for(unfrozen, "terrain")
+    with pytest.raises(ValueError, match="not all frozen"):
+        train_head_on_features(unfrozen, "terrain", windows, train_idx, 1, 32, 0)
+
+
+def test_one_scoring_pass_gives_the_test_metrics_and_per_group_recall(gpr, windows):
+    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, 0, False, ContactSettings()))
+    module, callbacks = _model1(gpr)
+    test_idx = windows.windows_of(split.test)
+    logged, matrices = train_and_test(module, windows, windows.windows_of(split.train), test_idx, 1, 64, 0, None,
+                                      False, quiet, callbacks)
+    groups = np.where(one_class_windows(windows, "terrain", test_idx // windows.n_copies), "one", "change")
+    s = score_windows(module, "terrain", windows, test_idx, {"span": groups})
+    for key in ("accuracy", "balanced_accuracy", "macro_f1"):
+        assert s[key] == pytest.approx(logged[f"terrain/{key}"], abs=1e-6)
+    assert s["cross_entropy"] == pytest.approx(logged["terrain/loss"], rel=1e-4)
+    assert s["confusion"] == matrices["terrain/confusion"]
+    conf = np.array(s["confusion"])
+    for c, name in enumerate(TerrainTask().class_names()):
+        assert s["recall"][name] == pytest.approx(conf[c, c] / conf[c].sum())
+    assert sum(g["windows"] for g in s["by"]["span"].values()) == test_idx.size
+
+
+def test_the_heads_weight_decay_is_the_transfers_where_set():
+    from exotask.config import head_optim
+
+    cfg = config(train={"weight_decay": 1e-4}, transfer={"weight_decay": 0.05, "lr": 3e-3})
+    assert head_optim(cfg.train, cfg.transfer) == {"optimizer": "adam", "lr": 3e-3, "weight_decay": 0.05,
+                                                   "schedule": "constant"}
+    assert head_optim(cfg.train, config().transfer)["weight_decay"] == 1e-4  # null: train.weight_decay
+    with pytest.raises(ConfigError, match="weight_decay"):
+        config(transfer={"weight_decay": -1})
+
+
+def test_transfer_augments_only_the_heads_training_windows_and_makes_class_changes(gpr, tmp_path):
+    base = {"tasks": {"terrain": {"attach": "block4"}}}
+    plain = transfer(gpr, "terrain", config(**base), None, tmp_path / "plain", say=quiet)
+    turned = transfer(gpr, "terrain", config(**base, transfer={"augment": {"rotate_deg": 40}}), None,
+                      tmp_path / "turned", say=quiet)
+    assert turned.metrics["windows"] == plain.metrics["windows"]
+    a, b, before = (load_model(p).module.state_dict() for p in (plain.out / "model.ckpt", turned.out / "model.ckpt", gpr))
+    assert not all(torch.equal(a[k], b[k]) for k in a if k.startswith("heads.terrain."))  # another head
+    for k in before:  # the frozen backbone and the old head are untouched
+        torch.testing.assert_close(b[k], before[k], msg=k)
+    assert load_config(turned.out / "config.yaml").transfer.augment.rotate_deg == 40
+    msgs = []
+    changes = transfer(gpr, "terrain", config(**base, transfer={"transitions": 1}), None, tmp_path / "changes",
+                       say=msgs.append)
+    assert changes.metrics["windows"]["test"] == plain.metrics["windows"]["test"]
+    assert changes.metrics["windows"]["train"] > plain.metrics["windows"]["train"]
+    assert any(m.startswith("Class changes made from the training cycles: ") for m in msgs)
+
+
+def test_calibrate_trains_the_checkpoints_own_head_further(gpr, tmp_path):
+    from exotask.errors import CheckpointError
+
+    first = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "pop", say=quiet)
+    with pytest.raises(CheckpointError, match="no task 'terrain' to calibrate"):
+        transfer(gpr, "terrain", config(transfer={"calibrate": True}), None, tmp_path / "x", say=quiet)
+    assert not (tmp_path / "x").exists()
+    msgs = []
+    # a tiny learning rate: the calibrated head must still be the population head, at the checkpoint's block 4
+    cal = transfer(first.out / "model.ckpt", "terrain", config(transfer={"calibrate": True, "lr": 1e-12, "epochs": 1},
+                   seed=7), None, tmp_path / "cal", say=msgs.append)
+    assert any("Calibrating the checkpoint's 'terrain' head" in m for m in msgs)
+    a, b = load_model(first.out / "model.ckpt").module, load_model(cal.out / "model.ckpt").module
+    assert b.attach["terrain"] == "block4"
+    for (name, x), y in zip(a.heads["terrain"].state_dict().items(), b.heads["terrain"].state_dict().values()):
+        torch.testing.assert_close(x, y, atol=1e-6, rtol=0, msg=name)
+    assert load_model(cal.out / "model.ckpt").meta["history"][-1]["calibrated"] is True
