@@ -19,7 +19,7 @@ from .data.pipeline import PipelineSettings
 from .data.specs import GroupSplit, RandomSplit, pieces_per_class
 from .errors import ConfigError, format_validation_error
 from .gait.contact import ContactSettings
-from .model.specs import BackboneSpec
+from .model.specs import BackboneSpec, OptimSettings, WeightingSettings
 from .recordings.synth import SynthSettings
 
 
@@ -85,28 +85,11 @@ class SplitSettings(_Strict):
         return GroupSplit(kind=self.kind, folds=self.folds, fold=self.fold, **common)
 
 
-class WeightingSettings(_Strict):
-    """How the tasks' losses of a joint fit are combined: a strategy of the entry-point group
-    ``exotask.weightings`` (``exotask tasks`` lists them) and its options. ``train.weighting: dwa`` is short for
-    ``{name: dwa}``."""
+class TrainSettings(OptimSettings):
+    """How a fit trains (the optimiser's settings, :class:`~exotask.model.specs.OptimSettings`, first)."""
 
-    name: str = Field(default="sum", description="sum, fixed, uncertainty, dwa, or a third party's strategy")
-    options: dict[str, Any] = Field(default_factory=dict, description="the strategy's own options")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _from_name(cls, value: Any) -> Any:
-        return {"name": value} if isinstance(value, str) else value
-
-
-class TrainSettings(_Strict):
-    optimizer: Literal["adam", "adamw", "sgd"] = "adam"
-    lr: float = Field(default=1e-4, gt=0)
-    weight_decay: float = Field(default=0.0, ge=0)
     batch_size: int = Field(default=128, ge=1)
     epochs: int = Field(default=20, ge=1)
-    schedule: Literal["constant", "cosine"] = Field(
-        default="constant", description="learning rate: constant (the paper), or cosine decay to 0 over the run")
     checkpoint: Literal["best", "last"] = Field(default="best", description="keep the best-val-loss or the last epoch")
     accelerator: Literal["cpu", "gpu", "cuda", "mps", "auto"] = Field(
         default="cpu", description="Lightning accelerator: cpu, gpu (cuda), mps, auto")
@@ -124,8 +107,9 @@ class TrainSettings(_Strict):
         " tensorboard (into <run>/logs/tensorboard), mlflow (MLFLOW_TRACKING_URI, else ./mlruns), wandb"
         " (WANDB_PROJECT, else 'exotask'); each needs its own package installed")
     num_workers: int = Field(default=0, ge=0, description="DataLoader workers (windows are built per batch)")
-    weighting: WeightingSettings = Field(default_factory=WeightingSettings,
-                                         description="how the tasks' losses are combined in joint training")
+    weighting: WeightingSettings | None = Field(
+        default=None, description="how the tasks' losses are combined in joint training: a strategy of"
+        " exotask.weightings (sum, fixed, uncertainty, dwa or a third party's) and its options; null: their sum")
     balance: str | None = Field(default=None, description="a classification task of the fit, or a label column of"
                                 " the data (e.g. terrain), whose classes training windows are drawn balanced over"
                                 " (each class as often, with replacement; windows without one count as one more"
@@ -143,10 +127,6 @@ class TrainSettings(_Strict):
     def hardware(self) -> dict[str, Any]:
         """Lightning ``Trainer`` arguments: where and how to train."""
         return self.model_dump(include={"accelerator", "devices", "strategy", "precision", "num_nodes"})
-
-    def optim(self) -> dict:
-        """What the module's ``configure_optimizers`` needs."""
-        return self.model_dump(include={"optimizer", "lr", "weight_decay", "schedule"})
 
 
 class TransferSettings(_Strict):

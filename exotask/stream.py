@@ -30,11 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from .deploy.format import FORMAT, METADATA_KEY
 from .errors import ExotaskError
-
-#: what ``exotask export`` writes: the format name, and the ONNX metadata property holding its JSON description
-FORMAT = "exotask-onnx"
-METADATA_KEY = "exotask"
 
 
 class StreamError(ExotaskError):

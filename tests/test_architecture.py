@@ -23,12 +23,12 @@ ALLOWED = {
     "gait": LOWER | {"recordings", "gait"},
     "contracts": LOWER | {"recordings", "contracts"},
     "data": LOWER | {"recordings", "gait", "contracts", "data"},
-    "config": LOWER | {"recordings", "gait", "data", "model"},
-    "model": LOWER | {"recordings", "gait", "contracts", "data", "model", "config"},
+    "model": LOWER | {"recordings", "gait", "contracts", "data", "model"},
+    "config": LOWER | {"recordings", "gait", "data", "model"},  # model: its torch-free specs only
+    "deploy": LOWER | {"recordings", "gait", "contracts", "data", "model", "deploy"},
+    "stream": {"errors", "deploy"},  # deploy.format always; deploy.export only when handed a checkpoint
     "workflows": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "stream"},
     "experiments": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "experiments"},
-    "deploy": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "deploy", "stream"},
-    "stream": {"errors", "deploy"},  # deploy only when handed a checkpoint; an .onnx file needs numpy + onnxruntime
     "api": {"recordings", "gait", "contracts", "model", "errors"},
     "cli": None,  # the entry point may import anything
     "testing": {"cli"},  # runs the entry point in-process for tests (exotask's and plugins')
@@ -79,6 +79,29 @@ def test_each_module_imports_only_the_layers_below_it(path):
         assert target != "exotask_plugins", f"{path.name}:{line}: the core never imports a plugin"
         if allowed is not None and target != "__init__":
             assert target in allowed | {"__version__"}, f"{path.relative_to(ROOT)}:{line}: {part} may not import {target}"
+
+
+def test_the_parts_import_each_other_without_cycles():
+    """The graph of which part imports which (every import, at the top of a module or inside a function) has no
+    cycle: each part can be read, tested and changed knowing only the parts below it."""
+    graph: dict[str, set[str]] = {}
+    for path in MODULES:
+        part = _part(path)
+        graph.setdefault(part, set()).update(t for _, t in _imports(path) if t not in (part, "__init__", "__version__"))
+    state: dict[str, int] = {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                pytest.fail("import cycle: " + " -> ".join(trail[trail.index(nxt):] + [nxt]))
+            if not state.get(nxt):
+                visit(nxt, trail + [nxt])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if not state.get(node):
+            visit(node, [node])
 
 
 def test_builtin_plugins_import_only_the_public_api():

@@ -20,8 +20,7 @@ from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
 from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.recording import IMU_CHANNELS
-from ..stream import FORMAT, METADATA_KEY  # one definition, where the files are read
-from ..workflows.predict import choose_tasks
+from .format import FORMAT, METADATA_KEY
 from .graph import DeployGraph
 
 FORMAT_VERSION = 1
@@ -126,7 +125,7 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     out = Path(out)
     _require_deploy_extra()
     loaded = load_model(ckpt)
-    names = choose_tasks(loaded, tasks)
+    names = loaded.tasks_named(tasks)
     trained_at = training_rate(loaded.meta)
     rate = rate or trained_at
     if rate is None:

@@ -12,36 +12,37 @@ import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import torch
 
 from .. import __version__
-from ..config import ExotaskConfig, TrainSettings
 from ..contracts.registry import PluginRegistry, discover_tasks
 from ..data.pipeline import PipelineSettings
-from ..errors import CheckpointError, PluginError
+from ..errors import CheckpointError, ConfigError, PluginError
 from ..fileio import atomic_path
 from .backbone import BackboneSpec
 from .module import MultiTaskModule
+from .specs import OptimSettings
 from .weighting import weighting_of_record
 
 FORMAT = "exotask-checkpoint"
 FORMAT_VERSION = 1
 
 
-def describe(config: ExotaskConfig, tasks: dict[str, dict[str, Any]], data: dict[str, Any],
+def describe(config: dict[str, Any], tasks: dict[str, dict[str, Any]], data: dict[str, Any],
              split: dict[str, Any], weighting: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only); ``weighting``: the loss-weighting
-    strategy's record (:func:`exotask.model.weighting.build_weighting`)."""
+    """The ``"exotask"`` entry of a checkpoint (plain JSON-like types only) of a run of ``config`` (the run's
+    whole configuration, as plain data); ``weighting``: the loss-weighting strategy's record
+    (:func:`exotask.model.weighting.build_weighting`)."""
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "exotask_version": __version__,
-        "backbone": config.backbone.model_dump(mode="json"),
-        "pipeline": config.pipeline.model_dump(mode="json"),
+        "backbone": config["backbone"],
+        "pipeline": config["pipeline"],
         "tasks": tasks,
-        "config": config.model_dump(mode="json"),
+        "config": config,
         "data": data,
         "split": split,
         "weighting": weighting,
@@ -55,12 +56,18 @@ class LoadedModel:
     path: Path
 
     @property
-    def config(self) -> ExotaskConfig:
-        return ExotaskConfig.model_validate(self.meta["config"])
-
-    @property
     def pipeline(self) -> PipelineSettings:
         return PipelineSettings.model_validate(self.meta["pipeline"])
+
+    def tasks_named(self, tasks: Sequence[str] | None) -> list[str]:
+        """The model's tasks (all, or those named, in that order); a name the model lacks is a one-line error."""
+        have = list(self.module.tasks)
+        if not tasks:
+            return have
+        missing = [t for t in tasks if t not in have]
+        if missing:
+            raise ConfigError(f"--tasks: the model {self.path} has no task '{missing[0]}'; it has {', '.join(have)}")
+        return list(dict.fromkeys(tasks))
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
@@ -133,10 +140,15 @@ def build_module(meta: dict[str, Any], registry: PluginRegistry | None = None, s
         weights[name] = rec["loss_weight"]
     return MultiTaskModule(
         BackboneSpec.model_validate(meta["backbone"]), tasks, attach, weights,
-        optim=TrainSettings.model_validate(meta["config"]["train"]).optim(), description=meta,
+        optim=_stored_optim(meta["config"]["train"]), description=meta,
         window_scale={n for n, rec in meta["tasks"].items() if rec.get("window_scale", False)},
         weighting=weighting_of_record(meta.get("weighting"), source),
     )
+
+
+def _stored_optim(train: dict[str, Any]) -> dict[str, Any]:
+    """The optimiser settings of a stored config's ``train`` section (its other settings are not the model's)."""
+    return OptimSettings.model_validate({k: train[k] for k in OptimSettings.model_fields if k in train}).optim()
 
 
 def load_model(path: str | os.PathLike, registry: PluginRegistry | None = None) -> LoadedModel:

@@ -1,4 +1,5 @@
-"""The backbone's specification (pydantic, no torch): blocks, input shape, and every attach point's output shape.
+"""The model layer's settings (pydantic, no torch): the backbone's blocks, input shape and every attach point's
+output shape; the optimiser; the strategy that combines the tasks' losses.
 
 Kept apart from :mod:`.backbone` so that configs validate, and data tools run, without importing torch.
 """
@@ -6,8 +7,9 @@ Kept apart from :mod:`.backbone` so that configs validate, and data tools run, w
 from __future__ import annotations
 
 import difflib
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import PluginError
 
@@ -69,3 +71,36 @@ class BackboneSpec(BaseModel):
         close = difflib.get_close_matches(attach, names, n=2)
         hint = f"; did you mean {' or '.join(close)}?" if close else ""
         raise PluginError(f"{who} attaches to '{attach}', but the backbone has {INPUT}, {names[0]}…{names[-1]}{hint}")
+
+
+class OptimSettings(BaseModel):
+    """How trainable weights are optimised (``train`` in a config; a transferred head's own values override them)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    optimizer: Literal["adam", "adamw", "sgd"] = "adam"
+    lr: float = Field(default=1e-4, gt=0)
+    weight_decay: float = Field(default=0.0, ge=0)
+    schedule: Literal["constant", "cosine"] = Field(
+        default="constant", description="learning rate: constant (the paper), or cosine decay to 0 over the run")
+
+    def optim(self) -> dict[str, Any]:
+        """What :class:`exotask.model.module.MultiTaskModule` optimises with (``optim=``)."""
+        return {"optimizer": self.optimizer, "lr": self.lr, "weight_decay": self.weight_decay,
+                "schedule": self.schedule}
+
+
+class WeightingSettings(BaseModel):
+    """How the tasks' losses of a joint fit are combined: a strategy of the entry-point group
+    ``exotask.weightings`` (``exotask tasks`` lists them) and its options. ``train.weighting: dwa`` is short for
+    ``{name: dwa}``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(description="a strategy of exotask.weightings (exotask tasks lists them)")
+    options: dict[str, Any] = Field(default_factory=dict, description="the strategy's own options")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_name(cls, value: Any) -> Any:
+        return {"name": value} if isinstance(value, str) else value

@@ -1,20 +1,24 @@
 """The loss-weighting strategy of a fit, built from ``train.weighting`` through the entry-point group
-``exotask.weightings``, and what a checkpoint records of it (so evaluate, transfer and resume rebuild it)."""
+``exotask.weightings``, and what a checkpoint records of it (so evaluate, transfer and resume rebuild it). No
+strategy named: the module sums the tasks' losses itself."""
 
 from __future__ import annotations
 
 from typing import Any, Sequence
 
-from ..config import WeightingSettings
 from ..contracts.registry import PluginRegistry, discover_weightings
 from ..contracts.weighting import LossWeighting
 from ..errors import CheckpointError, PluginError
+from .specs import WeightingSettings
 
 
-def build_weighting(settings: WeightingSettings, tasks: Sequence[str], source: str,
-                    registry: PluginRegistry | None = None) -> tuple[LossWeighting, dict[str, Any]]:
+def build_weighting(settings: WeightingSettings | None, tasks: Sequence[str], source: str,
+                    registry: PluginRegistry | None = None) -> tuple[LossWeighting | None, dict[str, Any] | None]:
     """The strategy for ``tasks`` (their order is the order of its per-task parameters) and its checkpoint
-    record; an unknown or broken strategy, or bad options, is one line naming ``source``."""
+    record, (None, None) when no strategy is named (the losses are summed); an unknown or broken strategy, or bad
+    options, is one line naming ``source``."""
+    if settings is None:
+        return None, None
     registry = registry or discover_weightings()
     entry = registry.get(settings.name)
     weighting = registry.build(settings.name, settings.options, source, prefix="train.weighting.options.",

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..config import DataSettings, merge_settings
+from ..config import DataSettings, merge_settings, parse_config
 from ..contracts.reader import choose_format
 from ..contracts.registry import discover_readers
 from ..data.loaders import batch_loader
@@ -44,7 +44,8 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
     split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
     every window of new data."""
     loaded = load_model(ckpt_path)
-    meta, module, config = loaded.meta, loaded.module, loaded.config
+    meta, module = loaded.meta, loaded.module
+    config = parse_config(meta["config"], f"{ckpt_path}: the stored config")
     if data_path is not None:
         data_format, data_options = trained_reader(meta, data_path, data_format, data_options, say)
     groups: dict[str, tuple[dict, dict, list[str]]] = {}

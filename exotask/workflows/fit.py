@@ -62,7 +62,7 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
         f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
-    meta = describe(config, {n: r.record() for n, r in resolved.items()}, data_desc, spec.record(), weighting_record)
+    meta = describe(config.model_dump(mode="json"), {n: r.record() for n, r in resolved.items()}, data_desc, spec.record(), weighting_record)
     module = MultiTaskModule(config.backbone, tasks, {n: r.attach for n, r in resolved.items()},
                              {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
                              description=meta, window_scale={n for n, r in resolved.items() if r.window_scale},

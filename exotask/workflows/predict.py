@@ -31,17 +31,6 @@ from . import plots
 Say = Callable[[str], None]
 
 
-def choose_tasks(loaded: LoadedModel, tasks: Sequence[str] | None) -> list[str]:
-    """The model's tasks (all, or those named, in that order); a name the model lacks is a one-line error."""
-    have = list(loaded.module.tasks)
-    if not tasks:
-        return have
-    missing = [t for t in tasks if t not in have]
-    if missing:
-        raise ConfigError(f"--tasks: the model {loaded.path} has no task '{missing[0]}'; it has {', '.join(have)}")
-    return list(dict.fromkeys(tasks))
-
-
 def decoded_columns(name: str, task: Task, decoded: np.ndarray) -> dict[str, np.ndarray]:
     """Output columns of one task from its :meth:`Task.export_decode` values: classification → ``<task>``
     (class name) and ``<task>_p_<class>``; regression → ``<task>`` (one value) or ``<task>_<i>``."""
@@ -177,7 +166,7 @@ def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_forma
     """Write one ``<recording>.csv`` (and with ``plot`` a ``<recording>.png``) per recording into ``out``."""
     out = check_new_folder(out)
     loaded = load_model(ckpt)
-    names = choose_tasks(loaded, tasks)
+    names = loaded.tasks_named(tasks)
     recordings, reader = open_data(data_path, data_format, data_options or {})
     start = time.perf_counter()
     samples = 0

@@ -4,7 +4,7 @@ exactly as a third party registers its own (docs/plugins.md, "Writing a loss wei
 Every strategy receives, per training batch, the masked mean loss of each task that has labelled samples in the
 batch, already multiplied by that task's ``tasks.<name>.loss_weight``:
 
-- ``sum``: their sum (exotask's default; with ``loss_weight`` set per task, fixed weights).
+- ``sum``: their sum (what exotask does when no strategy is named; with ``loss_weight`` set per task, fixed weights).
 - ``fixed``: their sum with weights given in one place, ``train.weighting.options.weights`` (a sweep over weights
   edits one mapping); unnamed tasks weigh 1.
 - ``uncertainty``: homoscedastic uncertainty weighting (Kendall, Gal & Cipolla, CVPR 2018), one learnable

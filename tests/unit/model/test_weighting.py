@@ -24,7 +24,8 @@ def test_config_takes_a_name_or_a_mapping():
     assert ExotaskConfig.model_validate({"train": {"weighting": "dwa"}}).train.weighting.name == "dwa"
     w = ExotaskConfig.model_validate({"train": {"weighting": {"name": "fixed", "options": {"weights": {"terrain": 2}}}}})
     assert w.train.weighting.options == {"weights": {"terrain": 2}}
-    assert ExotaskConfig().train.weighting.name == "sum"
+    assert ExotaskConfig().train.weighting is None  # no strategy: the module sums the losses itself
+    assert _build("sum")[0] is not None and build_weighting(None, TASKS, "test.yaml") == (None, None)
 
 
 def test_unknown_strategy_and_bad_options_are_one_line_errors():
