@@ -66,7 +66,7 @@ def main() -> None:
                     "train": {"batch_size": 128, **train},
                     "transfer": {"train_cycles": 5, **ts},
                 }, "bench_calibration")
-                res = transfer(args.ckpt, "terrain", cfg, None, Path(tmp) / f"{len(rows)}-{seed}", say=lambda m: None)
+                res = transfer(args.ckpt, "terrain", cfg, None, Path(tmp) / f"{len(rows)}-{seed}")
                 t = res.metrics["test"]
                 scores.append((t["terrain/balanced_accuracy"], t["terrain/accuracy"], res.metrics["windows"]["train"]))
             a = np.array(scores)

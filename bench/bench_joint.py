@@ -66,7 +66,7 @@ def _run(args, name: str, raw: dict, tasks: list[str]) -> dict:
     if not (out / "metrics.json").is_file():
         start = time.perf_counter()
         with quiet_lightning():
-            fit(parse_config(raw, f"{CONFIG} ({name})"), tasks, out, say=lambda *_: None)
+            fit(parse_config(raw, f"{CONFIG} ({name})"), tasks, out)
         (out / "seconds.txt").write_text(f"{time.perf_counter() - start:.0f}\n")
         print(f"{name}: {time.perf_counter() - start:.0f} s", flush=True)
     metrics = json.loads((out / "metrics.json").read_text())
@@ -188,8 +188,7 @@ def main() -> None:
                                        "lr": 1e-3, "schedule": "constant", "stride": 4}
                     try:
                         with quiet_lightning():
-                            transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out,
-                                     say=lambda *_: None)
+                            transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out)
                     except DataError as exc:  # "only 19 1-s pieces of class 'sitting_down' in the data; ..."
                         short = str(exc).split("of class '")[1].split("'")[0] if "of class '" in str(exc) else None
                         if short is None or short in dropped:

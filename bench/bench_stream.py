@@ -22,7 +22,6 @@ weights) with the shipped heads' sizes. Paths are timed in alternation, in one p
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -37,7 +36,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from report import command, emit  # noqa: E402
 
-from exotask.config import parse_config  # noqa: E402
+from exotask.config import DataSettings, parse_config  # noqa: E402
 from exotask.data.pipeline import build_windows  # noqa: E402
 from exotask.deploy.export import export_model  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
@@ -54,8 +53,8 @@ def train_default(tmp: Path) -> Path:
     cfg = parse_config({"pipeline": {"stride": 16}, "train": {"epochs": 1, "lr": 1e-3},
                         "transfer": {"epochs": 1, "train_cycles": 3}})
     with quiet_lightning():
-        fit(cfg, ["gait_phase"], tmp / "gpr", say=lambda m: None)
-        transfer(tmp / "gpr" / "model.ckpt", "terrain", cfg, None, tmp / "both", say=lambda m: None)
+        fit(cfg, ["gait_phase"], tmp / "gpr")
+        transfer(tmp / "gpr" / "model.ckpt", "terrain", cfg, None, tmp / "both")
     return tmp / "both" / "model.ckpt"
 
 
@@ -168,7 +167,7 @@ def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
 
     loaded = load_model(ckpt)
     onnx = tmp / "hugadb.onnx"
-    export_model(ckpt, onnx, say=lambda m: None)
+    export_model(ckpt, onnx)
     opts = {"side": "left", "rate_hz": 58.8, "activities": ["various"],
             "corrupted_list": str((data / "corrupted_gyro.csv").resolve())}  # the published list, in any folder
     recs, _ = open_data(data, "hugadb", opts)
@@ -202,10 +201,10 @@ def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
     d = np.array(d)
     support = confusion.sum(1)
     recall = np.diag(confusion)[support > 0] / support[support > 0]
-    ev = evaluate(ckpt, str(folder), say=lambda m: None, data_format="hugadb", data_options=opts)
+    ev = evaluate(ckpt, str(folder), data_format="hugadb", data_options=opts)
     windows = sum(p["windows"] for p in ev["parts"])
     t = time.perf_counter()
-    predict(ckpt, data, tmp / "pred", "hugadb", opts, say=lambda m: None)
+    predict(ckpt, DataSettings(path=str(data), format="hugadb", options=opts), tmp / "pred")
     pred_s = time.perf_counter() - t
     n_samples = sum(r.n_samples for r in recs)
     per = ", ".join(f"{c} {100 * confusion[k, k] / support[k]:.1f} %" for k, c in enumerate(names) if support[k])
@@ -242,7 +241,7 @@ def main() -> None:
         tmp = Path(tmp_s)
         ckpt = args.ckpt or train_default(tmp)
         onnx = tmp / "model.onnx"
-        meta = export_model(ckpt, onnx, say=lambda m: None)
+        meta = export_model(ckpt, onnx)
         times = latency_paths(ckpt, onnx, args.updates)
         cost = import_cost(onnx, ckpt)
         lines = ["# Streaming benchmark", "", f"Command: `{command()}`  ",

@@ -151,7 +151,7 @@ def main() -> None:
             if not source.is_dir():
                 raise SystemExit(f"run the variant '{REUSES[name]}' first: {name} calibrates its heads")
             shutil.copytree(source, args.out / name / "population", dirs_exist_ok=True)
-        res = data_efficiency(cfg, args.out / name, say=lambda m: print(m, flush=True))
+        res = data_efficiency(cfg, args.out / name)
         for model in cfg.experiment.models:
             s = summarise(res, model)
             title = VARIANTS[name][0] if model == "pretrained" else f"{VARIANTS[name][0]}: {SHORT[model]}"

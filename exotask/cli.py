@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, List, Optional
+from typing import Any, Callable, Iterator, List, Optional
 
 import typer
 import yaml
@@ -70,6 +72,30 @@ def is_rank_zero() -> bool:
 def _say(message: str) -> None:
     if is_rank_zero():
         out_console.print(message, highlight=False, soft_wrap=True, markup=False)
+
+
+class _Messages(logging.Handler):
+    """exotask's messages (loggers ``exotask.*``) on stdout, from the process that reports: INFO as they are,
+    WARNING and above as ``Warning: ...``."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        message = record.getMessage()
+        _say(f"Warning: {message}" if record.levelno >= logging.WARNING else message)
+
+
+@contextmanager
+def console_messages() -> Iterator[None]:
+    """Within the block, exotask's INFO messages and warnings are printed (the program, not the library, decides
+    where messages go); the logger is as it was afterwards."""
+    logger = logging.getLogger("exotask")
+    handler, level = _Messages(), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
 
 
 ACCELERATOR_OPTION = typer.Option(None, "--accelerator", help="override train.accelerator: cpu, gpu, mps or auto")
@@ -414,7 +440,7 @@ def fit_cmd(
             _fail(f"--resume {resume}: no interrupted fit there ({run.partial} does not exist or holds no"
                   " resume state); a fit keeps one once its first epoch has finished")
         result = fit(parse_config(state["config"], str(run.partial / RESUME_STATE)), state["tasks"], resume,
-                     progress=_progress(), say=_say)
+                     progress=_progress())
         if is_rank_zero():
             _report_run(result, f"{result.metrics['split']['kind']} split")
         return
@@ -431,7 +457,7 @@ def fit_cmd(
     _train_options(raw, accelerator, devices, strategy, precision, logger)
     cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = fit(cfg, names, out, progress=_progress(), say=_say)
+    result = fit(cfg, names, out, progress=_progress())
     if not is_rank_zero():  # data-parallel training: rank zero wrote the run folder and reports it
         return
     _report_run(result, f"{result.metrics['split']['kind']} split")
@@ -506,8 +532,7 @@ def transfer_cmd(
         or update_bn_stats or keep_overlap or calibrate or bool(option) or bool(settings) or trains
     cfg = parse_config(raw, source) if given else None
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), say=_say,
-                      data_format=data_format)
+    result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), data_format=data_format)
     if not is_rank_zero():
         return
     _report_run(result, result.metrics["protocol"]["description"])
@@ -527,8 +552,7 @@ def evaluate_cmd(
     from .fileio import atomic_write_text
     from .workflows.evaluate import evaluate
 
-    result = evaluate(ckpt, data, progress=_progress(), say=_say, data_format=data_format,
-                      data_options=reader_options(option))
+    result = evaluate(ckpt, data, progress=_progress(), data_format=data_format, data_options=reader_options(option))
     if out is not None:
         atomic_write_text(out, json.dumps(result, indent=2) + "\n")
     for k, v in result["test"].items():
@@ -551,10 +575,11 @@ def predict_cmd(
     """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
     class and its probabilities, ...), with the recording's labels beside where it has them. Samples before
     the first full window have empty cells."""
-    from .workflows.predict import predict
+    from .config import DataSettings
+    from .workflows.predict import PredictOptions, predict
 
-    predict(ckpt, data, out, data_format, reader_options(option), _split_tasks(tasks) if tasks else None, plot,
-            say=_say, smoothing=_smoothing(smooth))
+    predict(ckpt, DataSettings(path=data, format=data_format, options=reader_options(option)), out,
+            PredictOptions(tasks=_split_tasks(tasks) if tasks else None, plot=plot, smoothing=_smoothing(smooth)))
     _say(f"Predictions: {out}")
 
 
@@ -572,7 +597,7 @@ def export_cmd(
     the input pipeline, one backbone pass and every head with its decoding inside the graph."""
     from .deploy.export import export_model
 
-    export_model(ckpt, out, rate, window_seconds, _split_tasks(tasks) if tasks else None, say=_say)
+    export_model(ckpt, out, rate, window_seconds, _split_tasks(tasks) if tasks else None)
 
 
 @app.command("stream")
@@ -591,10 +616,11 @@ def stream_cmd(
 ) -> None:
     """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
     print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`."""
-    from .workflows.streaming import play
+    from .config import DataSettings
+    from .workflows.streaming import Playback, play
 
-    play(model, data, data_format, reader_options(option), realtime, recording, ckpt, console=out_console, say=_say,
-         smoothing=_smoothing(smooth))
+    play(model, DataSettings(path=data, format=data_format, options=reader_options(option)),
+         Playback(realtime=realtime, recording=recording, ckpt=ckpt, smoothing=_smoothing(smooth)), console=out_console)
 
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
@@ -656,7 +682,7 @@ def data_efficiency_cmd(
         raw["transfer"]["epochs"] = epochs
     if subjects is not None:
         raw["experiment"]["calibration_subjects"] = [p.strip() for p in subjects.split(",") if p.strip()]
-    data_efficiency(parse_config(raw, source), out, from_ckpt, progress=_progress(), say=_say)
+    data_efficiency(parse_config(raw, source), out, from_ckpt, progress=_progress())
     _say((out / "results.md").read_text())
     _say(f"Results: {out}/results.json, results.md and PNG figures")
 
@@ -689,7 +715,7 @@ def gait_phase_cmd(
         _fail(f"--splits: unknown split '{bad[0]}'; allowed: random, recording, subject")
     if fold is not None and fold >= folds:
         _fail(f"--fold {fold}: the folds are numbered 0 to {folds - 1} (--folds {folds})")
-    gait_phase(parse_config(raw, source), out, kinds, _int_list(seeds, "--seeds"), folds, say=_say, fold=fold)
+    gait_phase(parse_config(raw, source), out, kinds, _int_list(seeds, "--seeds"), folds, fold=fold)
     _say((out / "results.md").read_text())
 
 
@@ -697,7 +723,8 @@ def main() -> None:
     """The console entry point: usage errors (an option out of range, a missing option, an unknown command)
     are one line on stderr with exit 2, like every other user error."""
     try:
-        code = app(standalone_mode=False, prog_name="exotask")
+        with console_messages():
+            code = app(standalone_mode=False, prog_name="exotask")
     except NoArgsIsHelpError as exc:  # `exotask` alone, `exotask data`: the help, not an error
         exc.show()
         sys.exit(exc.exit_code)

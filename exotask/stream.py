@@ -234,11 +234,18 @@ def _is_checkpoint(p: Path) -> bool:
 
 def _export_in_memory(p: Path) -> bytes:
     """An exotask checkpoint as ONNX bytes (imports the training stack: torch, exotask.deploy)."""
+    import logging
     import tempfile
 
     from .deploy.export import export_model
 
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "model.onnx"
-        export_model(p, out, say=lambda m: None)
-        return out.read_bytes()
+    logger = logging.getLogger("exotask.deploy")
+    level = logger.level
+    logger.setLevel(logging.WARNING)  # the export to a temporary file is not news to the caller
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "model.onnx"
+            export_model(p, out)
+            return out.read_bytes()
+    finally:
+        logger.setLevel(level)

@@ -10,7 +10,7 @@ import pytest
 
 from exotask.recordings.synth import SynthSettings, generate
 
-from .helpers import FIXTURE_MODULES, PLUGINS, TINY_SYNTH, quiet, small_config
+from .helpers import FIXTURE_MODULES, PLUGINS, TINY_SYNTH, small_config
 
 
 @pytest.fixture
@@ -48,7 +48,7 @@ def gpr(tmp_path_factory) -> Path:
     from exotask.workflows.fit import fit
 
     out = tmp_path_factory.mktemp("gpr") / "run"
-    fit(small_config(), ["gait_phase"], out, say=quiet)
+    fit(small_config(), ["gait_phase"], out)
     return out / "model.ckpt"
 
 
@@ -59,7 +59,7 @@ def two_task_ckpt(gpr, tmp_path_factory) -> Path:
     from exotask.workflows.transfer import transfer
 
     out = tmp_path_factory.mktemp("two-tasks") / "run"
-    transfer(gpr, "terrain", small_config(transfer={"epochs": 2}), None, out, say=quiet)
+    transfer(gpr, "terrain", small_config(transfer={"epochs": 2}), None, out)
     return out / "model.ckpt"
 
 
@@ -76,7 +76,7 @@ def exported(two_task_ckpt, tmp_path_factory):
     from exotask.deploy.export import export_model
 
     onnx_path = tmp_path_factory.mktemp("export") / "model.onnx"
-    meta = export_model(two_task_ckpt, onnx_path, say=quiet)
+    meta = export_model(two_task_ckpt, onnx_path)
     return two_task_ckpt, onnx_path, meta
 
 
@@ -92,3 +92,18 @@ def recordings():
 def synthetic_set():
     """The built-in synthetic set with its default settings (what `exotask fit` reads without --data)."""
     return generate(SynthSettings())
+
+
+@pytest.fixture
+def messages(caplog):
+    """What exotask said during the test (its INFO messages and warnings, loggers ``exotask.*``), read when
+    iterated."""
+    import logging
+
+    caplog.set_level(logging.INFO, logger="exotask")
+
+    class Messages:
+        def __iter__(self):
+            return iter([r.getMessage() for r in caplog.records if r.name.startswith("exotask")])
+
+    return Messages()

@@ -30,10 +30,6 @@ TINY_SYNTH = dict(subjects=3, terrains=["level_walking", "stair_ascent"], cadenc
 SYNTH3 = dict(subjects=2, cadences=[100], seconds=10.0, seed=5)
 
 
-def quiet(*_: Any) -> None:
-    """A message sink that drops everything (a module-level function: data-parallel spawning pickles it)."""
-
-
 def tiny_config(tmp_path: Path, **overrides) -> Path:
     """A YAML config for quick end-to-end runs on a tiny synthetic set."""
     import yaml

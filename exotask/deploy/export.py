@@ -10,7 +10,7 @@ import logging
 import os
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import torch
@@ -26,7 +26,7 @@ from .graph import DeployGraph
 FORMAT_VERSION = 1
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
 
-Say = Callable[[str], None]
+log = logging.getLogger(__name__)
 
 
 def training_rate(meta: dict[str, Any]) -> float | None:
@@ -115,8 +115,7 @@ def _quiet_exporter():
 
 
 def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | None = None,
-                 window_seconds: float | None = None, tasks: Sequence[str] | None = None,
-                 say: Say = print) -> dict[str, Any]:
+                 window_seconds: float | None = None, tasks: Sequence[str] | None = None) -> dict[str, Any]:
     """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it."""
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"--rate must be a positive number of Hz, got {rate:g}")
@@ -153,6 +152,6 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
         onnx.save_model(model, str(tmp))
     atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
     note = f" (trained at {trained_at:g} Hz)" if trained_at and abs(trained_at - rate) > 1e-9 else ""
-    say(f"Exported {', '.join(names)} to {out}: input imu (batch, {n}, 6) = {seconds:g} s at {rate:g} Hz{note};"
-        f" outputs {', '.join(output_names(names))}; metadata also in {out.with_suffix('.json')}")
+    log.info(f"Exported {', '.join(names)} to {out}: input imu (batch, {n}, 6) = {seconds:g} s at {rate:g} Hz{note};"
+             f" outputs {', '.join(output_names(names))}; metadata also in {out.with_suffix('.json')}")
     return meta

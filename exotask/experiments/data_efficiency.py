@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -42,10 +43,12 @@ from ..workflows.fit import fit
 from ..workflows.recordings import describe_data, load_recordings
 from ..workflows.reports import class_summary
 from ..workflows.tasks import require_tasks, resolve_task
-from ..workflows.trainer import Say, quiet_lightning
+from ..workflows.trainer import quiet_lightning, quiet_messages
 from ..workflows.transfer import EpochCurve, KeepFrozenInEval, freeze, held_back_epochs, train_only
 from .frozen import frozen_for, train_head_on_features
 from .summary import mean_std
+
+log = logging.getLogger(__name__)
 
 MODEL_TITLES = {
     "pretrained": "Model 1: frozen pretrained blocks + head at the attach block",
@@ -109,8 +112,8 @@ def _check_against(config: ExotaskConfig, pretrained: Path) -> BackboneSpec:
     return BackboneSpec.model_validate(loaded.meta["backbone"])
 
 
-def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = None, progress: bool = False,
-                    say: Say = print) -> dict[str, Any]:
+def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = None,
+                    progress: bool = False) -> dict[str, Any]:
     """Run (or resume) the experiment into ``out``; returns the summary written to ``results.json``."""
     exp, ts = config.experiment, config.transfer
     registry = discover_tasks()
@@ -125,7 +128,7 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         raise ConfigError(f"{config.source}: tasks.{task_name}.attach must be a backbone block for Models 1-2, got '{attach}'")
     backbone = _check_against(config, pretrained) if pretrained is not None else config.backbone
     recordings, data_desc = load_recordings(config.data, config.source)
-    say(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class {exp.cycles},"
+    log.info(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class {exp.cycles},"
         f" models {', '.join(exp.models)}")
     out.mkdir(parents=True, exist_ok=True)
     pretrain_dir = Path(exp.pretrain_dir) if exp.pretrain_dir else out / "pretrain"
@@ -148,7 +151,6 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
     with quiet_lightning(), Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                      TimeElapsedColumn(), disable=not progress, transient=False) as bar:
         job = bar.add_task("data-efficiency", total=total)
-        quiet = lambda msg: None  # noqa: E731  (per-epoch lines would drown the sweep's own progress)
         backbones: dict[str, Path] = {}
         heads: dict[str, dict] = {}
         for person, windows in groups:
@@ -157,26 +159,25 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
             key = "+".join(fold or [])
             if needs_pretrain and fold is not None:  # one backbone per fold of people, from everyone else
                 if key not in backbones:
-                    backbones[key] = _pretrain(config, exp.seeds[0], pretrain_dir / _fold_dir(fold), quiet,
-                                               exclude=fold)
+                    backbones[key] = _pretrain(config, exp.seeds[0], pretrain_dir / _fold_dir(fold), exclude=fold)
                     bar.advance(job)
-                    say(f"[{key}] {'+'.join(exp.pretrain_tasks)} backbone without {', '.join(fold)}: {backbones[key]}")
+                    log.info(f"[{key}] {'+'.join(exp.pretrain_tasks)} backbone without {', '.join(fold)}: {backbones[key]}")
                 ckpt = backbones[key]
             if fold is not None and set(POPULATION) & set(exp.models):
                 if key not in heads:
                     heads[key] = _population_head(config, recordings, fold, ckpt, task_name, task, attach, backbone,
                                                   out / "population" / f"{_fold_dir(fold)}.pt")
-                    say(f"[{key}] {task_name} head of everyone but {', '.join(fold)}:"
+                    log.info(f"[{key}] {task_name} head of everyone but {', '.join(fold)}:"
                         f" {out / 'population' / (_fold_dir(fold) + '.pt')}")
                 population = heads[key]
             for seed in exp.seeds:
                 if needs_pretrain and person is None:
-                    ckpt = _pretrain(config, seed, pretrain_dir / f"seed{seed}", quiet)
+                    ckpt = _pretrain(config, seed, pretrain_dir / f"seed{seed}")
                     bar.advance(job)
-                    say(f"[seed {seed}] {'+'.join(exp.pretrain_tasks)} backbone: {ckpt}")
+                    log.info(f"[seed {seed}] {'+'.join(exp.pretrain_tasks)} backbone: {ckpt}")
                 for k in exp.cycles:
                     runs += _run_models(config, windows, task_name, task, attach, backbone, ckpt, seed, k, person,
-                                        out, names, bar, job, quiet, say, population)
+                                        out, names, bar, job, population)
     protocol = FewShotSplit.of(exp.cycles[0], None, ts.piece_seconds, exp.seeds[0], ts.keep_overlap, ts.contact,
                                ts.train_windows, min(ts.held_back_cycles, exp.cycles[0] - 1))
     summary = _summarise(runs, exp.cycles, exp.models, task_name)
@@ -262,7 +263,7 @@ def _fold_description(folds: list[list[str]], where: Path, tasks: list[str]) -> 
 
 def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task, attach: str, backbone: BackboneSpec,
                 ckpt: Path | None, seed: int, k: int, person: str | None, out: Path, names: list[str], bar, job,
-                quiet: Say, say: Say, population: dict | None = None) -> list[dict[str, Any]]:
+                population: dict | None = None) -> list[dict[str, Any]]:
     """Every model on one K-cycle training set (seed ``seed``; of ``person`` only, when calibrating per user);
     ``population``: the weights of the head trained on the other people (models ``population*``)."""
     exp, ts = config.experiment, config.transfer
@@ -324,7 +325,7 @@ def _run_models(config: ExotaskConfig, windows: WindowSet, task_name: str, task,
         runs.append(run)
         bar.advance(job)
         who = f"subject {person}, " if person is not None else ""
-        say(f"[{who}seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
+        log.info(f"[{who}seed {seed}, {k} cycles] {model}: accuracy {run['accuracy']:.4f}, "
             f"balanced {run['balanced_accuracy']:.4f}, cross-entropy {run['cross_entropy']:.4f}")
     return runs
 
@@ -429,7 +430,7 @@ def _per_subject(runs, cycles, models) -> dict[str, Any]:
     return out
 
 
-def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: list[str] | None = None) -> Path:
+def _pretrain(config: ExotaskConfig, seed: int, out: Path, exclude: list[str] | None = None) -> Path:
     """A backbone pretrained on ``experiment.pretrain_task`` (one task or several, jointly) from the config's data (its reader options updated with
     ``experiment.pretrain_data_options``), without ``experiment.pretrain_exclude_subjects`` and ``exclude``
     (per-user calibration: the person calibrated)."""
@@ -448,7 +449,8 @@ def _pretrain(config: ExotaskConfig, seed: int, out: Path, say: Say, exclude: li
     if left_out:  # pretrain on everyone else, not on the TC subjects
         raw["data"]["subjects"] = None
     raw["data"]["exclude_subjects"] = sorted(set(raw["data"]["exclude_subjects"]) | left_out)
-    fit(ExotaskConfig.model_validate(raw), pretrain, out, progress=False, say=say)
+    with quiet_messages():  # per-epoch lines would drown the sweep's own progress
+        fit(ExotaskConfig.model_validate(raw), pretrain, out, progress=False)
     return ckpt
 
 

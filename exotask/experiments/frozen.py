@@ -20,7 +20,7 @@ from torchmetrics import MetricCollection
 from ..data.loaders import batches_of  # the batches batch_loader draws, in the same order
 from ..data.windowset import WindowSet
 from ..model.module import MultiTaskModule, make_optimizers
-from ..workflows.trainer import make_trainer
+from ..workflows.trainer import TrainerOptions, make_trainer
 
 
 def frozen_for(module: MultiTaskModule, name: str) -> bool:
@@ -110,8 +110,8 @@ def train_head_on_features(module: MultiTaskModule, name: str, windows: WindowSe
     train = attached_features(module, name, windows, np.asarray(train_idx, dtype=np.int64))
     val = attached_features(module, name, windows, np.asarray(curve_idx, dtype=np.int64)) if curve_idx is not None else None
     L.seed_everything(seed, workers=True, verbose=False)
-    trainer, _ = make_trainer(None, epochs, accelerator, False, lambda m: None, None, "last",
-                              extra_callbacks=list(callbacks))
+    trainer, _ = make_trainer(None, epochs, TrainerOptions(hardware={"accelerator": accelerator},
+                                                           callbacks=list(callbacks)))
     head = _HeadOnFeatures(module, name)
     trainer.fit(head, train_dataloaders=batches_of(train, batch_size, True, seed),
                 val_dataloaders=batches_of(val, batch_size, False, seed) if val is not None else None)

@@ -4,6 +4,7 @@ recording and by subject (leave-subjects-out folds), per terrain and per leg. Ne
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 from pathlib import Path
 from typing import Any
@@ -13,8 +14,10 @@ from ..contracts.registry import discover_tasks
 from ..fileio import atomic_write_text
 from ..workflows.fit import fit
 from ..workflows.tasks import require_tasks
-from ..workflows.trainer import Say, quiet_lightning
+from ..workflows.trainer import quiet_lightning, quiet_messages
 from .summary import mean_std
+
+log = logging.getLogger(__name__)
 
 #: the task plugin this experiment studies, and its headline metric
 TASK = "gait_phase"
@@ -22,7 +25,7 @@ METRIC = "gait_phase/rmse"
 
 
 def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[int], folds: int,
-               say: Say = print, fold: int | None = None) -> dict[str, Any]:
+               fold: int | None = None) -> dict[str, Any]:
     """Gait-phase RMSE over seeds for each split kind: ``random`` (the paper's 9:1 over windows), ``recording``
     and ``subject`` (leave-subjects-out: seed i tests fold i mod ``folds`` of a fixed partition of the
     subjects, or fold ``fold`` for every seed). Every run is a full ``fit`` run folder under
@@ -41,15 +44,15 @@ def gait_phase(config: ExotaskConfig, out: Path, splits: list[str], seeds: list[
                 raw["split"]["fold"] = (i % folds if fold is None else fold) if kind != "random" else 0
                 if run_dir.exists():  # an interrupted run leaves no metrics: start it again
                     shutil.rmtree(run_dir)
-                with quiet_lightning():
-                    fit(parse_config(raw, config.source), [TASK], run_dir, say=lambda m: None)
+                with quiet_lightning(), quiet_messages():
+                    fit(parse_config(raw, config.source), [TASK], run_dir)
             m = json.loads((run_dir / "metrics.json").read_text())
             row = {"split": kind, "seed": seed, "rmse": m["test"][METRIC],
                    "by_terrain": {t: v.get(METRIC) for t, v in m.get("test_by_terrain", {}).items()},
                    "by_side": {t: v.get(METRIC) for t, v in m.get("test_by_side", {}).items()},
                    "test_subjects": m.get("test_subjects", []), "test_windows": m["windows"]["test"]}
             runs.append(row)
-            say(f"[{kind}, seed {seed}] test RMSE {row['rmse']:.3f} % (test subjects {', '.join(row['test_subjects'])})")
+            log.info(f"[{kind}, seed {seed}] test RMSE {row['rmse']:.3f} % (test subjects {', '.join(row['test_subjects'])})")
     terrains = sorted({t for r in runs for t in r["by_terrain"]})
     sides = sorted({t for r in runs for t in r.get("by_side", {})})
     summary: dict[str, Any] = {}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +18,13 @@ from ..model.checkpoint import load_model
 from ..recordings.recording import Recording
 from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import grouped_test_metrics, test_results
-from .trainer import Say, make_trainer, quiet_lightning
+from .trainer import TrainerOptions, make_trainer, quiet_lightning
+
+log = logging.getLogger(__name__)
 
 
-def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None, data_options: dict | None,
-                   say: Say) -> tuple[str | None, dict]:
+def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None,
+                   data_options: dict | None) -> tuple[str | None, dict]:
     """New data is read as the model's training data was: when the folder is of the checkpoint's format, the
     checkpoint's reader options apply (e.g. HuGaDB's side, rate and activities), under the user's own."""
     trained = meta.get("data", {})
@@ -33,12 +36,12 @@ def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None
         return data_format, options
     merged = merge_settings(trained["options"], options)
     shown = ", ".join(f"{k}={v}" for k, v in trained["options"].items() if k not in options)
-    say(f"Reading {data_path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
-        " override with --option KEY=VALUE")
+    log.info(f"Reading {data_path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
+             " override with --option KEY=VALUE")
     return fmt, merged
 
 
-def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False, say: Say = print,
+def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False,
              data_format: str | None = None, data_options: dict | None = None) -> dict[str, Any]:
     """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
     split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
@@ -47,7 +50,7 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
     meta, module = loaded.meta, loaded.module
     config = parse_config(meta["config"], f"{ckpt_path}: the stored config")
     if data_path is not None:
-        data_format, data_options = trained_reader(meta, data_path, data_format, data_options, say)
+        data_format, data_options = trained_reader(meta, data_path, data_format, data_options)
     groups: dict[str, tuple[dict, dict, list[str]]] = {}
     for name, rec in meta["tasks"].items():
         if data_path is None:
@@ -71,17 +74,18 @@ def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = Fal
                                                    "recordings": len(recordings)}
             usable = [n for n in names if any(set(module.tasks[n].requires) <= r.provides() for r in recordings)]
             for n in sorted(set(names) - set(usable)):
-                say(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")
+                log.info(f"Skipping task '{n}': no recording provides {', '.join(sorted(module.tasks[n].requires))}")
             if not usable:
                 continue
             names = usable
             windows = WindowSet(recordings, {n: module.tasks[n] for n in names}, loaded.pipeline)
             spec = parse_split(split, str(ckpt_path))
             ends = spec.make(windows, names[0])[0].test
-            say(f"Evaluating {', '.join(names)} on {describe_data(desc)}: {split['kind']} split,"
-                f" {ends.size * windows.n_copies} windows")
+            log.info(f"Evaluating {', '.join(names)} on {describe_data(desc)}: {split['kind']} split,"
+                     f" {ends.size * windows.n_copies} windows")
             loader = batch_loader(windows, windows.windows_of(ends), config.train.batch_size, False, config.seed)
-            trainer, _ = make_trainer(None, 1, config.train.accelerator, progress, say)
+            trainer, _ = make_trainer(None, 1, TrainerOptions(hardware={"accelerator": config.train.accelerator},
+                                                              progress=progress))
             logged = trainer.test(module, loader, verbose=False)[0]
             test, matrices = test_results(module, logged)
             results.update({k: v for k, v in test.items() if k.split("/")[0] in names})

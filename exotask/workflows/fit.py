@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from pathlib import Path
@@ -21,12 +22,13 @@ from .recordings import describe_data, load_recordings
 from .reports import grouped_test_metrics, label_counts, report_labels
 from .rundir import RunFolder, RunResult, is_rank_zero
 from .tasks import resolve_tasks
-from .trainer import (Say, check_loggers, fit_or_interrupt, flat_settings, make_trainer, merge_resumed_log,
-                      quiet_lightning, resume_point, test_phase)
+from .trainer import (TrainerOptions, check_loggers, fit_or_interrupt, flat_settings, make_trainer,
+                      merge_resumed_log, quiet_lightning, resume_point, test_phase)
+
+log = logging.getLogger(__name__)
 
 
-def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False,
-        say: Say = print) -> RunResult:
+def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: bool = False) -> RunResult:
     """Train the given tasks jointly from scratch; write the run folder ``out``."""
     start = time.perf_counter()
     run = RunFolder(out)  # an existing --out is an error before any data is read
@@ -45,11 +47,12 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     config = config.model_copy(update={"tasks": {n: r.settings() for n, r in resolved.items()}})
     recordings, data_desc = load_recordings(config.data, config.source)
     if config.data.path is None:
-        say(f"No --data given: using the {describe_data(data_desc)}. `exotask data synth --out DIR` writes it to disk.")
+        log.info(f"No --data given: using the {describe_data(data_desc)}. `exotask data synth --out DIR` writes it to"
+                 " disk.")
     else:
-        say(f"Data: {describe_data(data_desc)}")
+        log.info(f"Data: {describe_data(data_desc)}")
     windows = WindowSet(recordings, tasks, config.pipeline)
-    report_labels(windows, say)
+    report_labels(windows)
     if balance is not None and balance not in resolved and not any(balance in r.labels for r in recordings):
         raise ConfigError(f"{config.source}: train.balance is '{balance}', which is neither a classification task of"
                           f" this fit (tasks: {', '.join(resolved)}) nor a label column of the data (columns:"
@@ -57,9 +60,9 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     spec = config.split.spec(config.seed)
     split, _ = spec.make(windows)
     fold = f", fold {spec.fold + 1}/{spec.folds}" if getattr(spec, "folds", None) else ""
-    say(f"Split '{split.kind}' (seed {config.seed}{fold}):"
-        f" {split.train.size} / {split.val.size} / {split.test.size}"
-        f" window ends for train / val / test, × {windows.n_copies} window lengths")
+    log.info(f"Split '{split.kind}' (seed {config.seed}{fold}):"
+             f" {split.train.size} / {split.val.size} / {split.test.size}"
+             f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
     meta = describe(config.model_dump(mode="json"), {n: r.record() for n, r in resolved.items()}, data_desc, spec.record(), weighting_record)
@@ -70,23 +73,23 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
     dm = WindowDataModule(windows, split, config.train.batch_size, config.seed, config.train.num_workers, balance,
                           config.train.augment)
     if balance is not None:
-        say(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
+        log.info(f"Training windows drawn balanced over the classes of '{balance}' (with replacement)")
     with quiet_lightning(), run.resumable(state) as (tmp, last):
-        log = tmp / "logs" / "metrics.csv"
-        before = log.with_name("metrics.before-resume.csv")
+        log_csv = tmp / "logs" / "metrics.csv"
+        before = log_csv.with_name("metrics.before-resume.csv")
         if last is not None:
             done, steps = resume_point(last)
-            say(f"Resuming the interrupted fit after epoch {done}/{config.train.epochs} ({last})")
-            if log.is_file() and is_rank_zero():
-                os.replace(log, before)  # Lightning's logger starts afresh
-        monitor = "val/loss" if split.val.size else None
-        trainer, ckpt = make_trainer(tmp, config.train.epochs, config.train.accelerator, progress, say, monitor,
-                                     config.train.checkpoint if monitor else "last", hardware=config.train.hardware(),
-                                     resumable=True, loggers=config.train.loggers, run_name=Path(out).name,
-                                     hparams=flat_settings(config.model_dump(mode="json")))
+            log.info(f"Resuming the interrupted fit after epoch {done}/{config.train.epochs} ({last})")
+            if log_csv.is_file() and is_rank_zero():
+                os.replace(log_csv, before)  # Lightning's logger starts afresh
+        best = split.val.size and config.train.checkpoint == "best"  # the epoch of the lowest val loss, else the last
+        trainer, ckpt = make_trainer(tmp, config.train.epochs, TrainerOptions(
+            hardware=config.train.hardware(), progress=progress, monitor="val/loss" if best else None,
+            resumable=True, loggers=config.train.loggers, run_name=Path(out).name,
+            hparams=flat_settings(config.model_dump(mode="json"))))
         fit_or_interrupt(trainer, module, dm, ckpt_path=last, weights_only=True)
         if last is not None and is_rank_zero():
-            merge_resumed_log(before, log, done, steps)
+            merge_resumed_log(before, log_csv, done, steps)
         test, matrices = test_phase(trainer, module, dm, ckpt.best_model_path or None,
                                     spawned=config.train.strategy == "ddp_spawn")
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import csv
 import io
+import logging
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import torch
 
+from ..config import DataSettings
 from ..contracts.reader import open_data
 from ..contracts.task import Task
 from ..data.pipeline import build_inputs
@@ -28,7 +31,7 @@ from ..recordings.recording import Recording
 from ..stream import ProbabilitySmoother
 from . import plots
 
-Say = Callable[[str], None]
+log = logging.getLogger(__name__)
 
 
 def decoded_columns(name: str, task: Task, decoded: np.ndarray) -> dict[str, np.ndarray]:
@@ -160,19 +163,31 @@ def plot_predictions(path: Path, rec: Recording, columns: dict[str, np.ndarray],
     plots.save(fig, path)
 
 
-def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_format: str | None = None,
-            data_options: dict | None = None, tasks: Sequence[str] | None = None, plot: bool = False,
-            say: Say = print, smoothing: dict[str, float] | None = None) -> dict[str, Any]:
-    """Write one ``<recording>.csv`` (and with ``plot`` a ``<recording>.png``) per recording into ``out``."""
+@dataclass(frozen=True)
+class PredictOptions:
+    """What ``exotask predict`` writes: the ``tasks`` (None: all the model's), a plot per recording (``plot``),
+    and per classification task the time constant (s) of the causal average of its probabilities (``smoothing``,
+    as ``StreamPredictor(smoothing=)``)."""
+
+    tasks: Sequence[str] | None = None
+    plot: bool = False
+    smoothing: dict[str, float] = field(default_factory=dict)
+
+
+def predict(ckpt: str | Path, data: DataSettings, out: str | Path,
+            options: PredictOptions = PredictOptions()) -> dict[str, Any]:
+    """Write one ``<recording>.csv`` (and with ``options.plot`` a ``<recording>.png``) per recording of ``data``
+    (its path, format and reader options) into ``out``."""
     out = check_new_folder(out)
     loaded = load_model(ckpt)
-    names = loaded.tasks_named(tasks)
-    recordings, reader = open_data(data_path, data_format, data_options or {})
+    names = loaded.tasks_named(options.tasks)
+    smoothing, plot = options.smoothing, options.plot
+    recordings, reader = open_data(data.path, data.format, data.options)
     start = time.perf_counter()
     samples = 0
     with atomic_folder(out) as tmp:
         for rec in recordings:
-            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing)
+            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing or None)
             columns.update(true_columns(loaded, rec, names))
             stem = rec.recording_id.replace("/", "_").replace(":", "_")
             write_csv(tmp / f"{stem}.csv", rec, columns)
@@ -180,6 +195,7 @@ def predict(ckpt: str | Path, data_path: str | Path, out: str | Path, data_forma
                 plot_predictions(tmp / f"{stem}.png", rec, columns, loaded, names)
             samples += rec.n_samples
     seconds = time.perf_counter() - start
-    say(f"Predicted {', '.join(names)} for {len(recordings)} {reader.name} recordings ({samples} samples) in"
-        f" {seconds:.1f} s ({samples / max(seconds, 1e-9):.0f} samples/s); window {loaded.pipeline.deployed_seconds():g} s")
+    log.info(f"Predicted {', '.join(names)} for {len(recordings)} {reader.name} recordings ({samples} samples) in"
+             f" {seconds:.1f} s ({samples / max(seconds, 1e-9):.0f} samples/s); window"
+             f" {loaded.pipeline.deployed_seconds():g} s")
     return {"recordings": len(recordings), "samples": samples, "seconds": seconds, "tasks": names, "out": str(out)}

@@ -3,7 +3,8 @@ per any label column), and how each task's labels came out over the data."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping, Sequence
+import logging
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -12,7 +13,7 @@ from torchmetrics.classification import MulticlassConfusionMatrix
 from ..data.windowset import WindowSet
 from ..model.module import MultiTaskModule
 
-Say = Callable[[str], None]
+log = logging.getLogger(__name__)
 
 
 def scalar_metrics(values: Mapping[str, Any], prefix: str = "test/") -> dict[str, float]:
@@ -127,13 +128,13 @@ def label_counts(windows: WindowSet, split) -> dict[str, dict[str, int]]:
     return out
 
 
-def report_labels(windows: WindowSet, say: Say) -> None:
+def report_labels(windows: WindowSet) -> None:
     """One line per task: how many samples got labels, and which recordings lacked what it needs."""
     for name, rep in windows.reports.items():
         pct = 100 * rep.valid_samples / max(rep.total_samples, 1)
         line = f"Task '{name}': {rep.valid_samples} of {rep.total_samples} samples labelled ({pct:.1f} %)"
         if rep.skipped:
             line += f"; {len(rep.skipped)} recording(s) lack {', '.join(sorted(set(rep.skipped.values())))}"
-        say(line)
+        log.info(line)
     if windows.too_short:
-        say(f"Skipped {len(windows.too_short)} recording(s) shorter than one window: {', '.join(windows.too_short)}")
+        log.info(f"Skipped {len(windows.too_short)} recording(s) shorter than one window: {', '.join(windows.too_short)}")

@@ -4,17 +4,20 @@ outputs compared with offline prediction (``exotask predict``) at the same sampl
 
 from __future__ import annotations
 
+import logging
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from ..config import DataSettings
 from ..contracts.reader import open_data
 from ..errors import DataError
 from ..stream import StreamPredictor
 
-Say = Callable[[str], None]
+log = logging.getLogger(__name__)
 
 
 def _line(t: float, out: dict[str, Any] | None) -> str:
@@ -74,19 +77,35 @@ def agreement(predictor: StreamPredictor, outputs: list, offline: dict[str, np.n
     return result
 
 
-def play(model: Path, data: str, data_format: str | None, options: dict, realtime: bool, recording: str | None,
-         ckpt: Path | None, console=None, say: Say = print, smoothing: dict[str, float] | None = None) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Playback:
+    """How ``exotask stream`` plays a recording: at its own rate (``realtime``) or as fast as possible; which
+    ``recording`` of the folder (None: the first); the checkpoint to compare with offline prediction (``ckpt``;
+    None: the one the model was exported from, if it is there); per classification task the time constant (s) of
+    its causal probability average (``smoothing``)."""
+
+    realtime: bool = False
+    recording: str | None = None
+    ckpt: Path | None = None
+    smoothing: dict[str, float] = field(default_factory=dict)
+
+
+def play(model: Path, data: DataSettings, playback: Playback = Playback(), console=None) -> dict[str, Any]:
+    """Stream the first recording of ``data`` (or ``playback.recording``) through the exported ``model``; the
+    latency percentiles and the agreement with offline prediction. ``console``: a rich console to show the
+    outputs live on (when it is a terminal)."""
+    realtime, smoothing = playback.realtime, playback.smoothing or None
     predictor = StreamPredictor(model, smoothing=smoothing)
-    recs, _ = open_data(data, data_format, options)
-    if recording is not None:
-        recs = [r for r in recs if r.recording_id == recording]
+    recs, _ = open_data(data.path, data.format, data.options)
+    if playback.recording is not None:
+        recs = [r for r in recs if r.recording_id == playback.recording]
         if not recs:
-            raise DataError(f"no recording '{recording}' in {data}")
+            raise DataError(f"no recording '{playback.recording}' in {data.path}")
     rec = recs[0]
     if abs(rec.rate - predictor.rate) > 1e-6 * predictor.rate:
-        say(f"Note: {rec.recording_id} is sampled at {rec.rate:g} Hz, the model expects {predictor.rate:g} Hz")
-    say(f"Streaming {rec.recording_id} ({rec.n_samples} samples, {rec.duration:.1f} s at {rec.rate:g} Hz) through"
-        f" {model} (window {predictor.window} samples){' in real time' if realtime else ''}")
+        log.info(f"Note: {rec.recording_id} is sampled at {rec.rate:g} Hz, the model expects {predictor.rate:g} Hz")
+    log.info(f"Streaming {rec.recording_id} ({rec.n_samples} samples, {rec.duration:.1f} s at {rec.rate:g} Hz) through"
+             f" {model} (window {predictor.window} samples){' in real time' if realtime else ''}")
     if console is not None and console.is_terminal:
         from rich.live import Live
 
@@ -98,13 +117,13 @@ def play(model: Path, data: str, data_format: str | None, options: dict, realtim
     else:
         outputs, latency = stream_recording(predictor, rec.imu, rec.rate if realtime else None)
         last = next((o for o in reversed(outputs) if o is not None), None)
-        say(_line((rec.n_samples - 1) / rec.rate, last))
+        log.info(_line((rec.n_samples - 1) / rec.rate, last))
     used = latency[predictor.window - 1:] if len(latency) >= predictor.window else latency
     pct = {f"p{q}": float(np.percentile(used, q) * 1e3) for q in (50, 90, 99)} if used.size else {}
     pct["max"] = float(used.max() * 1e3) if used.size else float("nan")
-    say(f"Update latency over {used.size} updates (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in pct.items()))
+    log.info(f"Update latency over {used.size} updates (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in pct.items()))
     report: dict[str, Any] = {"recording": rec.recording_id, "updates": int(used.size), "latency_ms": pct}
-    ckpt = ckpt or Path(predictor.meta.get("checkpoint", ""))
+    ckpt = playback.ckpt or Path(predictor.meta.get("checkpoint", ""))
     if ckpt and ckpt.is_file():
         from ..model.checkpoint import load_model
         from .predict import predict_recording
@@ -114,10 +133,10 @@ def play(model: Path, data: str, data_format: str | None, options: dict, realtim
             offline, _ = predict_recording(loaded, rec, list(predictor.tasks), smoothing=smoothing)
             report["agreement"] = agreement(predictor, outputs, offline)
             for name, a in report["agreement"].items():
-                say(f"Against `exotask predict` ({ckpt}), {name}: " + ", ".join(
+                log.info(f"Against `exotask predict` ({ckpt}), {name}: " + ", ".join(
                     f"{k.replace('_', ' ')} {v:.4g}" for k, v in a.items()))
         else:
-            say("Not compared with offline prediction: the recording's rate differs from the model's")
+            log.info("Not compared with offline prediction: the recording's rate differs from the model's")
     else:
-        say("Not compared with offline prediction: pass --ckpt (the checkpoint the model was exported from)")
+        log.info("Not compared with offline prediction: pass --ckpt (the checkpoint the model was exported from)")
     return report

@@ -1,5 +1,9 @@
-"""The one place a Lightning ``Trainer`` is made for exotask's workflows, and the one place Lightning's
-console chatter is quietened (inside a block, never for the whole process)."""
+"""The one place a Lightning ``Trainer`` is made for exotask's workflows (:func:`make_trainer`, from
+:class:`TrainerOptions`), and the one place console chatter is quietened: Lightning's and exotask's own messages,
+inside a block, never for the whole process.
+
+exotask's messages go through :mod:`logging` (loggers ``exotask.*``, INFO for progress, WARNING for what a user
+should know); the program decides where they go (the CLI prints them; a library user configures logging)."""
 
 from __future__ import annotations
 
@@ -9,8 +13,9 @@ import random
 import signal
 import warnings
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import lightning as L
 import numpy as np
@@ -20,7 +25,7 @@ from lightning.pytorch.loggers import CSVLogger
 
 from ..errors import ConfigError
 
-Say = Callable[[str], None]
+log = logging.getLogger(__name__)
 
 #: Lightning messages that say nothing to an exotask user (batch-sized loaders, our own checkpoint folder, ...)
 _NOISE = (
@@ -53,6 +58,19 @@ def quiet_lightning() -> Iterator[None]:
     finally:
         for name, level in levels.items():
             logging.getLogger(name).setLevel(level)
+
+
+@contextmanager
+def quiet_messages(name: str = "exotask") -> Iterator[None]:
+    """Within the block, exotask's INFO messages (of logger ``name`` and below) are not shown: a sweep of many
+    fits reports its own progress, not every epoch of every fit. Warnings still are; the level is restored."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 class AtomicCheckpoint(ModelCheckpoint):
@@ -125,16 +143,13 @@ class QuietWorkers(Callback):
 
 
 class EpochLine(Callback):
-    """One line per epoch (for logs and non-interactive terminals)."""
-
-    def __init__(self, say: Say):
-        self.say = say
+    """One message per epoch (for logs and non-interactive terminals)."""
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
         m = trainer.callback_metrics
         keys = ["train/loss", "val/loss"] + sorted(k for k in m if k.startswith("val/") and not k.endswith("loss"))
         parts = [f"{k} {float(m[k]):.4g}" for k in keys if k in m]
-        self.say(f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}  " + "  ".join(parts))
+        log.info(f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}  " + "  ".join(parts))
 
 
 #: the loggers ``train.loggers`` can add, and the package each needs (any one of them)
@@ -186,35 +201,49 @@ def flat_settings(settings: Mapping[str, Any], prefix: str = "") -> dict[str, An
     return flat
 
 
-def make_trainer(root: Path | None, epochs: int, accelerator: str, progress: bool, say: Say,
-                 monitor: str | None = None, keep: str = "last", extra_callbacks: Sequence[Callback] = (),
-                 hardware: Mapping[str, Any] | None = None, resumable: bool = False, loggers: Sequence[str] = (),
-                 run_name: str = "", hparams: Mapping[str, Any] | None = None
+@dataclass(frozen=True)
+class TrainerOptions:
+    """How :func:`make_trainer` makes a trainer.
+
+    ``hardware``: Lightning's ``accelerator``, ``devices``, ``strategy``, ``precision``
+    (:meth:`exotask.config.TrainSettings.hardware`; default one CPU). ``monitor``: with a run folder, the
+    checkpoint keeps the epoch of the lowest value of this metric (None: the last epoch). ``resumable``: also
+    ``last.ckpt`` after every epoch, with the random states (``exotask fit --resume``). ``loggers``: experiment
+    trackers beside the CSV log (:func:`make_loggers`; ``hparams`` logged to them, the run named ``run_name``).
+    ``callbacks``: more Lightning callbacks. ``progress``: a progress bar."""
+
+    hardware: Mapping[str, Any] = field(default_factory=lambda: {"accelerator": "cpu"})
+    progress: bool = False
+    monitor: str | None = None
+    resumable: bool = False
+    loggers: Sequence[str] = ()
+    run_name: str = ""
+    hparams: Mapping[str, Any] | None = None
+    callbacks: Sequence[Callback] = ()
+
+
+def make_trainer(root: Path | None, epochs: int, options: TrainerOptions = TrainerOptions()
                  ) -> tuple[L.Trainer, ModelCheckpoint | None]:
-    """A deterministic trainer, on one device of ``accelerator`` unless ``hardware`` (Lightning's
-    ``accelerator``, ``devices``, ``strategy``, ``precision``: :meth:`exotask.config.TrainSettings.hardware`)
-    says otherwise. With ``root``: a CSV log in ``root/logs``, per-epoch learning rates and a ``root/model.ckpt``
-    checkpoint (the best ``monitor`` value with ``keep="best"``, else the last epoch). Without: no logging or
+    """A deterministic trainer for ``epochs`` epochs, made as ``options`` say. With ``root``: a CSV log in
+    ``root/logs``, per-epoch learning rates and a ``root/model.ckpt`` checkpoint. Without: no logging or
     checkpointing (evaluation, experiments). The loaders shard themselves under data-parallel strategies
-    (:class:`exotask.data.loaders.IndexDataModule`), so Lightning's own sampler replacement stays off.
-    ``resumable``: also ``root/last.ckpt`` after every epoch, with the random states (``exotask fit --resume``).
-    ``loggers``: experiment trackers beside the CSV log (:func:`make_loggers`; ``hparams`` logged to them)."""
-    hw = {"accelerator": accelerator, "devices": 1, **(hardware or {})}
-    callbacks: list[Callback] = [QuietWorkers(), EpochLine(say), *extra_callbacks]
+    (:class:`exotask.data.loaders.IndexDataModule`), so Lightning's own sampler replacement stays off."""
+    hw = {"accelerator": "cpu", "devices": 1, **options.hardware}
+    callbacks: list[Callback] = [QuietWorkers(), EpochLine(), *options.callbacks]
     ckpt = None
     if root is not None:
-        ckpt = AtomicCheckpoint(dirpath=root, filename="model", monitor=monitor if keep == "best" else None,
-                                mode="min", save_top_k=1, save_last=resumable, enable_version_counter=False,
+        ckpt = AtomicCheckpoint(dirpath=root, filename="model", monitor=options.monitor, mode="min", save_top_k=1,
+                                save_last=options.resumable, enable_version_counter=False,
                                 auto_insert_metric_name=False)
         callbacks += [ckpt, LearningRateMonitor(logging_interval="epoch")]
-    if resumable:
+    if options.resumable:
         callbacks.append(RngState())
-    if progress:
+    if options.progress:
         callbacks.append(RichProgressBar(leave=False))
     trainer = L.Trainer(
         max_epochs=epochs, **hw, deterministic=True,
-        logger=make_loggers(root, loggers, run_name, hparams) if root is not None else False,
-        callbacks=callbacks, enable_progress_bar=progress, enable_model_summary=False,
+        logger=make_loggers(root, options.loggers, options.run_name, options.hparams) if root is not None else False,
+        callbacks=callbacks, enable_progress_bar=options.progress, enable_model_summary=False,
         enable_checkpointing=ckpt is not None, num_sanity_val_steps=0, use_distributed_sampler=False,
         log_every_n_steps=1,
     )

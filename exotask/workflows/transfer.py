@@ -8,6 +8,7 @@ long as every block they depend on is frozen (the run warns otherwise).
 from __future__ import annotations
 
 import copy
+import logging
 import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -32,7 +33,9 @@ from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import report_labels
 from .rundir import RunFolder, RunResult, is_rank_zero
 from .tasks import resolve_task
-from .trainer import Say, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
+from .trainer import TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
+
+log = logging.getLogger(__name__)
 
 
 def parse_freeze(spec: str, backbone: Backbone) -> list[str]:
@@ -110,7 +113,7 @@ def held_back_epochs(train: Callable[[Callback], None], task: str) -> tuple[int,
 
 def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
                callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
-               progress: bool = False, say: Say = lambda m: None, hardware: Mapping[str, Any] | None = None,
+               progress: bool = False, hardware: Mapping[str, Any] | None = None,
                data: IndexDataModule | None = None, loggers: Sequence[str] = (), run_name: str = "",
                augment: AugmentSettings | None = None) -> L.Trainer:
     """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation
@@ -119,15 +122,16 @@ def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: i
     named ``run_name`` there; ``augment``: the training windows' sensor-frame augmentation, when ``data`` is not
     given)."""
     L.seed_everything(seed, workers=True, verbose=False)
-    trainer, _ = make_trainer(root, epochs, accelerator, progress, say, None, "last", extra_callbacks=list(callbacks),
-                              hardware=hardware, loggers=loggers, run_name=run_name)
+    trainer, _ = make_trainer(root, epochs, TrainerOptions(
+        hardware={"accelerator": accelerator, **(hardware or {})}, progress=progress, loggers=loggers,
+        run_name=run_name, callbacks=list(callbacks)))
     fit_or_interrupt(trainer, module, datamodule=data or IndexDataModule(windows, train_idx, curve_idx, None,
                                                                          batch_size, seed, augment=augment))
     return trainer
 
 
 def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
-                   seed: int, root: Path | None, progress: bool, say: Say, callbacks: list[Callback] = (),
+                   seed: int, root: Path | None, progress: bool, callbacks: list[Callback] = (),
                    curve_idx=None, accelerator: str = "cpu", hardware: Mapping[str, Any] | None = None,
                    loggers: Sequence[str] = (), run_name: str = "",
                    augment: AugmentSettings | None = None) -> tuple[dict[str, float], dict[str, list]]:
@@ -135,12 +139,12 @@ def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_
     (``augment``: the training windows' sensor-frame augmentation; tests never see it)."""
     data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed, augment=augment)
     trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
-                         root, progress, say, hardware, data, loggers, run_name)
+                         root, progress, hardware, data, loggers, run_name)
     return test_phase(trainer, module, data, spawned=(hardware or {}).get("strategy") == "ddp_spawn")
 
 
 def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path: str | None, out: Path,
-             replace: bool = False, progress: bool = False, say: Say = print, data_format: str | None = None) -> RunResult:
+             replace: bool = False, progress: bool = False, data_format: str | None = None) -> RunResult:
     """Add ``task_name`` to the model in ``ckpt`` by frozen-backbone transfer; write the run folder ``out``."""
     start = time.perf_counter()
     run = RunFolder(out)  # an existing --out is an error before anything is loaded
@@ -179,16 +183,16 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     else:
         data_desc = meta["data"]
         recordings = recordings_from_desc(data_desc)
-    say(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data: {describe_data(data_desc)}")
+    log.info(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data: {describe_data(data_desc)}")
     pipeline = loaded.pipeline if ts.stride is None else loaded.pipeline.model_copy(update={"stride": ts.stride})
     windows = WindowSet(recordings, {task_name: new.task}, pipeline)
-    report_labels(windows, say)
+    report_labels(windows)
     spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
                            user.seed, ts.keep_overlap, ts.contact, ts.train_windows, ts.held_back_cycles)
     split, excluded = spec.make(windows, task_name)
     protocol = spec.describe(new.task.class_names() is not None)
     held = f" (+ {split.val.size} held back)" if split.val.size else ""
-    say(f"Few-shot split: {protocol}: {split.train.size} training{held} / {split.test.size} test window"
+    log.info(f"Few-shot split: {protocol}: {split.train.size} training{held} / {split.test.size} test window"
         f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
         f"{'kept' if ts.keep_overlap else 'excluded'}")
 
@@ -196,15 +200,15 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     for name in old:
         changed = [b for b in module.backbone.depends_on(module.attach[name]) if b not in frozen]
         if changed:
-            say(f"Warning: {', '.join(changed)} will train, so the outputs of task '{name}' will change")
+            log.warning(f"{', '.join(changed)} will train, so the outputs of task '{name}' will change")
     if not ts.bn_fixed and frozen and old:
-        say("Warning: BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
+        log.warning("BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
     keep_eval = freeze(module, frozen, ts.bn_fixed, old)
     L.seed_everything(user.seed, workers=True, verbose=False)  # the new head's initial weights come from the seed
     module.add_task(task_name, new.task, new.attach, new.loss_weight, new.window_scale)
     if head_state is not None:
         module.heads[task_name].load_state_dict(head_state)
-        say(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
+        log.info(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
     module.optim = head_optim(user.train, user.transfer)
     epochs, held_losses = ts.epochs, None
     if split.val.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
@@ -214,7 +218,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
                 probe, windows, windows.windows_of(split.train), ts.epochs, user.train.batch_size, user.seed,
                 [KeepFrozenInEval(probe_eval), curve], windows.windows_of(split.val), user.train.accelerator,
                 augment=ts.augment), task_name)
-        say(f"Held-back cycles: lowest loss after epoch {epochs} of {ts.epochs} ({min(held_losses):.4f});"
+        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {ts.epochs} ({min(held_losses):.4f});"
             f" the head trains on all {split.train.size + split.val.size} training window ends for {epochs} epochs")
     meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
     meta.setdefault("history", []).append({
@@ -237,10 +241,10 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         trained_on = windows  # with transitions: these windows, then the class changes made from the cycles
         if ts.transitions:
             trained_on, train_idx = with_transitions(windows, task_name, train_ends, ts.transitions, user.seed)
-            say(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
+            log.info(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
                 f" ({train_idx.size} training windows in all)")
         test, matrices = train_and_test(module, trained_on, train_idx, test_idx, epochs, user.train.batch_size,
-                                        user.seed, tmp, progress, say, [KeepFrozenInEval(keep_eval)],
+                                        user.seed, tmp, progress, [KeepFrozenInEval(keep_eval)],
                                         accelerator=user.train.accelerator, hardware=user.train.hardware(),
                                         loggers=user.train.loggers, run_name=Path(out).name, augment=ts.augment)
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder

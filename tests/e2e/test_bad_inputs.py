@@ -376,7 +376,7 @@ def make_inputs(root: Path, ckpt: Path | None = None) -> tuple[Path, Path]:
 
         cfg = parse_config({"seed": 0, "data": {"synth": SYNTH}, "pipeline": {"stride": 8},
                             "train": {"epochs": 1, "batch_size": 64}})
-        fit(cfg, ["gait_phase"], root / "gpr", say=lambda *_: None)
+        fit(cfg, ["gait_phase"], root / "gpr")
         ckpt = root / "gpr" / "model.ckpt"
     return ckpt, root / "recordings"
 

@@ -15,14 +15,14 @@ import torch
 
 from exotask.config import load_config
 from exotask.workflows.fit import fit
-from tests.helpers import console_script, leftovers, one_torch_thread, quiet, run_config
+from tests.helpers import console_script, leftovers, one_torch_thread, run_config
 
 pytestmark = pytest.mark.e2e
 
 
 def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp_path):
     path = run_config(tmp_path)
-    single = fit(load_config(path), ["gait_phase"], tmp_path / "one", say=quiet)
+    single = fit(load_config(path), ["gait_phase"], tmp_path / "one")
     proc = console_script("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "two", "--devices",
                           "2", "--strategy", "ddp", "--accelerator", "cpu", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -45,9 +45,9 @@ def test_transfer_under_ddp_spawn_trains_and_tests_every_window(tmp_path, gpr):
     from exotask.workflows.transfer import transfer
 
     cfg = load_config(run_config(tmp_path, transfer={"epochs": 3, "train_cycles": 3}))
-    alone = transfer(gpr, "terrain", cfg, None, tmp_path / "one", say=quiet)
+    alone = transfer(gpr, "terrain", cfg, None, tmp_path / "one")
     spawned = cfg.model_copy(update={"train": cfg.train.model_copy(update={"devices": 2, "strategy": "ddp_spawn"})})
-    res = transfer(gpr, "terrain", spawned, None, tmp_path / "two", say=quiet)
+    res = transfer(gpr, "terrain", spawned, None, tmp_path / "two")
     assert res.metrics["windows"] == alone.metrics["windows"]
     assert res.metrics["matrices"]["terrain/confusion"]  # scored in this process after the spawned fit
     total = np.sum(res.metrics["matrices"]["terrain/confusion"])

@@ -7,7 +7,7 @@ import pytest
 from exotask.config import ExotaskConfig, load_config, parse_config
 from exotask.errors import ConfigError
 from exotask.workflows.fit import fit
-from tests.helpers import quiet, tiny_config
+from tests.helpers import tiny_config
 
 
 def test_shipped_gait_phase_config_has_the_papers_settings():
@@ -81,7 +81,7 @@ def test_config_errors_name_the_file_and_every_problem(tmp_path):
     opt = tmp_path / "opt.yaml"
     opt.write_text("tasks:\n  gait_phase:\n    options: {fsp_percent: 140}\n")
     with pytest.raises(ConfigError, match=rf"^{opt}: tasks.gait_phase.options.fsp_percent"):
-        fit(load_config(opt), ["gait_phase"], tmp_path / "r", say=quiet)
+        fit(load_config(opt), ["gait_phase"], tmp_path / "r")
 
 
 def test_shipped_configs_parse():

@@ -17,7 +17,7 @@ from exotask.model.checkpoint import load_model
 from exotask.stream import StreamError, StreamPredictor, read_metadata
 from exotask.workflows.transfer import transfer
 from exotask_plugins.gait_phase import vector_to_phase
-from tests.helpers import PHASE_TOL, PROB_TOL, circular, quiet
+from tests.helpers import PHASE_TOL, PROB_TOL, circular
 
 pytest.importorskip("onnxruntime", reason="install exotask[deploy] for the deployment tests")
 
@@ -85,7 +85,7 @@ def test_metadata_in_the_model_and_beside_it(exported):
 
 def test_export_at_another_rate_and_of_chosen_tasks(exported, tmp_path):
     ckpt, _, _ = exported
-    meta = export_model(ckpt, tmp_path / "g.onnx", rate=100, window_seconds=1.5, tasks=["gait_phase"], say=quiet)
+    meta = export_model(ckpt, tmp_path / "g.onnx", rate=100, window_seconds=1.5, tasks=["gait_phase"])
     assert meta["input"]["window_samples"] == 150 and meta["input"]["rate_hz"] == 100.0
     assert meta["training_rate_hz"] == 50.0 and meta["outputs"] == ["gait_phase", "gait_phase_raw"]
     out = StreamPredictor(tmp_path / "g.onnx").update(np.zeros((150, 6)))
@@ -95,11 +95,11 @@ def test_export_at_another_rate_and_of_chosen_tasks(exported, tmp_path):
 def test_bad_inputs_are_one_line_errors_and_leave_nothing(exported, tmp_path, plugin_path, cli):
     ckpt, onnx_path, _ = exported
     with pytest.raises(ConfigError, match="has no task 'stance'; it has gait_phase, terrain"):
-        export_model(ckpt, tmp_path / "x.onnx", tasks=["stance"], say=quiet)
+        export_model(ckpt, tmp_path / "x.onnx", tasks=["stance"])
     with pytest.raises(ConfigError, match="--rate must be a positive"):
-        export_model(ckpt, tmp_path / "x.onnx", rate=0, say=quiet)
+        export_model(ckpt, tmp_path / "x.onnx", rate=0)
     with pytest.raises(ConfigError, match="--window-seconds must be a positive"):
-        export_model(ckpt, tmp_path / "x.onnx", window_seconds=-1, say=quiet)
+        export_model(ckpt, tmp_path / "x.onnx", window_seconds=-1)
     assert not list(tmp_path.iterdir())
     with pytest.raises(StreamError, match="a sample must have 6 values"):
         StreamPredictor(onnx_path).update(np.zeros(5))
@@ -124,8 +124,8 @@ def test_a_checkpoint_streams_directly_and_a_regression_plugin_exports(exported,
     assert oa == ob
     plugin_path("cadence")
     cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 3}})
-    transfer(ckpt, "cadence", cfg, None, tmp_path / "cad", say=quiet)
-    meta = export_model(tmp_path / "cad" / "model.ckpt", tmp_path / "cad.onnx", tasks=["cadence"], say=quiet)
+    transfer(ckpt, "cadence", cfg, None, tmp_path / "cad")
+    meta = export_model(tmp_path / "cad" / "model.ckpt", tmp_path / "cad.onnx", tasks=["cadence"])
     assert meta["tasks"]["cadence"]["kind"] == "regression" and meta["plugins"] == ["exotask-cadence 0.1.0"]
     out = StreamPredictor(tmp_path / "cad.onnx").update(synthetic_set[0].imu[:100])
     assert isinstance(out["cadence"], float) and np.isfinite(out["cadence"])

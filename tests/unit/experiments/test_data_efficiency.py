@@ -16,7 +16,7 @@ from exotask.experiments.summary import mean_std
 from exotask.model.checkpoint import load_model
 from exotask.recordings.synth import SynthSettings, generate
 from exotask_plugins.terrain import TerrainTask
-from tests.helpers import LEGACY, SYNTH3, TINY_SYNTH, quiet
+from tests.helpers import LEGACY, SYNTH3, TINY_SYNTH
 from tests.helpers import small_config as config
 
 
@@ -26,7 +26,7 @@ def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
     cfg = config(experiment={"seeds": [0, 1], "cycles": [2, 3], "pretrain_epochs": 1, "pretrain_stride": 8,
                              "curve_windows": 200}, transfer={"epochs": 2}, pipeline={"stride": 4})
     out = tmp_path / "de"
-    res = data_efficiency(cfg, out, say=lambda m: None)
+    res = data_efficiency(cfg, out)
     assert set(res["summary"]) == {"2", "3"}
     for k in ("2", "3"):
         assert set(res["summary"][k]) == {"pretrained", "scratch", "mlp"}
@@ -38,7 +38,7 @@ def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
     for png in ("curves_cycles2.png", "confusion_model1_cycles2.png", "data_efficiency.png"):
         assert (out / png).is_file(), png
     stamp = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.json")}
-    again = data_efficiency(cfg, out, say=lambda m: None)  # resumes: nothing is retrained
+    again = data_efficiency(cfg, out)  # resumes: nothing is retrained
     assert {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.json")} == stamp
     assert again["summary"] == res["summary"]
 
@@ -54,7 +54,7 @@ def test_per_user_calibration_protocol_pretrains_without_each_person(tmp_path):
                        "pretrain_epochs": 1, "pretrain_stride": 8, "models": ["pretrained", "scratch"],
                        "curve_windows": 100}})
     out = tmp_path / "cal"
-    res = data_efficiency(cfg, out, say=lambda m: None)
+    res = data_efficiency(cfg, out)
     for person in ("S01", "S02"):  # each backbone never saw the person it calibrates for
         meta = torch.load(out / "pretrain" / f"subject{person}" / "model.ckpt", weights_only=True)["exotask"]
         assert person in meta["data"]["exclude_subjects"]
@@ -65,7 +65,7 @@ def test_per_user_calibration_protocol_pretrains_without_each_person(tmp_path):
     assert "Per-user calibration" in (out / "results.md").read_text()
     with pytest.raises(ConfigError, match="no recordings of S09"):
         data_efficiency(cfg.model_copy(update={"experiment": cfg.experiment.model_copy(
-            update={"calibration_subjects": ["S09"]})}), tmp_path / "bad", say=lambda m: None)
+            update={"calibration_subjects": ["S09"]})}), tmp_path / "bad")
 
 
 def test_deployed_test_lengths_keep_the_middle_window_only(windows):
@@ -100,7 +100,7 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
                        "pretrain_epochs": 1, "pretrain_stride": 8, "curve_windows": 100, "test_lengths": "deployed",
                        "models": ["pretrained", "mlp", "population", "population_calibrated"],
                        "population_stride": 8, "population_epochs": 1}})
-    res = data_efficiency(cfg, tmp_path / "cal", say=quiet)
+    res = data_efficiency(cfg, tmp_path / "cal")
     assert sorted(p.name for p in shared.iterdir()) == ["subjectS03", "subjectsS01+S02"]
     meta = torch.load(shared / "subjectsS01+S02" / "model.ckpt", weights_only=True)["exotask"]
     assert {"S01", "S02"} <= set(meta["data"]["exclude_subjects"])
@@ -118,7 +118,7 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
     exp = cfg.experiment.model_copy(update={"models": ["pretrained", "population", "population_calibrated"]})
     held = cfg.model_copy(update={"experiment": exp, "transfer": cfg.transfer.model_copy(
         update={"held_back_cycles": 1, "epochs": 3})})
-    again = {(r["subject"], r["model"]): r for r in data_efficiency(held, tmp_path / "held", say=quiet)["runs"]}
+    again = {(r["subject"], r["model"]): r for r in data_efficiency(held, tmp_path / "held")["runs"]}
     for key, run in again.items():
         assert run["train_windows"] == by[key]["train_windows"]
         if key[1] == "population":  # trained on the other people only: nothing to choose
@@ -132,7 +132,7 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
     for name, change in (("turned", {"augment": {"rotate_deg": 40}}), ("changes", {"transitions": 1})):
         variant = cfg.model_copy(update={"experiment": model1, "transfer": type(cfg.transfer).model_validate(
             {**cfg.transfer.model_dump(), **change})})
-        for run in data_efficiency(variant, tmp_path / name, say=quiet)["runs"]:
+        for run in data_efficiency(variant, tmp_path / name)["runs"]:
             plain = by[(run["subject"], "pretrained")]
             assert run["test_windows"] == plain["test_windows"] and run["cross_entropy"] != plain["cross_entropy"]
             assert (run["train_windows"] > plain["train_windows"]) == (name == "changes")
@@ -194,7 +194,7 @@ def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_p
                        "models": ["pretrained", "population_calibrated"], "population_stride": 8,
                        "population_epochs": 1}})
     assert cfg.experiment.pretrain_tasks == ["gait_phase", "terrain"]
-    res = data_efficiency(cfg, tmp_path / "cal", say=quiet)
+    res = data_efficiency(cfg, tmp_path / "cal")
     ckpt = shared / "subjectS01" / "model.ckpt"
     loaded = load_model(ckpt)
     assert set(loaded.module.tasks) == {"gait_phase", "terrain"}  # both trained with the backbone
@@ -227,11 +227,11 @@ def test_experiments_name_a_missing_plugin_and_a_pipeline_mismatch(tmp_path, mon
 
     monkeypatch.setenv("EXOTASK_DISABLE_TASKS", "terrain")
     with pytest.raises(PluginError, match="the data-efficiency experiment needs the task plugin 'terrain'"):
-        data_efficiency(ExotaskConfig(), tmp_path / "e", say=quiet)
+        data_efficiency(ExotaskConfig(), tmp_path / "e")
     monkeypatch.delenv("EXOTASK_DISABLE_TASKS")
     cfg = parse_config({"pipeline": {"window_seconds": [1.0]}, "data": {"synth": TINY_SYNTH}}, "exp.yaml")
     with pytest.raises(ConfigError, match=r"exp.yaml: pipeline differs.*window_seconds \[1.0\]"):
-        data_efficiency(cfg, tmp_path / "e", pretrained=LEGACY, say=quiet)
+        data_efficiency(cfg, tmp_path / "e", pretrained=LEGACY)
 
 
 def test_bands_and_tables_use_the_sample_standard_deviation():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from exotask.recordings.synth import SynthSettings, generate
-from exotask.workflows.predict import predict
-from tests.helpers import quiet
+from exotask.config import DataSettings
+from exotask.workflows.predict import PredictOptions, predict
 
 
 def test_predict_writes_one_csv_per_recording_with_empty_cells_before_the_first_window(exported, tmp_path):
@@ -17,8 +17,8 @@ def test_predict_writes_one_csv_per_recording_with_empty_cells_before_the_first_
     raw = [r.__class__(rate=r.rate, imu=r.imu, subject=r.subject, recording_id=r.recording_id) for r in recs]
     write_folder(raw[:1], tmp_path / "raw")  # a new user's raw thigh IMU: no labels, no contact
     write_folder(recs, tmp_path / "labelled")
-    predict(ckpt, tmp_path / "raw", tmp_path / "p1", say=quiet)
-    predict(ckpt, tmp_path / "labelled", tmp_path / "p2", tasks=["terrain"], plot=True, say=quiet)
+    predict(ckpt, DataSettings(path=str(tmp_path / "raw")), tmp_path / "p1")
+    predict(ckpt, DataSettings(path=str(tmp_path / "labelled")), tmp_path / "p2", PredictOptions(tasks=["terrain"], plot=True))
     import csv
 
     rows = list(csv.DictReader(open(next((tmp_path / "p1").glob("*.csv")))))

@@ -27,13 +27,13 @@ from exotask.recordings.recording import Recording
 from exotask.workflows.evaluate import evaluate
 from exotask.workflows.transfer import KeepFrozenInEval, freeze, train_and_test, train_only, transfer
 from exotask_plugins.terrain import TerrainTask
-from tests.helpers import quiet, small_config
+from tests.helpers import small_config
 
 
 def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_path, recordings):
     before = load_model(gpr).module
     out = tmp_path / "tc"
-    result = transfer(gpr, "terrain", small_config(), None, out, say=lambda m: None)
+    result = transfer(gpr, "terrain", small_config(), None, out)
     after = load_model(out / "model.ckpt")
     assert set(after.module.tasks) == {"gait_phase", "terrain"}
     assert after.meta["tasks"]["terrain"]["attach"] == "block4"  # the plugin's default
@@ -48,16 +48,15 @@ def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_p
     assert result.metrics["test"]["terrain/accuracy"] > 0.5
     assert result.metrics["protocol"]["per_class"] == 3 and result.metrics["excluded_overlapping_windows"] > 0
     # one checkpoint serves both tasks, each on its own test split
-    ev = evaluate(out / "model.ckpt", say=lambda m: None)
+    ev = evaluate(out / "model.ckpt")
     assert ev["test"]["terrain/accuracy"] == pytest.approx(result.metrics["test"]["terrain/accuracy"])
     gp = json.loads((gpr.parent / "metrics.json").read_text())["test"]["gait_phase/rmse"]
     assert ev["test"]["gait_phase/rmse"] == pytest.approx(gp, rel=1e-9)
 
 
-def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path):
-    msgs = []
-    transfer(gpr, "terrain", small_config(transfer={"freeze": "1"}), None, tmp_path / "p", say=msgs.append)
-    assert any("block2" in m and "outputs of task 'gait_phase' will change" in m for m in msgs)
+def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path, messages):
+    transfer(gpr, "terrain", small_config(transfer={"freeze": "1"}), None, tmp_path / "p")
+    assert any("block2" in m and "outputs of task 'gait_phase' will change" in m for m in messages)
     a, b = load_model(gpr).module.state_dict(), load_model(tmp_path / "p" / "model.ckpt").module.state_dict()
     assert torch.equal(a["backbone.blocks.0.0.weight"], b["backbone.blocks.0.0.weight"])
     assert not torch.equal(a["backbone.blocks.1.0.weight"], b["backbone.blocks.1.0.weight"])
@@ -67,43 +66,42 @@ def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path):
 
 
 def test_transfer_errors(gpr, tmp_path, recordings):
-    quiet = lambda m: None  # noqa: E731
     out = tmp_path / "once"
-    transfer(gpr, "terrain", small_config(), None, out, say=quiet)
+    transfer(gpr, "terrain", small_config(), None, out)
     with pytest.raises(CheckpointError, match="already has task 'terrain'; pass --replace"):
-        transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "twice", say=quiet)
-    transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "replaced", replace=True, say=quiet)
+        transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "twice")
+    transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "replaced", replace=True)
     with pytest.raises(PluginError, match="attaches to 'block12'"):
-        transfer(gpr, "terrain", small_config(tasks={"terrain": {"attach": "block12"}}), None, tmp_path / "e1", say=quiet)
+        transfer(gpr, "terrain", small_config(tasks={"terrain": {"attach": "block12"}}), None, tmp_path / "e1")
     with pytest.raises(DataError, match="only .* gait cycles of class 'level_walking'.*1000 per class"):
-        transfer(gpr, "terrain", small_config(transfer={"train_cycles": 1000}), None, tmp_path / "e2", say=quiet)
+        transfer(gpr, "terrain", small_config(transfer={"train_cycles": 1000}), None, tmp_path / "e2")
     ckpt = torch.load(gpr, weights_only=True)
     ckpt["exotask"]["format_version"] = 99
     torch.save(ckpt, tmp_path / "future.ckpt")
     with pytest.raises(CheckpointError, match="format version 99 is newer"):
-        transfer(tmp_path / "future.ckpt", "terrain", small_config(), None, tmp_path / "e3", say=quiet)
+        transfer(tmp_path / "future.ckpt", "terrain", small_config(), None, tmp_path / "e3")
     ckpt["exotask"] = {"format": "something-else"}
     torch.save(ckpt, tmp_path / "alien.ckpt")
     with pytest.raises(CheckpointError, match="not an exotask checkpoint"):
-        transfer(tmp_path / "alien.ckpt", "terrain", small_config(), None, tmp_path / "e4", say=quiet)
+        transfer(tmp_path / "alien.ckpt", "terrain", small_config(), None, tmp_path / "e4")
     from exotask.recordings.csvformat import write_folder
 
     unlabelled = [Recording(rate=r.rate, imu=r.imu, fsr=r.fsr, subject=r.subject, recording_id=r.recording_id)
                   for r in recordings]
     write_folder(unlabelled, tmp_path / "nolabels")
     with pytest.raises(DataError, match="task 'terrain' has no labelled samples.*label:terrain"):
-        transfer(gpr, "terrain", small_config(), str(tmp_path / "nolabels"), tmp_path / "e5", say=quiet)
+        transfer(gpr, "terrain", small_config(), str(tmp_path / "nolabels"), tmp_path / "e5")
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith((".e", "e"))) == []
 
 
 def test_transfer_of_a_regression_task_draws_cycles_or_seconds_in_all(tmp_path, gpr, plugin_path):
     plugin_path("cadence")
     cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 4}, "train": {"lr": 1e-3}})
-    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad", say=quiet)
+    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad")
     assert res.metrics["protocol"]["per_class"] == 4 and "in all" in res.metrics["protocol"]["description"]
     assert res.metrics["test"]["cadence/mae"] > 0
     cfg = parse_config({"transfer": {"epochs": 1, "train_seconds": 3}})
-    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad2", say=quiet)
+    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad2")
     assert res.metrics["protocol"]["by"] == "seconds" and res.metrics["windows"]["train"] > 0
     assert set(load_model(tmp_path / "cad2" / "model.ckpt").module.tasks) == {"gait_phase", "cadence"}
     assert set(load_config(tmp_path / "cad2" / "config.yaml").tasks) == {"gait_phase", "cadence"}
@@ -121,7 +119,7 @@ def windows(recordings):
 
 def test_a_window_scale_head_trains_saves_loads_and_exports(gpr, tmp_path, recordings):
     cfg = config(tasks={"terrain": {"window_scale": True}})
-    res = transfer(gpr, "terrain", cfg, None, tmp_path / "tc", say=quiet)
+    res = transfer(gpr, "terrain", cfg, None, tmp_path / "tc")
     loaded = load_model(res.out / "model.ckpt")
     assert loaded.meta["tasks"]["terrain"]["window_scale"] is True
     assert "window_scale: true" in (res.out / "config.yaml").read_text()
@@ -147,22 +145,21 @@ def test_a_window_scale_head_trains_saves_loads_and_exports(gpr, tmp_path, recor
     from exotask.deploy.export import export_model
     from exotask.stream import StreamPredictor
 
-    export_model(res.out / "model.ckpt", tmp_path / "m.onnx", say=quiet)
+    export_model(res.out / "model.ckpt", tmp_path / "m.onnx")
     raw = np.stack([rec.imu[e - 79 : e + 1] for e in ends]).astype(np.float32)
     _, terrain = StreamPredictor(tmp_path / "m.onnx").predict_windows(raw)
     np.testing.assert_allclose(terrain, torch.softmax(out["terrain"], -1).numpy(), atol=1e-4)
 
 
-def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs(gpr, tmp_path):
-    msgs = []
+def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs(gpr, tmp_path, messages):
     cfg = config(tasks={"terrain": {"attach": "block4"}}, transfer={"epochs": 4, "held_back_cycles": 1})
-    run = transfer(gpr, "terrain", cfg, None, tmp_path / "held", say=msgs.append)
+    run = transfer(gpr, "terrain", cfg, None, tmp_path / "held")
     history = load_model(run.out / "model.ckpt").meta["history"][-1]
     losses = history["held_back"]["loss_per_epoch"]
     assert len(losses) == 4 and history["epochs"] == int(np.argmin(losses)) + 1
-    assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in msgs)
+    assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in messages)
     # every one of the 3 cycles per terrain trains the final head: as many training windows as without holding back
-    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "plain", say=quiet)
+    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "plain")
     assert run.metrics["windows"] == plain.metrics["windows"]
 
 
@@ -215,7 +212,7 @@ def test_one_scoring_pass_gives_the_test_metrics_and_per_group_recall(gpr, windo
     module, callbacks = _model1(gpr)
     test_idx = windows.windows_of(split.test)
     logged, matrices = train_and_test(module, windows, windows.windows_of(split.train), test_idx, 1, 64, 0, None,
-                                      False, quiet, callbacks)
+                                      False, callbacks)
     groups = np.where(one_class_windows(windows, "terrain", test_idx // windows.n_copies), "one", "change")
     s = score_windows(module, "terrain", windows, test_idx, {"span": groups})
     for key in ("accuracy", "balanced_accuracy", "macro_f1"):
@@ -239,37 +236,34 @@ def test_the_heads_weight_decay_is_the_transfers_where_set():
         config(transfer={"weight_decay": -1})
 
 
-def test_transfer_augments_only_the_heads_training_windows_and_makes_class_changes(gpr, tmp_path):
+def test_transfer_augments_only_the_heads_training_windows_and_makes_class_changes(gpr, tmp_path, messages):
     base = {"tasks": {"terrain": {"attach": "block4"}}}
-    plain = transfer(gpr, "terrain", config(**base), None, tmp_path / "plain", say=quiet)
+    plain = transfer(gpr, "terrain", config(**base), None, tmp_path / "plain")
     turned = transfer(gpr, "terrain", config(**base, transfer={"augment": {"rotate_deg": 40}}), None,
-                      tmp_path / "turned", say=quiet)
+                      tmp_path / "turned")
     assert turned.metrics["windows"] == plain.metrics["windows"]
     a, b, before = (load_model(p).module.state_dict() for p in (plain.out / "model.ckpt", turned.out / "model.ckpt", gpr))
     assert not all(torch.equal(a[k], b[k]) for k in a if k.startswith("heads.terrain."))  # another head
     for k in before:  # the frozen backbone and the old head are untouched
         torch.testing.assert_close(b[k], before[k], msg=k)
     assert load_config(turned.out / "config.yaml").transfer.augment.rotate_deg == 40
-    msgs = []
-    changes = transfer(gpr, "terrain", config(**base, transfer={"transitions": 1}), None, tmp_path / "changes",
-                       say=msgs.append)
+    changes = transfer(gpr, "terrain", config(**base, transfer={"transitions": 1}), None, tmp_path / "changes")
     assert changes.metrics["windows"]["test"] == plain.metrics["windows"]["test"]
     assert changes.metrics["windows"]["train"] > plain.metrics["windows"]["train"]
-    assert any(m.startswith("Class changes made from the training cycles: ") for m in msgs)
+    assert any(m.startswith("Class changes made from the training cycles: ") for m in messages)
 
 
-def test_calibrate_trains_the_checkpoints_own_head_further(gpr, tmp_path):
+def test_calibrate_trains_the_checkpoints_own_head_further(gpr, tmp_path, messages):
     from exotask.errors import CheckpointError
 
-    first = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "pop", say=quiet)
+    first = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "pop")
     with pytest.raises(CheckpointError, match="no task 'terrain' to calibrate"):
-        transfer(gpr, "terrain", config(transfer={"calibrate": True}), None, tmp_path / "x", say=quiet)
+        transfer(gpr, "terrain", config(transfer={"calibrate": True}), None, tmp_path / "x")
     assert not (tmp_path / "x").exists()
-    msgs = []
     # a tiny learning rate: the calibrated head must still be the population head, at the checkpoint's block 4
     cal = transfer(first.out / "model.ckpt", "terrain", config(transfer={"calibrate": True, "lr": 1e-12, "epochs": 1},
-                   seed=7), None, tmp_path / "cal", say=msgs.append)
-    assert any("Calibrating the checkpoint's 'terrain' head" in m for m in msgs)
+                   seed=7), None, tmp_path / "cal")
+    assert any("Calibrating the checkpoint's 'terrain' head" in m for m in messages)
     a, b = load_model(first.out / "model.ckpt").module, load_model(cal.out / "model.ckpt").module
     assert b.attach["terrain"] == "block4"
     for (name, x), y in zip(a.heads["terrain"].state_dict().items(), b.heads["terrain"].state_dict().values()):
