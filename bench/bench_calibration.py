@@ -26,7 +26,7 @@ from exotask.config import parse_config  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
 from exotask.workflows.transfer import transfer  # noqa: E402
 
-SETTINGS = [  # name, transfer settings, train settings, terrain attach block
+SETTINGS = [  # name, the head's recipe (transfer.head), train settings, terrain attach block
     ("paper: lr 1e-4, 10 epochs, stride 4, block 2", {"epochs": 10}, {"lr": 1e-4}, "block2"),
     ("lr 1e-3, 10 epochs", {"epochs": 10}, {"lr": 1e-3}, "block2"),
     ("lr 1e-3, 40 epochs", {"epochs": 40}, {"lr": 1e-3}, "block2"),
@@ -64,9 +64,9 @@ def main() -> None:
                     "data": {"path": str(data), "format": "hugadb", "subjects": [args.subject],
                              "options": {"side": "left", "rate_hz": 58.8, "activities": ["walking", "various"]}},
                     "train": {"batch_size": 128, **train},
-                    "transfer": {"train_cycles": 5, **ts},
+                    "transfer": {"shots": {"cycles": 5}, "head": ts},
                 }, "bench_calibration")
-                res = transfer(args.ckpt, "terrain", cfg, None, Path(tmp) / f"{len(rows)}-{seed}")
+                res = transfer(args.ckpt, "terrain", cfg, Path(tmp) / f"{len(rows)}-{seed}")
                 t = res.metrics["test"]
                 scores.append((t["terrain/balanced_accuracy"], t["terrain/accuracy"], res.metrics["windows"]["train"]))
             a = np.array(scores)

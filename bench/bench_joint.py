@@ -184,11 +184,13 @@ def main() -> None:
                     options["merge"] = {k: v for k, v in options["merge"].items() if k not in dropped}
                     raw["tasks"] = {"activity": raw["tasks"]["activity"]}
                     raw["seed"] = seed
-                    raw["transfer"] = {**raw["transfer"], "train_cycles": None, "train_seconds": s, "epochs": 40,
-                                       "lr": 1e-3, "schedule": "constant", "stride": 4}
+                    raw["transfer"] = {**raw["transfer"], "shots": {**raw["transfer"]["shots"], "by": "seconds",
+                                                                    "seconds": s},
+                                       "head": {**raw["transfer"]["head"], "epochs": 40, "lr": 1e-3,
+                                                "schedule": "constant", "stride": 4}}
                     try:
                         with quiet_lightning():
-                            transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), None, out)
+                            transfer(backbone, "activity", parse_config(raw, f"{CONFIG} (transfer)"), out)
                     except DataError as exc:  # "only 19 1-s pieces of class 'sitting_down' in the data; ..."
                         short = str(exc).split("of class '")[1].split("'")[0] if "of class '" in str(exc) else None
                         if short is None or short in dropped:

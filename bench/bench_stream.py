@@ -51,10 +51,10 @@ from exotask.workflows.transfer import transfer  # noqa: E402
 
 def train_default(tmp: Path) -> Path:
     cfg = parse_config({"pipeline": {"stride": 16}, "train": {"epochs": 1, "lr": 1e-3},
-                        "transfer": {"epochs": 1, "train_cycles": 3}})
+                        "transfer": {"head": {"epochs": 1}, "shots": {"cycles": 3}}})
     with quiet_lightning():
         fit(cfg, ["gait_phase"], tmp / "gpr")
-        transfer(tmp / "gpr" / "model.ckpt", "terrain", cfg, None, tmp / "both")
+        transfer(tmp / "gpr" / "model.ckpt", "terrain", cfg, tmp / "both")
     return tmp / "both" / "model.ckpt"
 
 

@@ -26,24 +26,28 @@ from report import command, emit  # noqa: E402
 
 from exotask.config import load_config, merge_settings, parse_config  # noqa: E402
 from exotask.experiments.data_efficiency import calibration_folds, data_efficiency  # noqa: E402
+from exotask.experiments.settings import experiment_settings  # noqa: E402
 
 BASE = Path(__file__).resolve().parents[1] / "configs" / "hugadb_tc_calibration_gpr.yaml"
 SHORT = {"population": "no calibration", "population_calibrated": "then calibrated on the person's cycles"}
-BEST = {"transfer": {"lr": 1e-3, "epochs": 40}, "pipeline": {"stride": 1}}
+BEST = {"transfer": {"head": {"lr": 1e-3, "epochs": 40}}, "pipeline": {"stride": 1}}
 
 VARIANTS: dict[str, tuple[str, dict]] = {
     "paper": ("paper's head training: lr 1e-4, 10 epochs, a window every 4th sample, block 2",
-              {"transfer": {"lr": 1e-4, "epochs": 10}, "pipeline": {"stride": 4}, "tasks": {"terrain": {"attach": "block2"}}}),
+              {"transfer": {"head": {"lr": 1e-4, "epochs": 10}}, "pipeline": {"stride": 4},
+               "tasks": {"terrain": {"attach": "block2"}}}),
     "lr": ("H1: lr 1e-3 (10 epochs, every 4th sample, block 2)",
-           {"transfer": {"lr": 1e-3, "epochs": 10}, "pipeline": {"stride": 4}, "tasks": {"terrain": {"attach": "block2"}}}),
+           {"transfer": {"head": {"lr": 1e-3, "epochs": 10}}, "pipeline": {"stride": 4},
+            "tasks": {"terrain": {"attach": "block2"}}}),
     "epochs": ("H1: lr 1e-3, 40 epochs (every 4th sample, block 2)",
-               {"transfer": {"lr": 1e-3, "epochs": 40}, "pipeline": {"stride": 4}, "tasks": {"terrain": {"attach": "block2"}}}),
+               {"transfer": {"head": {"lr": 1e-3, "epochs": 40}}, "pipeline": {"stride": 4},
+                "tasks": {"terrain": {"attach": "block2"}}}),
     **{f"block{b}": (f"H1 + H3: lr 1e-3, 40 epochs, a window at every sample, block {b}",
                      merge_settings(BEST, {"tasks": {"terrain": {"attach": f"block{b}"}}})) for b in range(1, 10)},
     "scale": ("H2: block 9 + the window's per-channel min and max at the head (window_scale)",
               merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}}})),
     "one_class": ("H4: block 9, training windows only those lying wholly in one terrain",
-                  merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"train_windows": "one_class"}})),
+                  merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"shots": {"windows": "one_class"}}})),
     "population": ("H7: head from the other people's windows, block 9",
                    merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}},
                                          "experiment": {"models": ["population", "population_calibrated"]}})),
@@ -52,21 +56,21 @@ VARIANTS: dict[str, tuple[str, dict]] = {
                                                       "experiment": {"models": ["population", "population_calibrated"]}}))
        for b in range(1, 9)},  # block 9: the variant "population"
     "population_gentle": ("H7: head from the other people's windows, block 9, lr 1e-4 when calibrating",
-                          merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"lr": 1e-4},
+                          merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"head": {"lr": 1e-4}},
                                                 "experiment": {"models": ["population_calibrated"]}})),
     "population_scale": ("H7 + H2: head from the other people's windows, block 9, window_scale",
                          merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
                                                "experiment": {"models": ["population", "population_calibrated"]}})),
     "held_back": ("H1: block 4, epochs chosen on one held-back calibration cycle per terrain (up to 40), then all 5 train",
-                  merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}}, "transfer": {"held_back_cycles": 1}})),
+                  merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}}, "transfer": {"shots": {"held_back": 1}}})),
     "population_held_back": ("H7 + H1: head from the other people's windows, block 4, epochs chosen on one held-back"
                              " calibration cycle per terrain (up to 40)",
                              merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}},
-                                                   "transfer": {"held_back_cycles": 1},
+                                                   "transfer": {"shots": {"held_back": 1}},
                                                    "experiment": {"models": ["population_calibrated"]}})),
     "scale_one_class": ("H2 + H4: block 9, window_scale, one-terrain training windows",
                         merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
-                                              "transfer": {"train_windows": "one_class"}})),
+                                              "transfer": {"shots": {"windows": "one_class"}}})),
 }
 
 #: variants that calibrate another variant's population heads (the same heads; only the calibration differs)
@@ -142,7 +146,7 @@ def main() -> None:
             if not path.is_file():
                 raise SystemExit(f"{path} is missing: run the variant first")
             res = json.loads(path.read_text())
-            for model in cfg.experiment.models:
+            for model in experiment_settings(cfg).models:
                 title = VARIANTS[name][0] if model == "pretrained" else f"{VARIANTS[name][0]}: {SHORT[model]}"
                 rows.append((title, summarise(res, model), 0.0))
             continue
@@ -152,7 +156,7 @@ def main() -> None:
                 raise SystemExit(f"run the variant '{REUSES[name]}' first: {name} calibrates its heads")
             shutil.copytree(source, args.out / name / "population", dirs_exist_ok=True)
         res = data_efficiency(cfg, args.out / name)
-        for model in cfg.experiment.models:
+        for model in experiment_settings(cfg).models:
             s = summarise(res, model)
             title = VARIANTS[name][0] if model == "pretrained" else f"{VARIANTS[name][0]}: {SHORT[model]}"
             rows.append((title, s, time.perf_counter() - start))
@@ -173,7 +177,8 @@ def main() -> None:
                      + f" | {100 * s['span']['one terrain']:.1f} / {100 * s['span']['terrain change']:.1f} |")
     if len(rows) > 1:
         cfg = variant_config(names[0], seeds, args.data)
-        folds = calibration_folds(cfg.experiment.calibration_subjects, cfg.experiment.calibration_folds)
+        exp = experiment_settings(cfg)
+        folds = calibration_folds(exp.calibration_subjects, exp.calibration_folds)
         score, chosen = nested_choice(rows, folds)
         lines += ["", f"Choosing the row by cross-validation over people (for each fold of people, the row best on"
                   f" the other folds, scored on that fold): **{100 * score:.1f} %** balanced accuracy over people; rows"

@@ -30,14 +30,16 @@ from report import command, emit  # noqa: E402
 
 from exotask.config import load_config  # noqa: E402
 from exotask.contracts.registry import discover_tasks  # noqa: E402
-from exotask.data.fewshot import balanced_ends  # noqa: E402
+from exotask.data.specs import FewShotSpec  # noqa: E402
 from exotask.data.windowset import WindowSet  # noqa: E402
-from exotask.experiments.data_efficiency import (  # noqa: E402
-    _build, _fold_dir, calibration_folds, score_windows, scored_windows)
-from exotask.experiments.frozen import train_head_on_features  # noqa: E402
+from exotask.experiments.data_efficiency import calibration_folds, fold_folder, scored_windows  # noqa: E402
+from exotask.experiments.models import Build, build  # noqa: E402
+from exotask.experiments.settings import experiment_settings  # noqa: E402
 from exotask.workflows.recordings import load_recordings  # noqa: E402
+from exotask.workflows.reports import class_summary  # noqa: E402
 from exotask.workflows.tasks import resolve_task  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
+from exotask.workflows.transfer import HeadRun, HeadWindows, score_head, train_head  # noqa: E402
 
 
 def split_recordings(recs, classes):
@@ -58,17 +60,24 @@ def split_recordings(recs, classes):
     return halves
 
 
-def train_and_score(ckpt, cfg, resolved, train_recs, test_recs, stride: int, epochs: int, seed: int) -> dict:
+def train_and_score(ckpt, cfg, resolved, halves, stride: int, epochs: int) -> dict:
+    """Model 1's structure trained on every labelled window of the first half (balanced terrains), tested on the
+    deployed window length at every labelled sample of the second half."""
     tasks = {"terrain": resolved.task}
-    train = WindowSet(train_recs, tasks, cfg.pipeline.model_copy(update={"stride": stride}))
-    test = WindowSet(test_recs, tasks, cfg.pipeline.model_copy(update={"stride": 1}))
-    module, _ = _build("pretrained", cfg, ckpt, "terrain", resolved.task, resolved.attach, cfg.backbone)  # Model 1
-    labelled = balanced_ends(train, "terrain", seed)
-    train_head_on_features(module, "terrain", train, train.windows_of(labelled), epochs, cfg.train.batch_size, seed)
+    train = WindowSet(halves[0], tasks, cfg.pipeline.model_copy(update={"stride": stride}))
+    test = WindowSet(halves[1], tasks, cfg.pipeline.model_copy(update={"stride": 1}))
+    model = build("pretrained", Build(cfg, resolved, ckpt, cfg.backbone))  # Model 1
+    labelled, _ = FewShotSpec(by="balanced").split(cfg.seed).make(train, "terrain")
     ends = np.flatnonzero(test.valid["terrain"][test.ends])
-    out = score_windows(module, "terrain", test, scored_windows(test, ends, "deployed"))
-    out["train_windows"] = int(labelled.size * train.n_copies)
-    return out
+    # a head on stored features: trained (the training windows) and tested (the other half's) apart
+    recipe = cfg.transfer.head.model_copy(update={"epochs": epochs, "transitions": 0})
+    run = HeadRun(cfg.train.batch_size, cfg.seed, cfg.train, cache_features=True)
+    train_head(model, HeadWindows(train, labelled.train), recipe, run)
+    result = score_head(model, HeadWindows(test, ends[:0], test=scored_windows(test, ends, "deployed")), run)
+    summary = class_summary(np.array(result.matrices["terrain/confusion"]), list(resolved.task.class_names()))
+    return {"balanced_accuracy": result.test["terrain/balanced_accuracy"],
+            "recall": {c[len("recall/"):]: v for c, v in summary.items() if c.startswith("recall/")},
+            "train_windows": int(labelled.train.size * train.n_copies)}
 
 
 def main() -> None:
@@ -83,7 +92,7 @@ def main() -> None:
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
     cfg = load_config(args.config)
-    exp = cfg.experiment
+    exp = experiment_settings(cfg)
     resolved = resolve_task(cfg, "terrain", discover_tasks())
     start = time.perf_counter()
     recordings, _ = load_recordings(cfg.data, cfg.source)
@@ -93,7 +102,7 @@ def main() -> None:
     classes = list(resolved.task.class_names())
     with quiet_lightning():
         for fold in calibration_folds(people, exp.calibration_folds):
-            ckpt = (args.pretrain_dir or Path(exp.pretrain_dir or "pretrain")) / _fold_dir(fold) / "model.ckpt"
+            ckpt = (args.pretrain_dir or Path(exp.pretrain_dir or "pretrain")) / fold_folder(fold) / "model.ckpt"
             if not ckpt.is_file():
                 raise SystemExit(f"{ckpt} is missing: run the calibration experiment first (it pretrains the backbones)")
             for person in fold:
@@ -102,8 +111,8 @@ def main() -> None:
                 if halves is None:
                     print(f"{person}: no split by recording gives both halves every terrain; skipped", flush=True)
                     continue
-                rows[person] = [train_and_score(ckpt, cfg, resolved, halves[i], halves[1 - i], args.stride,
-                                                args.epochs, cfg.seed) for i in (0, 1)]
+                rows[person] = [train_and_score(ckpt, cfg, resolved, (halves[i], halves[1 - i]), args.stride,
+                                                args.epochs) for i in (0, 1)]
                 print(f"{person}: {100 * np.mean([s['balanced_accuracy'] for s in rows[person]]):.1f}"
                       f" ({time.perf_counter() - start:.0f} s)", flush=True)
     vals = np.array([np.mean([s["balanced_accuracy"] for s in r]) for r in rows.values()])

@@ -299,7 +299,7 @@ def inspect_cmd(
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
     by: Optional[str] = typer.Option(None, "--by", help="label column to count cycles and stance per (default: the"
-                                     " first of report.group_by, i.e. terrain)"),
+                                     " recordings' first label column, e.g. terrain)"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
     out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
                                        " --plot: write the whole report as JSON here"),
@@ -312,15 +312,16 @@ def inspect_cmd(
     and stance fraction per value of one label (--by), and every sensor fault found with the action taken.
     Then per person: how the input sensor sits (gravity in its frame while standing; the swing axis and the
     angular-rate scale while walking) against the other people, with outliers flagged."""
+    from .config import DataSettings
     from .fileio import atomic_write_text
-    from .workflows.inspect import inspect, plot_recording
+    from .workflows.inspect import MountingCheck, inspect, plot_recording
 
-    options = reader_options(option)
+    data = DataSettings(path=path, format=data_format, options=reader_options(option))
     if plot is not None:
-        written = plot_recording(path, plot, out or Path(f"{plot}.png"), data_format, options)
+        written = plot_recording(data, plot, out or Path(f"{plot}.png"))
         _say(f"Wrote {written}")
         return
-    report = inspect(path, data_format, options, by=by, posture=posture, limit_deg=limit)
+    report = inspect(data, by, MountingCheck(posture=posture, limit_deg=limit))
     by = report["group_by"]
     if out is not None:
         atomic_write_text(out, json.dumps(report, indent=1) + "\n")
@@ -507,32 +508,31 @@ def transfer_cmd(
     from .workflows.transfer import transfer
 
     # the settings: the config file's, with the command line's on top
-    raw, source = _raw_config(config, None, None, option, settings)
+    raw, source = _raw_config(config, data, data_format, option, settings)
     t = raw["transfer"]
     if train_seconds is not None:
-        t["train_seconds"], t["train_cycles"] = train_seconds, None
+        t["shots"].update(by="seconds", seconds=train_seconds)
     if train_cycles is not None:
         if train_seconds is not None:
             _fail("give --train-cycles or --train-seconds, not both")
-        t["train_cycles"], t["train_seconds"] = train_cycles, None
-    for key, value in (("freeze", freeze), ("epochs", epochs), ("held_back_cycles", held_back)):
+        t["shots"].update(by="cycles", cycles=train_cycles, seconds=None)
+    for key, value in (("freeze", freeze), ("epochs", epochs)):
         if value is not None:
-            t[key] = value
+            t["head"][key] = value
+    if held_back is not None:
+        t["shots"]["held_back"] = held_back
     if update_bn_stats:
-        t["bn_fixed"] = False
+        t["head"]["bn_fixed"] = False
     if keep_overlap:
-        t["keep_overlap"] = True
+        t["shots"]["keep_overlap"] = True
     if calibrate:
         t["calibrate"] = True
     if seed is not None:
         raw["seed"] = seed
-    trains = _train_options(raw, accelerator, devices, strategy, precision, logger)
-    given = config is not None or any(v is not None for v in (train_cycles, train_seconds, freeze, epochs, held_back,
-                                                              seed)) \
-        or update_bn_stats or keep_overlap or calibrate or bool(option) or bool(settings) or trains
-    cfg = parse_config(raw, source) if given else None
+    _train_options(raw, accelerator, devices, strategy, precision, logger)
+    cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = transfer(from_ckpt, task, cfg, data, out, replace=replace, progress=_progress(), data_format=data_format)
+    result = transfer(from_ckpt, task, cfg, out, replace=replace, progress=_progress())
     if not is_rank_zero():
         return
     _report_run(result, result.metrics["protocol"]["description"])
@@ -667,8 +667,9 @@ def data_efficiency_cmd(
     """Models 1/2/3 (frozen pretrained blocks up to the task's attach block + a new head, the same from scratch,
     a raw-input MLP) on K gait cycles per terrain, over seeds: results.json, results.md, curves, confusion matrix,
     data-efficiency curve. experiment.protocol per_subject: per-user calibration of each person."""
-    from .config import narrow_models_at, parse_config
+    from .config import parse_config
     from .experiments.data_efficiency import data_efficiency
+    from .experiments.settings import narrow_models_at
 
     raw, source = _raw_config(config, data, data_format, option, settings)
     for key, value in (("cycles", _int_list(cycles, "--cycles")), ("seeds", _int_list(seeds, "--seeds"))):
@@ -679,7 +680,7 @@ def data_efficiency_cmd(
     if models is not None or cycles is not None:  # the sweep named here: the config's limits follow it
         raw["experiment"] = narrow_models_at(raw["experiment"])
     if epochs is not None:
-        raw["transfer"]["epochs"] = epochs
+        raw["transfer"]["head"]["epochs"] = epochs
     if subjects is not None:
         raw["experiment"]["calibration_subjects"] = [p.strip() for p in subjects.split(",") if p.strip()]
     data_efficiency(parse_config(raw, source), out, from_ckpt, progress=_progress())

@@ -8,17 +8,18 @@ is allowed (:func:`exotask.errors.format_validation_error`).
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from ._compat import ExotaskDeprecationWarning
 from .data.augment import AugmentSettings
 from .data.pipeline import PipelineSettings
-from .data.specs import GroupSplit, RandomSplit, pieces_per_class
+from .data.specs import FewShotSpec, GroupSplit, RandomSplit
 from .errors import ConfigError, format_validation_error
-from .gait.contact import ContactSettings
 from .model.specs import BackboneSpec, OptimSettings, WeightingSettings
 from .recordings.synth import SynthSettings
 
@@ -129,29 +130,20 @@ class TrainSettings(OptimSettings):
         return self.model_dump(include={"accelerator", "devices", "strategy", "precision", "num_nodes"})
 
 
-class TransferSettings(_Strict):
-    """Frozen-backbone transfer of a new task onto a trained model (``exotask transfer``)."""
+class HeadRecipe(_Strict):
+    """How a head trains on a trained model's blocks (``transfer.head``): the new head of ``exotask transfer``, a
+    head calibrated further, every model of the data-efficiency experiment. Stored in the checkpoint beside the head
+    it made (``tasks.<name>.recipe``). Its attach block is the task's (``tasks.<name>.attach``)."""
 
-    epochs: int = Field(default=10, ge=1, description="training epochs of the new head (the paper's TC: 10)")
-    lr: float | None = Field(default=None, gt=0, description="learning rate of the new head; null = train.lr")
-    weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the new head; null ="
+    epochs: int = Field(default=10, ge=1, description="training epochs of the head (the paper's TC: 10)")
+    lr: float | None = Field(default=None, gt=0, description="learning rate of the head; null = train.lr")
+    weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the head; null ="
                                        " train.weight_decay")
     schedule: Literal["constant", "cosine"] | None = Field(default=None, description="its schedule; null = train.schedule")
     freeze: str = Field(default="all", description="blocks kept fixed: all, none, N (blocks 1..N) or block1,block2,...")
     bn_fixed: bool = Field(default=True, description="keep BatchNorm statistics of frozen blocks fixed")
-    train_cycles: int | None = Field(default=5, ge=1, description="gait cycles per class that train (needs contact)")
-    train_seconds: float | None = Field(default=None, gt=0, description="seconds per class that train, instead of cycles")
-    piece_seconds: float = Field(default=1.0, gt=0, description="length of each contiguous stretch with train_seconds")
-    keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval (paper)")
     stride: int | None = Field(default=None, ge=1, description="window-end stride of the new task's windows;"
                                " null = the checkpoint's (1: a window at every sample of the few training cycles)")
-    contact: ContactSettings = Field(default_factory=ContactSettings, description="how the gait cycles that"
-                                     " train_cycles draws are found (transfer and the data-efficiency experiment)")
-    calibrate: bool = Field(default=False, description="train the checkpoint's own head of the task further (per-user"
-                            " calibration of a head trained on other people) instead of a new head")
-    train_windows: Literal["all", "one_class"] = Field(
-        default="all", description="all: every window ending in a training interval trains (labelled by its end);"
-        " one_class: only those lying wholly in one class (not the ones starting on the previous terrain)")
     augment: AugmentSettings = Field(
         default_factory=AugmentSettings, description="the head's training windows seen through a randomly turned,"
         " re-gained sensor, drawn anew in every epoch (rotate_deg, gain; default off; as train.augment for a fit);"
@@ -161,130 +153,83 @@ class TransferSettings(_Strict):
         " every training cycle, this many times, the last window span of a training cycle of another class (drawn at"
         " random), so that windows starting in one class and ending in another train too (a fifth of a walk's"
         " windows span a terrain change); 0: off")
-    held_back_cycles: int = Field(
-        default=0, ge=0, description="of the train_cycles (or train_seconds pieces) per class, this many are held back"
-        " to choose how long the head trains: it trains on the rest for up to `epochs`, the epoch of lowest loss on"
-        " the held-back windows is kept as the count, and the head then trains afresh on all of them for that many"
-        " epochs; 0: train for `epochs`")
 
-    @model_validator(mode="after")
-    def _held_back_leaves_some(self):
-        per_class = (pieces_per_class(self.train_seconds, self.piece_seconds) if self.train_seconds is not None
-                     else self.train_cycles)
-        if self.held_back_cycles and per_class is not None and self.held_back_cycles >= per_class:
-            raise ValueError(f"held_back_cycles {self.held_back_cycles} must be below the {per_class} training"
-                             " cycles (pieces) per class, so that some train")
-        return self
+    def optim(self, train: OptimSettings) -> dict[str, Any]:
+        """The head's optimiser settings: ``train``'s, with this recipe's ``lr`` / ``schedule`` / ``weight_decay``
+        where set (so a config can pretrain and calibrate with different learning rates)."""
+        optim = train.optim()
+        optim.update({k: v for k, v in (("lr", self.lr), ("schedule", self.schedule),
+                                        ("weight_decay", self.weight_decay)) if v is not None})
+        return optim
 
 
-def head_optim(train: TrainSettings, transfer: TransferSettings) -> dict:
-    """The optimiser settings of a transferred head: ``train``'s, with ``transfer.lr`` / ``transfer.schedule`` /
-    ``transfer.weight_decay`` where set (so a config can pretrain and calibrate with different learning rates)."""
-    optim = train.optim()
-    if transfer.lr is not None:
-        optim["lr"] = transfer.lr
-    if transfer.schedule is not None:
-        optim["schedule"] = transfer.schedule
-    if transfer.weight_decay is not None:
-        optim["weight_decay"] = transfer.weight_decay
-    return optim
+#: the keys of the one flat ``transfer`` section of exotask 0.2 and where they live now
+FLAT_TRANSFER = {"epochs": "head", "lr": "head", "weight_decay": "head", "schedule": "head", "freeze": "head",
+                 "bn_fixed": "head", "stride": "head", "augment": "head", "transitions": "head",
+                 "train_cycles": "shots.cycles", "train_seconds": "shots.seconds", "piece_seconds": "shots",
+                 "keep_overlap": "shots", "contact": "shots", "train_windows": "shots.windows",
+                 "held_back_cycles": "shots.held_back"}
 
 
-class ExperimentSettings(_Strict):
-    """The data-efficiency experiment (``exotask experiment data-efficiency``)."""
-
-    task: str = Field(default="terrain", description="the task learnt from K cycles per class (a task plugin)")
-    pretrain_task: str | list[str] = Field(
-        default="gait_phase", description="the task (or tasks, trained jointly) Model 1's backbone is pretrained on;"
-        " a pretrained head of experiment.task itself is replaced by the new head (Model 1) or the population head")
-    protocol: Literal["pooled", "per_subject"] = Field(
-        default="pooled", description="pooled: K cycles per class drawn from all the data's people, the rest tests;"
-        " per_subject: per-user calibration, for each person K cycles of that person train and the rest of that"
-        " person tests, with a backbone pretrained without that person")
-    calibration_subjects: list[str] | None = Field(default=None, description="per_subject: the people calibrated"
-                                                   " (default: every subject in the data)")
-    calibration_folds: int | None = Field(default=None, ge=1, description="per_subject: pretrain one backbone per"
-                                          " fold of the calibrated people (consecutive groups in their listed order),"
-                                          " without that fold's people; null = one backbone per person")
-    pretrain_dir: str | None = Field(default=None, description="where pretrained backbones are written and reused"
-                                     " (several experiments can share them); null = <out>/pretrain")
-
-    seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
-    cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
-    pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
-    pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
-    pretrain_data_options: dict[str, Any] = Field(
-        default_factory=dict, description="reader options merged over data.options for the backbone's pretraining"
-        " only (e.g. {side: both}: both legs of the other people train the backbone, the heads still read data.options)")
-    curve_windows: int = Field(default=3000, ge=100, description="test windows scored after each epoch for the curves")
-    test_lengths: Literal["all", "deployed"] = Field(
-        default="all", description="test windows: every window length of each test end (all), or only the one a"
-        " deployed model uses, the middle of pipeline.window_seconds (deployed: a third of the cost)")
-    pretrain_exclude_subjects: list[str] = Field(default_factory=list, description="subjects kept out of GPR"
-                                                 " pretraining (so Model 1's backbone never saw them)")
-    models: list[Literal["pretrained", "pretrained_bn", "finetuned", "scratch", "mlp", "population",
-                         "population_calibrated", "joint_head", "joint_head_calibrated"]] = Field(
-        default=["pretrained", "scratch", "mlp"], min_length=1,
-        description="pretrained = Model 1, scratch = Model 2, mlp = Model 3; pretrained_bn and finetuned are"
-        " diagnostics; per_subject only: population = Model 1's structure with a head trained on the other people's"
-        " labelled windows (no calibration), population_calibrated = that head then trained on the person's K cycles;"
-        " joint_head = the backbone's own head of the task when experiment.pretrain_task includes it (trained with"
-        " the backbone), joint_head_calibrated = that head then trained on the person's K cycles")
-    models_at: dict[str, list[int]] = Field(default_factory=dict, description="the K (of cycles) a model runs at, by"
-                                            " model name (e.g. {scratch: [5]}); models not named run at every K")
-    population_stride: int = Field(default=4, ge=1, description="population heads: a window every this many samples"
-                                   " of the other people's data")
-    population_epochs: int = Field(default=10, ge=1, description="population heads: training epochs")
+def flat_transfer_keys(raw: Any) -> list[str]:
+    """The keys of a raw ``transfer`` section written in exotask 0.2's flat layout."""
+    return [k for k in raw if k in FLAT_TRANSFER] if isinstance(raw, dict) else []
 
 
-    @property
-    def pretrain_tasks(self) -> list[str]:
-        """``pretrain_task`` as a list."""
-        return [self.pretrain_task] if isinstance(self.pretrain_task, str) else list(self.pretrain_task)
+class TransferSettings(_Strict):
+    """A head trained on a trained model (``exotask transfer``): how it trains (``head``), which windows train it
+    (``shots``), and whether it starts from the model's own head of the task (``calibrate``)."""
 
-    def runs_at(self, model: str, k: int) -> bool:
-        """Whether ``model`` runs at ``k`` training cycles per class."""
-        return k in self.models_at.get(model, self.cycles)
+    head: HeadRecipe = Field(default_factory=HeadRecipe, description="how the head trains")
+    shots: FewShotSpec = Field(default_factory=FewShotSpec, description="which windows train it (K gait cycles or S"
+                               " seconds per class, or every labelled window balanced); the rest tests")
+    calibrate: bool = Field(default=False, description="train the checkpoint's own head of the task further (per-user"
+                            " calibration of a head trained on other people) instead of a new head")
 
-    @model_validator(mode="after")
-    def _models_at_known(self):
-        population = sorted({"population", "population_calibrated"} & set(self.models))
-        if population and self.protocol != "per_subject":
-            raise ValueError(f"models {', '.join(population)}: population heads need protocol: per_subject")
-        if not self.pretrain_tasks or len(set(self.pretrain_tasks)) != len(self.pretrain_tasks):
-            raise ValueError(f"pretrain_task: one task or a list of distinct tasks, got {self.pretrain_task}")
-        joint = [m for m in ("joint_head", "joint_head_calibrated") if m in self.models]
-        if joint and self.task not in self.pretrain_tasks:
-            raise ValueError(f"models {', '.join(joint)} use the backbone's own head of '{self.task}': pretrain_task"
-                             f" must include it, got {self.pretrain_task}")
-        unknown = sorted(set(self.models_at) - set(self.models))
-        if unknown:
-            raise ValueError(f"models_at names {', '.join(unknown)}, which experiment.models does not run")
-        for m, ks in self.models_at.items():
-            extra = sorted(set(ks) - set(self.cycles))
-            if extra:
-                raise ValueError(f"models_at.{m}: {extra} not in experiment.cycles {self.cycles}")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _from_flat(cls, value: Any) -> Any:
+        """exotask 0.2's flat keys (``transfer.epochs``, ``transfer.train_cycles``, ...) read into ``head`` and
+        ``shots``; a flat key wins over the nested one it names (so ``--set transfer.epochs=2`` still works)."""
+        flat = flat_transfer_keys(value)
+        if not flat:
+            return value
+        out = {k: v for k, v in value.items() if k not in flat}
+        head, shots = dict(out.get("head") or {}), dict(out.get("shots") or {})
+        for key in flat:
+            section, _, name = FLAT_TRANSFER[key].partition(".")
+            (head if section == "head" else shots)[name or key] = value[key]
+        if value.get("train_seconds") is not None:
+            shots["by"] = "seconds"
+        elif "train_cycles" in value:
+            shots["by"] = "cycles"
+            shots.pop("seconds", None)
+        return {**out, "head": head, "shots": shots}
 
 
 class ReportSettings(_Strict):
     """What run reports break the test metrics down by."""
 
-    group_by: list[str] = Field(default_factory=lambda: ["terrain"], description="per-sample label columns"
-                                " (Recording.labels) to report test metrics per value of (test_by_<label>)")
+    group_by: list[str] | None = Field(default=None, description="per-sample label columns (Recording.labels) to"
+                                       " report test metrics per value of (test_by_<label>); null: every label"
+                                       " column of the data")
 
 
 class ExotaskConfig(_Strict):
+    """A run's settings, one section per layer (the presets in ``configs/`` say which to change for what)."""
+
     seed: int = 0
-    tasks: dict[str, TaskSettings] = Field(default_factory=lambda: {"gait_phase": TaskSettings()})
+    tasks: dict[str, TaskSettings] = Field(default_factory=dict, description="per task name: its attach block,"
+                                           " loss weight and plugin options (a task not named: the plugin's defaults)")
     data: DataSettings = Field(default_factory=DataSettings)
     pipeline: PipelineSettings = Field(default_factory=PipelineSettings)
     backbone: BackboneSpec = Field(default_factory=BackboneSpec)
     split: SplitSettings = Field(default_factory=SplitSettings)
     train: TrainSettings = Field(default_factory=TrainSettings)
     transfer: TransferSettings = Field(default_factory=TransferSettings)
-    experiment: ExperimentSettings = Field(default_factory=ExperimentSettings)
     report: ReportSettings = Field(default_factory=ReportSettings)
+    experiment: dict[str, Any] = Field(default_factory=dict, description="the settings of a study (`exotask"
+                                       " experiment ...`), read and validated by the experiments layer")
 
     #: where the settings came from (a file path, ``command-line options``), for error messages
     _source: str = PrivateAttr(default="config")
@@ -298,7 +243,20 @@ class ExotaskConfig(_Strict):
 
 
 def parse_config(data: dict[str, Any] | None, source: str = "config") -> ExotaskConfig:
-    """Validate plain settings; errors name ``source`` (a file, ``command-line options``) and every bad field."""
+    """Validate plain settings; errors name ``source`` (a file, ``command-line options``) and every bad field.
+    Settings in exotask 0.2's flat ``transfer`` layout still work, with a warning naming the new keys."""
+    flat = flat_transfer_keys((data or {}).get("transfer"))
+    if flat:
+        moved = ", ".join(f"transfer.{k} -> transfer.{FLAT_TRANSFER[k]}" + ("" if "." in FLAT_TRANSFER[k] else f".{k}")
+                          for k in flat)
+        warnings.warn(f"{source}: the transfer settings are grouped into transfer.head and transfer.shots ({moved});"
+                      " the flat keys are still read, until exotask 0.4", ExotaskDeprecationWarning, stacklevel=2)
+    return stored_config(data, source)
+
+
+def stored_config(data: dict[str, Any] | None, source: str = "config") -> ExotaskConfig:
+    """:func:`parse_config` of settings written by exotask itself (a checkpoint's, a run folder's): older layouts
+    are read without a warning, the user did not write them."""
     try:
         config = ExotaskConfig.model_validate(data or {})
     except ValidationError as exc:
@@ -307,40 +265,44 @@ def parse_config(data: dict[str, Any] | None, source: str = "config") -> Exotask
     return config
 
 
-def load_config(path: str | os.PathLike | None) -> ExotaskConfig:
-    """Read a YAML config (None = all defaults)."""
-    if path is None:
-        return ExotaskConfig()
+#: the key of a config file that names the file it is written over (mmengine's ``_base_``)
+BASE_KEY = "base"
+
+
+def read_settings(path: str | os.PathLike, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A YAML config file's settings as plain data, written over the file its ``base:`` names (a path relative to
+    the file), merged key by key exactly as ``--set`` merges (:func:`merge_settings`). A missing file, a base that
+    does not exist, a circular chain of bases and a file that is not a mapping are one-line errors."""
     p = Path(path)
     if not p.is_file():
+        if chain:
+            raise ConfigError(f"{chain[-1]}: base: {p} does not exist")
         raise ConfigError(f"config file {p} does not exist")
+    if p.resolve() in {c.resolve() for c in chain}:
+        raise ConfigError(f"{chain[0]}: circular base: " + " -> ".join(str(c) for c in (*chain, p)))
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" line {mark.line + 1}" if mark else ""
         raise ConfigError(f"{p}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    if data is not None and not isinstance(data, dict):
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
         raise ConfigError(f"{p}: expected a mapping of settings at the top level, got {type(data).__name__}")
-    return parse_config(data, str(p))
+    base = data.pop(BASE_KEY, None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ConfigError(f"{p}: base: expected the path of the config file this one is written over, got {base!r}")
+    return merge_settings(read_settings(p.parent / base, (*chain, p)), data)
 
 
-def narrow_models_at(experiment: dict[str, Any]) -> dict[str, Any]:
-    """A raw ``experiment`` mapping whose ``models_at`` follows its ``models`` and ``cycles`` (as the command line
-    names them): entries of models not run are dropped, each entry keeps the K that are run, and an entry left with
-    none is dropped (that model then runs at every K given). Unchanged where ``models_at`` is absent."""
-    limits = experiment.get("models_at")
-    if not isinstance(limits, dict):
-        return experiment
-    defaults = ExperimentSettings()
-    models = experiment.get("models", defaults.models)
-    cycles = experiment.get("cycles", defaults.cycles)
-    narrowed = {}
-    for model, ks in limits.items():
-        kept = [k for k in ks if k in cycles] if isinstance(ks, list) else ks
-        if model in models and kept:
-            narrowed[model] = kept
-    return {**experiment, "models_at": narrowed}
+def load_config(path: str | os.PathLike | None) -> ExotaskConfig:
+    """Read a YAML config (None = all defaults), over its ``base:`` if it names one (:func:`read_settings`)."""
+    if path is None:
+        return ExotaskConfig()
+    return parse_config(read_settings(path), str(path))
 
 
 def merge_settings(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:

@@ -59,7 +59,7 @@ def two_task_ckpt(gpr, tmp_path_factory) -> Path:
     from exotask.workflows.transfer import transfer
 
     out = tmp_path_factory.mktemp("two-tasks") / "run"
-    transfer(gpr, "terrain", small_config(transfer={"epochs": 2}), None, out)
+    transfer(gpr, "terrain", small_config(transfer={"head": {"epochs": 2}}), out)
     return out / "model.ckpt"
 
 

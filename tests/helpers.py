@@ -50,13 +50,13 @@ def tiny_config(tmp_path: Path, **overrides) -> Path:
 
 def small_settings(**over) -> dict[str, Any]:
     """Plain settings on :data:`SYNTH3` (one epoch of gait phase, a window every 4th sample; a new head from 3
-    cycles per terrain for 3 epochs); each keyword replaces that section's keys it names."""
+    cycles per terrain for 3 epochs); each keyword's settings are merged over that section's, key by key."""
+    from exotask.config import merge_settings
+
     raw: dict[str, Any] = {"seed": 2, "data": {"synth": SYNTH3}, "pipeline": {"stride": 4},
                            "train": {"epochs": 1, "batch_size": 64, "lr": 1e-3},
-                           "transfer": {"epochs": 3, "train_cycles": 3}}
-    for k, v in over.items():
-        raw[k] = {**raw.get(k, {}), **v} if isinstance(v, dict) else v
-    return raw
+                           "transfer": {"head": {"epochs": 3}, "shots": {"cycles": 3}}}
+    return merge_settings(raw, over)
 
 
 def small_config(**over):

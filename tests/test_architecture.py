@@ -24,7 +24,7 @@ ALLOWED = {
     "contracts": LOWER | {"recordings", "contracts"},
     "data": LOWER | {"recordings", "gait", "contracts", "data"},
     "model": LOWER | {"recordings", "gait", "contracts", "data", "model"},
-    "config": LOWER | {"recordings", "gait", "data", "model"},  # model: its torch-free specs only
+    "config": LOWER | {"_compat", "recordings", "gait", "data", "model"},  # model: its torch-free specs only
     "deploy": LOWER | {"recordings", "gait", "contracts", "data", "model", "deploy"},
     "stream": {"errors", "deploy"},  # deploy.format always; deploy.export only when handed a checkpoint
     "workflows": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "stream"},

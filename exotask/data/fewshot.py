@@ -190,6 +190,9 @@ def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool
 
 def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
     """The split a :class:`~exotask.data.specs.FewShotSplit` describes; deterministic for its seed."""
+    if spec.by == "balanced":  # a population's head: every class as often, nothing of this data tests
+        none = np.zeros(0, dtype=np.int64)
+        return Split("few-shot", balanced_ends(windows, task, spec.seed), none, none), 0
     if spec.by == "cycles":
         candidates = cycle_intervals(windows, task, spec.contact)
         unit = "gait cycles"

@@ -15,7 +15,7 @@ from ..fileio import atomic_write_text
 from ..workflows.fit import fit
 from ..workflows.tasks import require_tasks
 from ..workflows.trainer import quiet_lightning, quiet_messages
-from .summary import mean_std
+from .report import mean_std
 
 log = logging.getLogger(__name__)
 

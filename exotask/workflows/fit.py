@@ -105,5 +105,5 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
             **grouped_test_metrics(module, windows, split.test, config.report.group_by),
             "matrices": matrices,
         }
-        RunFolder.complete(tmp, metrics, config, module, windows, split, tasks)
+        RunFolder.complete(tmp, metrics, config, module, windows, split)
     return RunResult(out, metrics, time.perf_counter() - start)

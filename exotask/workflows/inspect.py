@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import ReportSettings
+from ..config import DataSettings
 from ..contracts.reader import open_data
 from ..errors import DataError
 from ..gait.contact import ContactSettings, phase_labels, recording_contact, recording_cycles
@@ -47,34 +48,47 @@ def inspect_recording(rec: Recording, contact: ContactSettings, by: str,
     return row
 
 
-def inspect(path: str, fmt: str | None = None, options: dict | None = None,
-            contact: ContactSettings | None = None, by: str | None = None, posture: str = "activity=standing",
-            limit_deg: float = 20.0) -> dict[str, Any]:
-    """The report of ``exotask data inspect``; ``by``: the label column cycles are counted per (default: the
-    first of the report settings' ``group_by``); ``posture``: ``LABEL=VALUE``, the known posture in which each
-    person's sensor mounting is estimated (:mod:`exotask.recordings.mounting`), flagged beyond ``limit_deg``."""
-    by = by or ReportSettings().group_by[0]
+@dataclass(frozen=True)
+class MountingCheck:
+    """How ``exotask data inspect`` checks each person's sensor mounting (:mod:`exotask.recordings.mounting`):
+    ``posture``, ``LABEL=VALUE``, the known posture in which gravity in the sensor frame is estimated; a person
+    further than ``limit_deg`` from the other people is flagged."""
+
+    posture: str
+    limit_deg: float = 20.0
+
+
+def inspect(data: DataSettings, by: str | None, check: MountingCheck,
+            contact: ContactSettings | None = None) -> dict[str, Any]:
+    """The report of ``exotask data inspect`` on the recordings of ``data`` (its path, format and reader options);
+    ``by``: the label column cycles are counted per (None: the recordings' first label column)."""
     try:
-        known = parse_posture(posture)
+        known = parse_posture(check.posture)
     except ValueError as exc:
         raise DataError(f"--posture: {exc}") from None
-    recs, reader = open_data(path, fmt, options)
+    recs, reader = open_data(data.path, data.format, data.options)
+    by = by or next((k for r in recs for k in r.labels), "")
     contact = contact or ContactSettings()
     gait: dict[str, np.ndarray] = {}
     rows = [inspect_recording(r, contact, by, gait) for r in recs]
-    people = mounting(recs, known, gait, limit_deg)
-    return {"path": str(Path(path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
-            "mounting": {"posture": posture, "limit_deg": limit_deg, "subjects": [m.record() for m in people]},
+    people = mounting(recs, known, gait, check.limit_deg)
+    return {"path": str(Path(data.path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
+            "mounting": {"posture": check.posture, "limit_deg": check.limit_deg,
+                         "subjects": [m.record() for m in people]},
             "excluded": dict(sorted(reader.excluded.items()))}
 
 
-def plot_recording(path: str, recording: str, out: Path, fmt: str | None = None, options: dict | None = None,
-                   contact: ContactSettings | None = None, seconds: float = 12.0) -> Path:
+#: how much of a recording ``exotask data inspect --plot`` draws (the stretch with the most labelled cycles)
+PLOT_SECONDS = 12.0
+
+
+def plot_recording(data: DataSettings, recording: str, out: Path, contact: ContactSettings | None = None) -> Path:
     """PNG of a recording's foot signal with the detected events and the resulting gait-phase labels."""
-    recs, _ = open_data(path, fmt, options)
+    seconds = PLOT_SECONDS
+    recs, _ = open_data(data.path, data.format, data.options)
     match = [r for r in recs if r.recording_id == recording]
     if not match:
-        raise DataError(f"no recording '{recording}' in {path}; e.g. {', '.join(r.recording_id for r in recs[:3])}")
+        raise DataError(f"no recording '{recording}' in {data.path}; e.g. {', '.join(r.recording_id for r in recs[:3])}")
     rec = match[0]
     contact = contact or ContactSettings()
     if CONTACT not in rec.provides():

@@ -46,17 +46,27 @@ def class_summary(confusion: np.ndarray, class_names: Sequence[str]) -> dict[str
 
 
 def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray,
-                     groupings: Mapping[str, np.ndarray], batch_size: int = 512) -> dict[str, dict[str, dict[str, float]]]:
+                     groupings: Mapping[str, np.ndarray]) -> dict[str, dict[str, dict[str, float]]]:
     """Each task's test metrics per group, for several groupings of the same ends at once (one prediction pass):
-    ``groupings`` maps a name (e.g. ``terrain``) to one group value per end ("" = in no group).
+    ``groupings`` maps a name (e.g. ``terrain``) to one group value per end ("" = in no group); every window
+    length of an end is scored (:func:`metrics_of_windows`)."""
+    end_positions = np.asarray(end_positions, dtype=np.int64)
+    return metrics_of_windows(module, windows, windows.windows_of(end_positions),
+                              {name: np.repeat(np.asarray(g), windows.n_copies) for name, g in groupings.items()})
+
+
+def metrics_of_windows(module: MultiTaskModule, windows: WindowSet, idx: np.ndarray,
+                       groupings: Mapping[str, np.ndarray], batch_size: int = 512) -> dict[str, dict[str, dict[str, float]]]:
+    """Each task's metrics per group of the windows ``idx`` (window indices), for several groupings at once (one
+    prediction pass): ``groupings`` maps a name to one group value per window ("" = in no group).
 
     Regression tasks report their own scalar metrics per group. Classification tasks (``class_names()`` not
     None; outputs are class scores, argmax = class) report accuracy, balanced accuracy over the classes present
-    in the group and ``recall/<class>`` per class present, all from one confusion matrix per group.
+    in the group and ``recall/<class>`` per class present, all from one confusion matrix per group; each row
+    also says how many windows the group holds (``windows``).
     """
-    end_positions = np.asarray(end_positions, dtype=np.int64)
-    idx = windows.windows_of(end_positions)
-    per_window = {name: np.repeat(np.asarray(g), windows.n_copies) for name, g in groupings.items()}
+    idx = np.asarray(idx, dtype=np.int64)
+    per_window = {name: np.asarray(g) for name, g in groupings.items()}
     names = {n: t.class_names() for n, t in windows.tasks.items()}
 
     def fresh(n: str) -> dict[str, Any]:
@@ -103,10 +113,12 @@ def metrics_by_group(module: MultiTaskModule, windows: WindowSet, end_positions:
 
 
 def grouped_test_metrics(module: MultiTaskModule, windows: WindowSet, end_positions: np.ndarray,
-                         group_by: Sequence[str]) -> dict[str, Any]:
-    """``test_by_<label>`` for every label column in ``group_by`` that the recordings have, and ``test_by_side``
-    when the recordings come from more than one leg."""
+                         group_by: Sequence[str] | None) -> dict[str, Any]:
+    """``test_by_<label>`` for every label column in ``group_by`` that the recordings have (None: every label
+    column of the recordings), and ``test_by_side`` when the recordings come from more than one leg."""
     end_positions = np.asarray(end_positions, dtype=np.int64)
+    if group_by is None:
+        group_by = list(dict.fromkeys(k for r in windows.recordings for k in r.labels))
     groupings = {label: windows.label_at_ends(label, end_positions) for label in group_by
                  if any(label in r.labels for r in windows.recordings)}
     sides = np.array([r.side or "" for r in windows.recordings])[windows.end_recording[end_positions]]

@@ -19,7 +19,6 @@ import torch
 from lightning.pytorch.utilities import rank_zero_only
 
 from ..config import ExotaskConfig, dump_config
-from ..contracts.task import Task
 from ..data.splits import Split
 from ..data.windowset import WindowSet
 from ..errors import ConfigError, ExotaskError, Interrupted, OutputError, os_error_line
@@ -129,17 +128,24 @@ class RunFolder:
 
     @staticmethod
     def complete(root: Path, metrics: Mapping[str, Any], config: ExotaskConfig, module: MultiTaskModule,
-                 windows: WindowSet, split: Split, tasks: Mapping[str, Task]) -> None:
-        """``metrics.json``, ``config.yaml``, loss curves, confusion matrices and predicted-vs-true traces."""
+                 windows: WindowSet, split: Split) -> None:
+        """``metrics.json``, ``config.yaml``, loss curves, confusion matrices and predicted-vs-true traces of the
+        tasks ``windows`` holds."""
         atomic_write_text(root / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         atomic_write_text(root / "config.yaml", dump_config(config))
-        run_plots(root, module, windows, split, tasks, metrics.get("matrices", {}))
+        run_plots(root, module, windows, split, metrics.get("matrices", {}))
 
 
-def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Split, tasks: Mapping[str, Task],
-              matrices: Mapping[str, list] | None = None, seconds: float = 10.0) -> None:
+#: how much of a test recording a run folder's trace plots show
+TRACE_SECONDS = 10.0
+
+
+def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Split,
+              matrices: Mapping[str, list] | None = None) -> None:
     """The plots of a run folder: ``loss.png``, ``<task>_confusion.png`` (classification tasks) and
-    ``<task>_trace.png`` (predicted vs true over ~``seconds`` of the test recording with most test windows)."""
+    ``<task>_trace.png`` (predicted vs true over ~:data:`TRACE_SECONDS` of the test recording with most test
+    windows; none without test windows), for the tasks ``windows`` holds."""
+    tasks, seconds = windows.tasks, TRACE_SECONDS
     log = plots.read_epoch_log(root / "logs" / "metrics.csv")
     plots.loss_curves(log, root / "loss.png", "loss per epoch")
     for key, matrix in (matrices or {}).items():
@@ -147,6 +153,8 @@ def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Sp
         names = tasks[name].class_names() if name in tasks else None
         if names is not None and key.endswith("confusion"):
             plots.confusion(np.array(matrix), list(names), root / f"{name}_confusion.png", f"{name}: test confusion matrix")
+    if not split.test.size:
+        return
     # ~10 s of one test recording, every window end there (middle window length)
     test_recs = np.unique(windows.end_recording[split.test])
     counts = [(np.sum(windows.end_recording[split.test] == r), r) for r in test_recs]

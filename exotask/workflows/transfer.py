@@ -1,8 +1,21 @@
-"""Frozen-backbone transfer: add a new task's head to a trained model and train only what is not frozen.
+"""Training a head on a trained model's frozen (or partly frozen) blocks: the one head-training API.
 
-The result is one checkpoint serving every task it now has. Frozen blocks keep their weights and (by default)
-their BatchNorm statistics, and the old heads are frozen too, so the old tasks' outputs stay bit-identical as
-long as every block they depend on is frozen (the run warns otherwise).
+Everything that trains one task's head on a trained backbone goes through :func:`train_head`: ``exotask
+transfer`` (a new task's head, or ``--calibrate``: the model's own head of the task trained further on a new
+wearer) and every model of the data-efficiency experiment. It takes settings objects and gives a result:
+
+- :class:`HeadModel`: the module with the head in place and what stays frozen (:meth:`HeadModel.new`: a new head
+  on frozen blocks, from random weights or given ones; :meth:`HeadModel.own`: the module's own head of the task);
+- :class:`HeadWindows`: which windows train it, choose its epoch count (held back) and test it;
+- :class:`~exotask.config.HeadRecipe`: how it trains (epochs, learning rate, schedule, turned windows, class
+  changes made from the training cycles; the blocks frozen are the model's part);
+- :class:`HeadRun`: where (batch size, seed, hardware, a run folder for logs and the checkpoint, trackers);
+- :class:`HeadResult`: the epochs trained, the held-back losses, the test metrics and matrices (through the
+  module's own test step), the metrics per group of test windows and a curve per epoch.
+
+The result of :func:`transfer` is one checkpoint serving every task it now has. Frozen blocks keep their weights
+and (by default) their BatchNorm statistics, and the old heads are frozen too, so the old tasks' outputs stay
+bit-identical as long as every block they depend on is frozen (the run warns otherwise).
 """
 
 from __future__ import annotations
@@ -10,6 +23,7 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -18,24 +32,25 @@ import numpy as np
 from lightning.pytorch.callbacks import Callback
 from torch import nn
 
-from ..config import DataSettings, ExotaskConfig, TaskSettings, head_optim
+from ..config import ExotaskConfig, HeadRecipe, TaskSettings
 from ..contracts.registry import discover_tasks
-from ..data.augment import AugmentSettings
 from ..data.loaders import IndexDataModule
-from ..data.specs import FewShotSplit
 from ..data.transitions import with_transitions
 from ..data.windowset import WindowSet
 from ..errors import CheckpointError, ConfigError
 from ..model.backbone import Backbone
 from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
+from ..model.specs import OptimSettings
+from .frozen import FeatureFit, blocks_read, frozen_for, train_head_on_features
 from .recordings import describe_data, load_recordings, recordings_from_desc
-from .reports import report_labels
+from .reports import metrics_of_windows, report_labels
 from .rundir import RunFolder, RunResult, is_rank_zero
-from .tasks import resolve_task
+from .tasks import ResolvedTask, resolve_task
 from .trainer import TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
 
 log = logging.getLogger(__name__)
+
 
 
 def parse_freeze(spec: str, backbone: Backbone) -> list[str]:
@@ -86,6 +101,101 @@ def freeze(module: MultiTaskModule, blocks: list[str], bn_fixed: bool, old_tasks
     return keep_eval
 
 
+@dataclass
+class HeadModel:
+    """A module ready to train the head of ``task``: every other weight that must not change is frozen, and
+    ``keep_eval`` lists the modules that stay in eval mode while it trains (frozen blocks with fixed BatchNorm
+    statistics, the other heads)."""
+
+    module: MultiTaskModule
+    task: str
+    keep_eval: list[nn.Module] = field(default_factory=list)
+
+    @classmethod
+    def new(cls, module: MultiTaskModule, head: ResolvedTask, frozen: Sequence[str], bn_fixed: bool,
+            state: Mapping[str, Any] | None = None) -> "HeadModel":
+        """A new head of ``head`` (its attach block, loss weight, window scale) on ``module``, whose blocks
+        ``frozen`` and every existing head are frozen; from random weights (drawn now, from the global seed) or
+        from ``state`` (a head's weights, e.g. one trained on other people). The module must not have the task."""
+        keep_eval = freeze(module, list(frozen), bn_fixed, list(module.tasks))
+        module.add_task(head.name, head.task, head.attach, head.loss_weight, head.window_scale)
+        if state is not None:
+            module.heads[head.name].load_state_dict(dict(state))
+        return cls(module, head.name, keep_eval)
+
+    @classmethod
+    def own(cls, module: MultiTaskModule, task: str, frozen: Sequence[str], bn_fixed: bool) -> "HeadModel":
+        """The module's own head of ``task`` (trained with its backbone), the blocks ``frozen`` and the other heads
+        frozen."""
+        keep_eval = freeze(module, list(frozen), bn_fixed, [t for t in module.tasks if t != task])
+        return cls(module, task, keep_eval)
+
+    def reads_fixed_features(self) -> bool:
+        """Whether what the head reads cannot change while it trains: every block it depends on is frozen and
+        stays in eval mode (then :func:`train_head` may compute the features once)."""
+        keep = {id(m) for m in self.keep_eval}
+        return frozen_for(self.module, self.task) and all(id(b) in keep for b in blocks_read(self.module, self.task))
+
+
+@dataclass(frozen=True)
+class HeadWindows:
+    """The windows a head sees, of ``windows``: ``train`` and ``held_back`` are window *end* positions (every
+    window length of an end; the held-back ones choose the epoch count, then train too); ``test`` and ``curve``
+    are window indices (the test set; the windows scored after every epoch for a learning curve); ``groups``:
+    per test window, its group under each grouping (metrics per group; "" = in no group)."""
+
+    windows: WindowSet
+    train: np.ndarray
+    held_back: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    test: np.ndarray | None = None
+    curve: np.ndarray | None = None
+    groups: Mapping[str, np.ndarray] | None = None
+
+    @classmethod
+    def of_split(cls, windows: WindowSet, split) -> "HeadWindows":
+        """A few-shot split's windows: its train and val (held-back) ends, every window of its test ends."""
+        test = windows.windows_of(split.test) if split.test.size else None
+        return cls(windows, split.train, split.val, test)
+
+
+@dataclass(frozen=True)
+class HeadRun:
+    """Where and how a head's training runs: the ``batch_size``, the ``seed`` (order of batches, draws of turned
+    windows and made class changes), the optimiser settings ``optim`` that the recipe's own learning rate,
+    schedule and weight decay override (a fit's ``train`` section), Lightning's ``hardware`` (``TrainSettings.hardware()``; the held-back probe
+    always runs on one device), a run folder ``root`` for the CSV log and the checkpoint (None: neither), ``loggers``
+    beside the CSV log, the ``run_name`` they show, a ``progress`` bar, and ``cache_features``: when what the head
+    reads cannot change (:meth:`HeadModel.reads_fixed_features`, no turned windows), compute it once instead of in
+    every epoch (the same head, at the cost of one pass)."""
+
+    batch_size: int
+    seed: int
+    optim: OptimSettings = field(default_factory=OptimSettings)
+    hardware: Mapping[str, Any] = field(default_factory=lambda: {"accelerator": "cpu"})
+    root: Path | None = None
+    loggers: Sequence[str] = ()
+    run_name: str = ""
+    progress: bool = False
+    cache_features: bool = False
+
+
+@dataclass
+class HeadResult:
+    """What a head's training gave: the ``epochs`` it trained (chosen from held-back windows when there were
+    some, whose loss after each epoch is ``held_back_losses``), the scalar ``test`` metrics and the ``matrices``
+    of the module's own test step (empty without test windows), the metrics per group of the test windows
+    (``by_group``: grouping → value → row), the test accuracy and loss after every epoch on the curve windows
+    (``curve``), and how many windows trained (``train_windows``)."""
+
+    epochs: int
+    held_back_losses: list[float] | None
+    test: dict[str, float]
+    matrices: dict[str, list]
+    by_group: dict[str, dict[str, dict[str, float]]]
+    curve: list[dict[str, float]]
+    train_windows: int
+
+
 class EpochCurve(Callback):
     """The validation accuracy and loss of ``task`` after every training epoch (``epochs``, one dict each)."""
 
@@ -111,60 +221,115 @@ def held_back_epochs(train: Callable[[Callback], None], task: str) -> tuple[int,
     return int(np.argmin(losses)) + 1, losses
 
 
-def train_only(module: MultiTaskModule, windows: WindowSet, train_idx, epochs: int, batch_size: int, seed: int,
-               callbacks: list[Callback] = (), curve_idx=None, accelerator: str = "cpu", root: Path | None = None,
-               progress: bool = False, hardware: Mapping[str, Any] | None = None,
-               data: IndexDataModule | None = None, loggers: Sequence[str] = (), run_name: str = "",
-               augment: AugmentSettings | None = None) -> L.Trainer:
-    """Train ``module`` on ``train_idx`` windows, optionally scoring ``curve_idx`` after every epoch as validation
-    (``hardware``: Lightning's devices and strategy, :meth:`exotask.config.TrainSettings.hardware`; ``data``: the
-    loaders to use instead, e.g. with a test part; ``loggers``: trackers beside the CSV log in ``root``, the run
-    named ``run_name`` there; ``augment``: the training windows' sensor-frame augmentation, when ``data`` is not
-    given)."""
-    L.seed_everything(seed, workers=True, verbose=False)
-    trainer, _ = make_trainer(root, epochs, TrainerOptions(
-        hardware={"accelerator": accelerator, **(hardware or {})}, progress=progress, loggers=loggers,
-        run_name=run_name, callbacks=list(callbacks)))
-    fit_or_interrupt(trainer, module, datamodule=data or IndexDataModule(windows, train_idx, curve_idx, None,
-                                                                         batch_size, seed, augment=augment))
-    return trainer
+def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: HeadRun) -> HeadResult:
+    """Train ``model``'s head as ``recipe`` says on ``data``'s training windows, then test it.
+
+    With held-back windows, a copy trains first on the other training windows for up to ``recipe.epochs``,
+    scored on the held-back ones after every epoch; the epoch count of the lowest held-back loss is kept, and the
+    head then trains on all of them (held-back included) for that many epochs. With ``recipe.transitions``, class
+    changes made from the training cycles train too (:mod:`exotask.data.transitions`); with ``recipe.augment``,
+    the training windows are seen through a turned sensor (never the held-back or test ones). The test metrics come
+    from the module's own test step (``trainer.test``), so they are those ``exotask evaluate`` gives."""
+    model.module.optim = recipe.optim(run.optim)
+    epochs, held_losses = recipe.epochs, None
+    windows, task = data.windows, model.task
+    if data.held_back.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
+        probe = copy.deepcopy(model)
+        probe_run = HeadRun(run.batch_size, run.seed, run.optim,
+                            {"accelerator": run.hardware.get("accelerator", "cpu")}, cache_features=run.cache_features)
+        with quiet_lightning():
+            epochs, held_losses = held_back_epochs(lambda curve: _fit(
+                probe, windows, (windows.windows_of(data.train), windows.windows_of(data.held_back), None),
+                (recipe.epochs, recipe, probe_run), [curve]), task)
+        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f});"
+                 f" the head trains on all {data.train.size + data.held_back.size} training window ends for"
+                 f" {epochs} epochs")
+    trained_on, train_idx = training_windows(data, task, recipe, run.seed)
+    if recipe.transitions:
+        log.info(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
+                 f" ({train_idx.size} training windows in all)")
+    curve = EpochCurve(task)
+    with quiet_lightning():
+        test, matrices = _fit(model, trained_on, (train_idx, data.curve, data.test), (epochs, recipe, run), [curve])
+    return HeadResult(epochs, held_losses, test, matrices, _by_group(model, data), curve.epochs, int(train_idx.size))
 
 
-def train_and_test(module: MultiTaskModule, windows: WindowSet, train_idx, test_idx, epochs: int, batch_size: int,
-                   seed: int, root: Path | None, progress: bool, callbacks: list[Callback] = (),
-                   curve_idx=None, accelerator: str = "cpu", hardware: Mapping[str, Any] | None = None,
-                   loggers: Sequence[str] = (), run_name: str = "",
-                   augment: AugmentSettings | None = None) -> tuple[dict[str, float], dict[str, list]]:
-    """:func:`train_only`, then test on ``test_idx``; returns the scalar test metrics and the matrices
-    (``augment``: the training windows' sensor-frame augmentation; tests never see it)."""
-    data = IndexDataModule(windows, train_idx, curve_idx, test_idx, batch_size, seed, augment=augment)
-    trainer = train_only(module, windows, train_idx, epochs, batch_size, seed, callbacks, curve_idx, accelerator,
-                         root, progress, hardware, data, loggers, run_name)
-    return test_phase(trainer, module, data, spawned=(hardware or {}).get("strategy") == "ddp_spawn")
+def score_head(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
+    """Score ``model``'s head as it is, untrained here (e.g. one trained on other people), on ``data``'s test
+    windows, as :func:`train_head` scores a head it trained (no epochs, no curve, no training windows)."""
+    with quiet_lightning():
+        test, matrices = _test(model, data.windows, data.test, run)
+    return HeadResult(0, None, test, matrices, _by_group(model, data), [], 0)
 
 
-def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path: str | None, out: Path,
-             replace: bool = False, progress: bool = False, data_format: str | None = None) -> RunResult:
-    """Add ``task_name`` to the model in ``ckpt`` by frozen-backbone transfer; write the run folder ``out``."""
+def training_windows(data: HeadWindows, task: str, recipe: HeadRecipe, seed: int) -> tuple[WindowSet, np.ndarray]:
+    """The windows a head trains on: every window of the training and held-back ends of ``data`` and, with
+    ``recipe.transitions``, the class changes made from them (:func:`exotask.data.transitions.with_transitions`:
+    a window set holding ``data.windows`` first, at the same indices, and the made recordings after them)."""
+    train_ends = np.union1d(data.train, data.held_back)  # the held-back cycles train too
+    if recipe.transitions:
+        return with_transitions(data.windows, task, train_ends, recipe.transitions, seed)
+    return data.windows, data.windows.windows_of(train_ends)
+
+
+def _by_group(model: HeadModel, data: HeadWindows) -> dict[str, dict[str, dict[str, float]]]:
+    if data.groups and data.test is not None and is_rank_zero():
+        return metrics_of_windows(model.module, data.windows, data.test, data.groups)
+    return {}
+
+
+def _test(model: HeadModel, windows: WindowSet, test_idx: np.ndarray | None,
+          run: HeadRun) -> tuple[dict[str, float], dict[str, list]]:
+    """The module's own test step on ``test_idx`` (nothing without test windows), on one device."""
+    if test_idx is None:
+        return {}, {}
+    trainer, _ = make_trainer(None, 1, TrainerOptions(hardware={"accelerator": run.hardware.get("accelerator", "cpu")}))
+    return test_phase(trainer, model.module, IndexDataModule(windows, None, None, test_idx, run.batch_size, run.seed))
+
+
+def _fit(model: HeadModel, windows: WindowSet, parts: tuple, plan: tuple,
+         callbacks: list[Callback]) -> tuple[dict[str, float], dict[str, list]]:
+    """Train ``model`` on ``parts`` = (train, curve, test) window indices for ``plan`` = (epochs, recipe, run),
+    scoring the curve windows after every epoch; then test (nothing without test windows)."""
+    (train_idx, curve_idx, test_idx), (epochs, recipe, run) = parts, plan
+    keep = [KeepFrozenInEval(model.keep_eval)]
+    if run.cache_features and not recipe.augment.active and model.reads_fixed_features():
+        # what the head reads cannot change while it trains: computed once per window, not once per epoch
+        fit = FeatureFit(epochs, run.batch_size, run.seed, TrainerOptions(hardware=dict(run.hardware),
+                                                                          callbacks=callbacks))
+        train_head_on_features(model.module, model.task, windows, train_idx, fit, curve_idx)
+        return _test(model, windows, test_idx, run)
+    L.seed_everything(run.seed, workers=True, verbose=False)
+    trainer, _ = make_trainer(run.root, epochs, TrainerOptions(
+        hardware=dict(run.hardware), progress=run.progress, loggers=run.loggers, run_name=run.run_name,
+        callbacks=[*keep, *callbacks]))
+    data = IndexDataModule(windows, train_idx, curve_idx, test_idx, run.batch_size, run.seed, augment=recipe.augment)
+    fit_or_interrupt(trainer, model.module, datamodule=data)
+    if test_idx is None:
+        return {}, {}
+    return test_phase(trainer, model.module, data, spawned=run.hardware.get("strategy") == "ddp_spawn")
+
+
+def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, replace: bool = False,
+             progress: bool = False) -> RunResult:
+    """Add ``task_name`` to the model in ``ckpt`` by frozen-backbone transfer (or, with ``transfer.calibrate``,
+    train its own head of the task further) and write the run folder ``out``. The recordings are
+    ``config.data``'s when it names a path, else the checkpoint's own."""
     start = time.perf_counter()
     run = RunFolder(out)  # an existing --out is an error before anything is loaded
-    user = config or ExotaskConfig()
-    ts = user.transfer
-    if ts.train_cycles is None and ts.train_seconds is None:
-        raise ConfigError("transfer needs train_cycles (--train-cycles K) or train_seconds (--train-seconds S)")
-    check_loggers(user.train.loggers, user.source)
+    ts = config.transfer
+    check_loggers(config.train.loggers, config.source)
     loaded = load_model(ckpt)
     module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
-    registry = discover_tasks()
-    head_state = None
+    head_state, user = None, config
     if ts.calibrate:  # the checkpoint's head, with its own settings, is where training starts
         if task_name not in module.tasks:
             raise CheckpointError(f"{ckpt} has no task '{task_name}' to calibrate (it has: {', '.join(module.tasks) or 'none'});"
                                   " train one first, e.g. with `exotask transfer` on other people's recordings")
-        rec = meta["tasks"][task_name]
         head_state = {k: v.detach().clone() for k, v in module.heads[task_name].state_dict().items()}
-        user = user.model_copy(update={"tasks": {**user.tasks, task_name: TaskSettings.of_record(rec)}})
-    new = resolve_task(user, task_name, registry)
+        user = config.model_copy(update={"tasks": {**config.tasks,
+                                                   task_name: TaskSettings.of_record(meta["tasks"][task_name])}})
+    new = resolve_task(user, task_name, discover_tasks())
     if task_name in module.tasks:
         if not (replace or ts.calibrate):
             raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again"
@@ -172,62 +337,38 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
         module.remove_task(task_name)
         meta["tasks"].pop(task_name)
     module.backbone.check_attach(new.attach, f"task '{task_name}'")
-    frozen = parse_freeze(ts.freeze, module.backbone)
+    frozen = parse_freeze(ts.head.freeze, module.backbone)
 
-    if data_path is not None:
-        opts = config.data.options if config is not None else {}
-        recordings, data_desc = load_recordings(DataSettings(path=data_path, format=data_format, options=opts),
-                                                user.source)
-    elif config is not None and config.data.path is not None:
-        recordings, data_desc = load_recordings(config.data, user.source)
+    if config.data.path is not None:
+        recordings, data_desc = load_recordings(config.data, config.source)
     else:
         data_desc = meta["data"]
         recordings = recordings_from_desc(data_desc)
-    log.info(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data: {describe_data(data_desc)}")
-    pipeline = loaded.pipeline if ts.stride is None else loaded.pipeline.model_copy(update={"stride": ts.stride})
+    log.info(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data:"
+             f" {describe_data(data_desc)}")
+    pipeline = loaded.pipeline if ts.head.stride is None else loaded.pipeline.model_copy(update={"stride": ts.head.stride})
     windows = WindowSet(recordings, {task_name: new.task}, pipeline)
     report_labels(windows)
-    spec = FewShotSplit.of(ts.train_cycles if ts.train_seconds is None else None, ts.train_seconds, ts.piece_seconds,
-                           user.seed, ts.keep_overlap, ts.contact, ts.train_windows, ts.held_back_cycles)
+    spec = ts.shots.split(config.seed)
     split, excluded = spec.make(windows, task_name)
     protocol = spec.describe(new.task.class_names() is not None)
     held = f" (+ {split.val.size} held back)" if split.val.size else ""
     log.info(f"Few-shot split: {protocol}: {split.train.size} training{held} / {split.test.size} test window"
-        f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
-        f"{'kept' if ts.keep_overlap else 'excluded'}")
-
-    old = list(module.tasks)
-    for name in old:
+             f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
+             f"{'kept' if ts.shots.keep_overlap else 'excluded'}")
+    for name in module.tasks:
         changed = [b for b in module.backbone.depends_on(module.attach[name]) if b not in frozen]
         if changed:
             log.warning(f"{', '.join(changed)} will train, so the outputs of task '{name}' will change")
-    if not ts.bn_fixed and frozen and old:
+    if not ts.head.bn_fixed and frozen and module.tasks:
         log.warning("BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
-    keep_eval = freeze(module, frozen, ts.bn_fixed, old)
-    L.seed_everything(user.seed, workers=True, verbose=False)  # the new head's initial weights come from the seed
-    module.add_task(task_name, new.task, new.attach, new.loss_weight, new.window_scale)
+    L.seed_everything(config.seed, workers=True, verbose=False)  # the new head's initial weights come from the seed
+    model = HeadModel.new(module, new, frozen, ts.head.bn_fixed, head_state)
     if head_state is not None:
-        module.heads[task_name].load_state_dict(head_state)
         log.info(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
-    module.optim = head_optim(user.train, user.transfer)
-    epochs, held_losses = ts.epochs, None
-    if split.val.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
-        probe, probe_eval = copy.deepcopy((module, keep_eval))
-        with quiet_lightning():
-            epochs, held_losses = held_back_epochs(lambda curve: train_only(
-                probe, windows, windows.windows_of(split.train), ts.epochs, user.train.batch_size, user.seed,
-                [KeepFrozenInEval(probe_eval), curve], windows.windows_of(split.val), user.train.accelerator,
-                augment=ts.augment), task_name)
-        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {ts.epochs} ({min(held_losses):.4f});"
-            f" the head trains on all {split.train.size + split.val.size} training window ends for {epochs} epochs")
-    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record()}
-    meta.setdefault("history", []).append({
-        "transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.bn_fixed,
-        "epochs": epochs, "train": user.train.model_dump(mode="json"), "optim": dict(module.optim),
-        "calibrated": ts.calibrate,
-        **({"held_back": {"cycles_per_class": ts.held_back_cycles, "max_epochs": ts.epochs,
-                          "loss_per_epoch": held_losses}} if held_losses else {}),
-    })
+    optim = ts.head.optim(config.train)
+    recipe = {**ts.head.model_dump(mode="json"), "frozen": frozen, "calibrated": ts.calibrate, "optim": optim}
+    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe}
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
     served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}
     meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}
@@ -235,30 +376,30 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig | None, data_path
     saved = user.model_copy(update={"tasks": served})
 
     with quiet_lightning(), run.writing() as tmp:
-        train_ends = np.union1d(split.train, split.val)  # the held-back cycles train too
-        train_idx = windows.windows_of(train_ends)
-        test_idx = windows.windows_of(split.test)
-        trained_on = windows  # with transitions: these windows, then the class changes made from the cycles
-        if ts.transitions:
-            trained_on, train_idx = with_transitions(windows, task_name, train_ends, ts.transitions, user.seed)
-            log.info(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
-                f" ({train_idx.size} training windows in all)")
-        test, matrices = train_and_test(module, trained_on, train_idx, test_idx, epochs, user.train.batch_size,
-                                        user.seed, tmp, progress, [KeepFrozenInEval(keep_eval)],
-                                        accelerator=user.train.accelerator, hardware=user.train.hardware(),
-                                        loggers=user.train.loggers, run_name=Path(out).name, augment=ts.augment)
+        result = train_head(model, HeadWindows.of_split(windows, split), ts.head, HeadRun(
+            config.train.batch_size, config.seed, config.train, config.train.hardware(), root=tmp,
+            loggers=config.train.loggers, run_name=Path(out).name, progress=progress))
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
-            return RunResult(out, {"test": test}, time.perf_counter() - start)
+            return RunResult(out, {"test": result.test}, time.perf_counter() - start)
+        recipe["epochs_trained"] = result.epochs
+        history = {"transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.head.bn_fixed,
+                   "epochs": result.epochs, "train": config.train.model_dump(mode="json"), "optim": optim,
+                   "calibrated": ts.calibrate,
+                   **({"held_back": {"cycles_per_class": ts.shots.held_back, "max_epochs": ts.head.epochs,
+                                     "loss_per_epoch": result.held_back_losses}} if result.held_back_losses else {})}
         metrics = {
             "protocol": {**spec.record(), "description": protocol},
-            "excluded_overlapping_windows": excluded * windows.n_copies if not ts.keep_overlap else 0,
+            "excluded_overlapping_windows": excluded * windows.n_copies if not ts.shots.keep_overlap else 0,
             "data": data_desc,
             "frozen": frozen,
-            "windows": {"train": int(train_idx.size), "test": int(test_idx.size)},
-            "test": test,
-            "matrices": matrices,
+            "windows": {"train": result.train_windows,
+                        "test": int(split.test.size * windows.n_copies)},
+            "test": result.test,
+            "matrices": result.matrices,
         }
-        annotate_checkpoint(tmp / "model.ckpt", test={k: v for k, v in {**meta.get("test", {}), **test}.items()
-                                                     if k != "loss"})  # "loss" would mix two runs
-        RunFolder.complete(tmp, metrics, saved, module, windows, split, {task_name: new.task})
+        annotate_checkpoint(tmp / "model.ckpt", tasks=meta["tasks"],
+                            history=[*meta.get("history", []), history],
+                            test={k: v for k, v in {**meta.get("test", {}), **result.test}.items()
+                                  if k != "loss"})  # "loss" would mix two runs
+        RunFolder.complete(tmp, metrics, saved, module, windows, split)
     return RunResult(out, metrics, time.perf_counter() - start)

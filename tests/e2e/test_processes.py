@@ -44,10 +44,10 @@ def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp
 def test_transfer_under_ddp_spawn_trains_and_tests_every_window(tmp_path, gpr):
     from exotask.workflows.transfer import transfer
 
-    cfg = load_config(run_config(tmp_path, transfer={"epochs": 3, "train_cycles": 3}))
-    alone = transfer(gpr, "terrain", cfg, None, tmp_path / "one")
+    cfg = load_config(run_config(tmp_path, transfer={"head": {"epochs": 3}, "shots": {"cycles": 3}}))
+    alone = transfer(gpr, "terrain", cfg, tmp_path / "one")
     spawned = cfg.model_copy(update={"train": cfg.train.model_copy(update={"devices": 2, "strategy": "ddp_spawn"})})
-    res = transfer(gpr, "terrain", spawned, None, tmp_path / "two")
+    res = transfer(gpr, "terrain", spawned, tmp_path / "two")
     assert res.metrics["windows"] == alone.metrics["windows"]
     assert res.metrics["matrices"]["terrain/confusion"]  # scored in this process after the spawned fit
     total = np.sum(res.metrics["matrices"]["terrain/confusion"])

@@ -150,7 +150,7 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
 
     # activities without gait cycles (standing) train from seconds, not cycles
     transfer_cfg = {"tasks": {"activity": {"options": {"classes": ["walking", "going_up", "going_down", "standing"]}}},
-                    "transfer": {"epochs": 2}}
+                    "transfer": {"head": {"epochs": 2}}}
     (root / "transfer.yaml").write_text(yaml.safe_dump(transfer_cfg))
     done = _exotask("transfer", "--from", "joint/model.ckpt", "--task", "activity", "--replace", "--config",
                     "transfer.yaml", "--data", "data", "--train-seconds", "2", "--out", "har", cwd=root)

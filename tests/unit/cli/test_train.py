@@ -118,13 +118,13 @@ def test_transfer_cli_adds_terrain_and_reports_missing_classes(fitted, tmp_path)
                               "--config", cfg, "--out", tmp_path / "again")
     assert res.returncode == 2 and "--replace" in res.stderr
     res = run_ok("transfer", "--from", tmp_path / "tc" / "model.ckpt", "--task", "terrain", "--config", cfg,
-                 "--train-seconds", "2", "--set", "transfer.epochs=2", "--calibrate", "--held-back-cycles", "1",
+                 "--train-seconds", "2", "--set", "transfer.head.epochs=2", "--calibrate", "--held-back-cycles", "1",
                  "--out", tmp_path / "cal")
     assert "Calibrating the checkpoint's 'terrain' head" in res.stdout
     assert "Held-back cycles: lowest loss after epoch" in res.stdout and " of 2 (" in res.stdout  # --set reached it
     res = run("transfer", "--from", ckpt, "--task", "terrain", "--config", cfg,
                               "--train-seconds", "2", "--held-back-cycles", "2", "--out", tmp_path / "none")
-    assert res.returncode == 2 and "held_back_cycles 2 must be below the 2" in res.stderr
+    assert res.returncode == 2 and "transfer.shots: Value error, held_back 2 must be below the 2" in res.stderr
     assert "Traceback" not in res.stderr and not (tmp_path / "none").exists()
     res = run("transfer", "--from", ckpt, "--task", "terrain", "--calibrate",
                               "--out", tmp_path / "nothing")

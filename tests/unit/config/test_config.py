@@ -6,6 +6,7 @@ import pytest
 
 from exotask.config import ExotaskConfig, load_config, parse_config
 from exotask.errors import ConfigError
+from exotask.experiments.settings import experiment_settings
 from exotask.workflows.fit import fit
 from tests.helpers import tiny_config
 
@@ -26,13 +27,14 @@ def test_every_shipped_config_is_valid():
 
 def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_measured():
     user, exp = load_config("configs/hugadb_gpr_tc.yaml"), load_config("configs/hugadb_tc_calibration.yaml")
-    assert set(user.tasks) == set(exp.experiment.pretrain_tasks) == {"gait_phase", "terrain"}
+    study = experiment_settings(exp)
+    assert set(user.tasks) == set(study.pretrain_tasks) == {"gait_phase", "terrain"}
     assert all(user.tasks[name] == exp.tasks[name] for name in user.tasks)  # attach blocks and options
     assert user.data == exp.data and user.train.augment == exp.train.augment and user.train.augment.rotate_deg == 25
-    assert (user.train.epochs, user.pipeline.stride) == (exp.experiment.pretrain_epochs, exp.experiment.pretrain_stride)
+    assert (user.train.epochs, user.pipeline.stride) == (study.pretrain_epochs, study.pretrain_stride)
     assert user.pipeline.model_copy(update={"stride": 1}) == exp.pipeline  # the experiment calibrates at stride 1
-    same = ("epochs", "lr", "schedule", "freeze", "bn_fixed", "train_cycles", "held_back_cycles", "train_windows")
-    assert all(getattr(user.transfer, k) == getattr(exp.transfer, k) for k in same) and user.transfer.stride == 1
+    assert user.transfer.shots == exp.transfer.shots  # the cycles drawn, held back, the windows that train
+    assert user.transfer.head.model_copy(update={"stride": None}) == exp.transfer.head and user.transfer.head.stride == 1
 
 
 @pytest.mark.parametrize("data, message", [
@@ -43,8 +45,6 @@ def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_me
     ({"data": {"synth": {"terrains": ["ice"]}}}, "unknown terrain 'ice'"),
     ({"backbone": {"blocks": [{"channels": 3, "kernel": 2, "x": 1}]}}, "unknown field 'backbone.blocks.0.x'; allowed: channels, kernel, pool"),
 ])
-
-
 def test_invalid_fields_are_named(data, message):
     with pytest.raises(ConfigError) as exc:
         parse_config(data, "my.yaml")
@@ -68,7 +68,7 @@ def test_yaml_errors_and_missing_files(tmp_path):
 def test_round_trip_of_a_written_config(tmp_path):
     cfg = load_config(tiny_config(tmp_path))
     assert parse_config(cfg.model_dump(mode="json")) == cfg
-    assert ExotaskConfig().tasks["gait_phase"].loss_weight == 1.0
+    assert ExotaskConfig().tasks == {}  # a task not named in the config: the plugin's defaults
 
 
 def test_config_errors_name_the_file_and_every_problem(tmp_path):
@@ -90,7 +90,7 @@ def test_shipped_configs_parse():
     joint = load_config("configs/joint.yaml")
     assert set(joint.tasks) == {"gait_phase", "terrain"} and joint.tasks["terrain"].attach == "block2"
     tc = load_config("configs/paper_tc.yaml")
-    assert (tc.transfer.epochs, tc.transfer.train_cycles, tc.train.lr, tc.train.batch_size) == (10, 5, 1e-4, 128)
-    assert tc.experiment.seeds == [0, 1, 2, 3, 4]
+    assert (tc.transfer.head.epochs, tc.transfer.shots.cycles, tc.train.lr, tc.train.batch_size) == (10, 5, 1e-4, 128)
+    assert experiment_settings(tc).seeds == [0, 1, 2, 3, 4]
     with pytest.raises(ConfigError, match="unknown field 'transfer.freze'"):
         parse_config({"transfer": {"freze": "all"}})

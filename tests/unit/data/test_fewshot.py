@@ -9,7 +9,7 @@ import pytest
 from exotask.config import ExotaskConfig, parse_config
 from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows, piece_intervals
 from exotask.data.pipeline import PipelineSettings
-from exotask.data.specs import AllWindows, FewShotSplit, GroupSplit, RandomSplit, parse_split
+from exotask.data.specs import AllWindows, FewShotSpec, FewShotSplit, GroupSplit, RandomSplit, parse_split
 from exotask.data.windowset import WindowSet
 from exotask.errors import CheckpointError, ConfigError, DataError
 from exotask.gait.contact import ContactSettings
@@ -24,7 +24,7 @@ def windows(recordings):
 
 
 def _record(k, seed, keep=False):
-    return FewShotSplit.of(k, None, 1.0, seed, keep, ContactSettings())
+    return FewShotSpec(cycles=k, keep_overlap=keep).split(seed)
 
 
 def test_k_cycles_exactly_k_per_class_and_seeded(windows):
@@ -62,7 +62,7 @@ def test_seconds_per_class_without_contact(recordings):
     ws = WindowSet(no_contact, {"terrain": TerrainTask()}, PipelineSettings(stride=2))
     with pytest.raises(DataError, match="use --train-seconds"):
         cycle_intervals(ws, "terrain", ContactSettings())
-    rec = FewShotSplit.of(None, 3.0, 1.0, 0, False, ContactSettings())
+    rec = FewShotSpec(seconds=3.0).split(0)
     split, _ = fewshot_split(ws, "terrain", rec)
     pieces = piece_intervals(ws, "terrain", 1.0)
     ends = ws.ends[split.train]
@@ -104,20 +104,20 @@ def mixed(recordings):
 
 def test_one_class_training_windows_never_start_on_another_terrain(mixed):
     windows = mixed
-    spec = FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings(), "one_class")
+    spec = FewShotSpec(cycles=3, windows="one_class").split(0)
     pure, _ = fewshot_split(windows, "terrain", spec)
-    every, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings()))
+    every, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=3).split(0))
     assert one_class_windows(windows, "terrain", pure.train).all()
     assert not one_class_windows(windows, "terrain", every.train).all()  # some cycles follow a change
     assert set(pure.train) < set(every.train)
     np.testing.assert_array_equal(pure.test, every.test)  # what tests does not change
-    assert spec.record()["train_windows"] == "one_class" and "train_windows" not in FewShotSplit.of(
-        3, None, 1.0, 0, False, ContactSettings()).record()  # the 0.1 record is unchanged
+    assert spec.record()["train_windows"] == "one_class" and "train_windows" not in FewShotSpec(
+        cycles=3).split(0).record()  # the 0.1 record is unchanged
 
 
 def test_calibration_never_tests_a_training_cycle_or_a_window_overlapping_one(windows):
     for seed in range(3):
-        split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, seed, False, ContactSettings()))
+        split, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=2).split(seed))
         cand = cycle_intervals(windows, "terrain", ContactSettings())
         k = np.unique(np.searchsorted(cand.start, windows.ends[split.train], side="right") - 1)
         starts = windows.ends[split.test] - windows.spans.max() + 1
@@ -132,9 +132,8 @@ def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(w
         return set(np.unique(np.searchsorted(cand.start, windows.ends[ends], side="right") - 1).tolist())
 
     for seed in range(3):
-        full, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings()))
-        held, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, seed, False, ContactSettings(),
-                                                                   held_back=1))
+        full, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=3).split(seed))
+        held, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=3, held_back=1).split(seed))
         assert held.val.size and not set(held.val) & set(held.train)
         # the same K cycles per terrain: train + held back = the plain split's training windows, and the same test
         np.testing.assert_array_equal(np.union1d(held.train, held.val), full.train)
@@ -146,10 +145,12 @@ def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(w
         starts = windows.ends[held.test] - windows.spans.max() + 1
         for c in cycles_of(held.val):  # no test window shares a sample with a held-back cycle
             assert not np.any((windows.ends[held.test] >= cand.start[c]) & (starts < cand.end[c]))
-    with pytest.raises(ValueError, match="leaves none to train"):
-        FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings(), held_back=3)
-    with pytest.raises(ConfigError, match="held_back_cycles 3 must be below the 3"):
-        config(transfer={"held_back_cycles": 3})
+    with pytest.raises(ValueError, match="leaves none to train"):  # a record read back (a checkpoint's) is checked too
+        FewShotSplit(by="cycles", per_class=3, held_back=3)
+    with pytest.raises(ValueError, match="held_back 3 must be below the 3"):
+        FewShotSpec(cycles=3, held_back=3)
+    with pytest.raises(ConfigError, match="held_back 3 must be below the 3"):
+        config(transfer={"shots": {"held_back": 3}})
 
 
 def test_split_specs_dump_to_the_json_of_0_1_and_read_back():
@@ -157,9 +158,9 @@ def test_split_specs_dump_to_the_json_of_0_1_and_read_back():
     assert cfg.split.spec(1).record() == {"kind": "random", "seed": 1, "test_fraction": 0.1, "val_fraction": 0.1}
     grouped = parse_config({"split": {"kind": "subject", "folds": 5, "fold": 2}}).split.spec(0).record()
     assert grouped == {"kind": "subject", "seed": 0, "test_fraction": 0.1, "val_fraction": 0.1, "folds": 5, "fold": 2}
-    few = FewShotSplit.of(5, None, 1.0, 3, False, ContactSettings()).record()
+    few = FewShotSpec(cycles=5).split(3).record()
     assert list(few) == ["kind", "by", "per_class", "seed", "keep_overlap", "contact"]
-    secs = FewShotSplit.of(None, 2.5, 1.0, 0, True, ContactSettings()).record()
+    secs = FewShotSpec(seconds=2.5, keep_overlap=True).split(0).record()
     assert secs == {"kind": "few-shot", "by": "seconds", "seconds": 2.5, "piece_seconds": 1.0, "per_class": 3,
                     "seed": 0, "keep_overlap": True}
     for rec, cls in ((grouped, GroupSplit), (few, FewShotSplit), (secs, FewShotSplit), ({"kind": "all"}, AllWindows),

@@ -8,9 +8,8 @@ import pytest
 
 from exotask.data.fewshot import fewshot_split, one_class_windows
 from exotask.data.pipeline import PipelineSettings
-from exotask.data.specs import FewShotSplit
+from exotask.data.specs import FewShotSpec
 from exotask.data.windowset import WindowSet
-from exotask.gait.contact import ContactSettings
 from exotask_plugins.terrain import TerrainTask
 
 
@@ -22,7 +21,7 @@ def windows(recordings):
 def test_changes_made_from_training_cycles_start_in_another_class_and_use_only_what_training_reads(windows):
     from exotask.data.transitions import training_intervals, with_transitions
 
-    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(3, None, 1.0, 0, False, ContactSettings()))
+    split, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=3).split(0))
     intervals = training_intervals(windows, "terrain", split.train)
     assert np.isin(windows.ends[split.train], np.concatenate([np.arange(s, e) for s, e in
                                                               zip(intervals.start, intervals.end)])).all()

@@ -123,8 +123,8 @@ def test_a_checkpoint_streams_directly_and_a_regression_plugin_exports(exported,
         oa, ob = a.update(s), b.update(s)
     assert oa == ob
     plugin_path("cadence")
-    cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 3}})
-    transfer(ckpt, "cadence", cfg, None, tmp_path / "cad")
+    cfg = parse_config({"transfer": {"head": {"epochs": 1}, "shots": {"cycles": 3}}})
+    transfer(ckpt, "cadence", cfg, tmp_path / "cad")
     meta = export_model(tmp_path / "cad" / "model.ckpt", tmp_path / "cad.onnx", tasks=["cadence"])
     assert meta["tasks"]["cadence"]["kind"] == "regression" and meta["plugins"] == ["exotask-cadence 0.1.0"]
     out = StreamPredictor(tmp_path / "cad.onnx").update(synthetic_set[0].imu[:100])

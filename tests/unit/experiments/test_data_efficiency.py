@@ -3,28 +3,32 @@ shared backbones, population and joint heads, its settings and its one-line erro
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
-from exotask.config import ExotaskConfig, parse_config
+from exotask.config import ExotaskConfig, merge_settings, parse_config
+from exotask.contracts.registry import discover_tasks
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
 from exotask.errors import ConfigError, PluginError
-from exotask.experiments.data_efficiency import calibration_folds, scored_windows
-from exotask.experiments.summary import mean_std
+from exotask.experiments.data_efficiency import calibration_folds, data_efficiency, person_windows, scored_windows
+from exotask.experiments.models import Build, build
+from exotask.experiments.report import mean_std
+from exotask.experiments.settings import experiment_settings, narrow_models_at
 from exotask.model.checkpoint import load_model
 from exotask.recordings.synth import SynthSettings, generate
+from exotask.workflows.tasks import resolve_task
 from exotask_plugins.terrain import TerrainTask
 from tests.helpers import LEGACY, SYNTH3, TINY_SYNTH
 from tests.helpers import small_config as config
 
 
 def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
-    from exotask.experiments.data_efficiency import data_efficiency
-
     cfg = config(experiment={"seeds": [0, 1], "cycles": [2, 3], "pretrain_epochs": 1, "pretrain_stride": 8,
-                             "curve_windows": 200}, transfer={"epochs": 2}, pipeline={"stride": 4})
+                             "curve_windows": 200}, transfer={"head": {"epochs": 2}}, pipeline={"stride": 4})
     out = tmp_path / "de"
     res = data_efficiency(cfg, out)
     assert set(res["summary"]) == {"2", "3"}
@@ -44,12 +48,10 @@ def test_data_efficiency_end_to_end_with_two_seeds_and_resume(tmp_path):
 
 
 def test_per_user_calibration_protocol_pretrains_without_each_person(tmp_path):
-    from exotask.experiments.data_efficiency import data_efficiency
-
     cfg = parse_config({
         "seed": 0, "data": {"synth": {"subjects": 3, "cadences": [100], "seconds": 12.0, "seed": 5}},
         "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3},
-        "transfer": {"epochs": 1}, "tasks": {"terrain": {}},
+        "transfer": {"head": {"epochs": 1}}, "tasks": {"terrain": {}},
         "experiment": {"protocol": "per_subject", "calibration_subjects": ["S01", "S02"], "seeds": [0], "cycles": [2],
                        "pretrain_epochs": 1, "pretrain_stride": 8, "models": ["pretrained", "scratch"],
                        "curve_windows": 100}})
@@ -64,8 +66,8 @@ def test_per_user_calibration_protocol_pretrains_without_each_person(tmp_path):
     assert block["model1_minus_model2"]["pairs"] == 2
     assert "Per-user calibration" in (out / "results.md").read_text()
     with pytest.raises(ConfigError, match="no recordings of S09"):
-        data_efficiency(cfg.model_copy(update={"experiment": cfg.experiment.model_copy(
-            update={"calibration_subjects": ["S09"]})}), tmp_path / "bad")
+        data_efficiency(cfg.model_copy(update={"experiment": {**cfg.experiment, "calibration_subjects": ["S09"]}}),
+                        tmp_path / "bad")
 
 
 def test_deployed_test_lengths_keep_the_middle_window_only(windows):
@@ -88,19 +90,17 @@ def test_people_folds_are_consecutive_and_cover_everyone_once():
 
 
 def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_path):
-    from exotask.experiments.data_efficiency import data_efficiency
-
     shared = tmp_path / "backbones"
-    cfg = parse_config({
+    raw = {
         "seed": 0, "data": {"synth": {"subjects": 3, "cadences": [100], "seconds": 12.0, "seed": 5}},
-        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3}, "transfer": {"epochs": 1},
+        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3}, "transfer": {"head": {"epochs": 1}},
         "tasks": {"terrain": {"window_scale": True}},
         "experiment": {"protocol": "per_subject", "calibration_subjects": ["S01", "S02", "S03"],
                        "calibration_folds": 2, "pretrain_dir": str(shared), "seeds": [0], "cycles": [2],
                        "pretrain_epochs": 1, "pretrain_stride": 8, "curve_windows": 100, "test_lengths": "deployed",
                        "models": ["pretrained", "mlp", "population", "population_calibrated"],
-                       "population_stride": 8, "population_epochs": 1}})
-    res = data_efficiency(cfg, tmp_path / "cal")
+                       "population_stride": 8, "population_epochs": 1}}
+    res = data_efficiency(parse_config(raw), tmp_path / "cal")
     assert sorted(p.name for p in shared.iterdir()) == ["subjectS03", "subjectsS01+S02"]
     meta = torch.load(shared / "subjectsS01+S02" / "model.ckpt", weights_only=True)["exotask"]
     assert {"S01", "S02"} <= set(meta["data"]["exclude_subjects"])
@@ -115,9 +115,8 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
     assert by[("S01", "population")]["train_windows"] == by[("S01", "population_calibrated")]["train_windows"]
     assert by[("S01", "population")]["cross_entropy"] != by[("S01", "population_calibrated")]["cross_entropy"]
     # held-back cycles (same backbones, people and draws): each calibrated run picks its epoch count, then all K train
-    exp = cfg.experiment.model_copy(update={"models": ["pretrained", "population", "population_calibrated"]})
-    held = cfg.model_copy(update={"experiment": exp, "transfer": cfg.transfer.model_copy(
-        update={"held_back_cycles": 1, "epochs": 3})})
+    held = parse_config(merge_settings(raw, {"experiment": {"models": ["pretrained", "population", "population_calibrated"]},
+                                             "transfer": {"shots": {"held_back": 1}, "head": {"epochs": 3}}}))
     again = {(r["subject"], r["model"]): r for r in data_efficiency(held, tmp_path / "held")["runs"]}
     for key, run in again.items():
         assert run["train_windows"] == by[key]["train_windows"]
@@ -128,10 +127,9 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
 
     # the head's training windows through a turned sensor: the same windows train, the head is another;
     # with changes made from the training cycles: more windows train, the same ones test
-    model1 = cfg.experiment.model_copy(update={"models": ["pretrained"]})
     for name, change in (("turned", {"augment": {"rotate_deg": 40}}), ("changes", {"transitions": 1})):
-        variant = cfg.model_copy(update={"experiment": model1, "transfer": type(cfg.transfer).model_validate(
-            {**cfg.transfer.model_dump(), **change})})
+        variant = parse_config(merge_settings(raw, {"experiment": {"models": ["pretrained"]},
+                                                    "transfer": {"head": change}}))
         for run in data_efficiency(variant, tmp_path / name)["runs"]:
             plain = by[(run["subject"], "pretrained")]
             assert run["test_windows"] == plain["test_windows"] and run["cross_entropy"] != plain["cross_entropy"]
@@ -139,42 +137,40 @@ def test_the_experiment_pretrains_one_backbone_per_fold_in_a_shared_folder(tmp_p
 
 
 def test_a_person_without_every_class_cannot_be_calibrated(tmp_path):
-    import dataclasses
-
-    from exotask.errors import ConfigError
-    from exotask.experiments.data_efficiency import _person_windows
-
     cfg = config()
     recs = [dataclasses.replace(r, labels={"terrain": np.where(r.labels["terrain"] == "stair_descent", "",
                                                                r.labels["terrain"])}) for r in generate(SynthSettings(**SYNTH3))]
     with pytest.raises(ConfigError, match="subject S01 has no samples of stair_descent"):
-        _person_windows(cfg, recs, "S01", "terrain", TerrainTask())
+        person_windows(cfg, recs, "S01", resolve_task(cfg, "terrain", discover_tasks()))
+
+
+def settings(experiment: dict):
+    return experiment_settings(parse_config({"experiment": experiment}, "exp.yaml"))
 
 
 def test_models_at_limits_a_model_to_some_k_and_is_validated():
-    from exotask.errors import ConfigError
-
-    exp = parse_config({"experiment": {"cycles": [1, 5], "models": ["pretrained", "scratch"],
-                                       "models_at": {"scratch": [5]}}}).experiment
+    exp = settings({"cycles": [1, 5], "models": ["pretrained", "scratch"], "models_at": {"scratch": [5]}})
     assert [k for k in exp.cycles if exp.runs_at("scratch", k)] == [5]
     assert [k for k in exp.cycles if exp.runs_at("pretrained", k)] == [1, 5]
     with pytest.raises(ConfigError, match="models_at.scratch: \\[2\\] not in experiment.cycles"):
-        parse_config({"experiment": {"cycles": [1, 5], "models": ["scratch"], "models_at": {"scratch": [2]}}})
+        settings({"cycles": [1, 5], "models": ["scratch"], "models_at": {"scratch": [2]}})
     with pytest.raises(ConfigError, match="models_at names mlp"):
-        parse_config({"experiment": {"models": ["scratch"], "models_at": {"mlp": [5]}}})
+        settings({"models": ["scratch"], "models_at": {"mlp": [5]}})
     with pytest.raises(ConfigError, match="population heads need protocol: per_subject"):
-        parse_config({"experiment": {"models": ["pretrained", "population"]}})
+        settings({"models": ["pretrained", "population"]})
+    with pytest.raises(ConfigError, match="^exp.yaml: experiment.models.*unknown model 'pretrianed'.*did you mean pretrained"):
+        settings({"models": ["pretrianed"]})
+    # fit and transfer given a config with an experiment section do not read it
+    assert parse_config({"experiment": {"models": ["pretrianed"]}}).experiment == {"models": ["pretrianed"]}
 
 
 def test_command_line_sweep_narrows_the_configs_models_at():
-    from exotask.config import narrow_models_at
-
     config = {"models": ["pretrained", "scratch", "mlp", "population"], "cycles": [1, 5, 20],
               "models_at": {"pretrained": [5], "scratch": [5, 20], "mlp": [5], "population": [5]}}
     # --models scratch,mlp --cycles 20: the entries of models not run go, scratch keeps 20, mlp (no K left) runs at 20
     narrowed = narrow_models_at({**config, "models": ["scratch", "mlp"], "cycles": [20]})
     assert narrowed["models_at"] == {"scratch": [20]}
-    exp = parse_config({"experiment": narrowed}).experiment
+    exp = settings(narrowed)
     assert exp.runs_at("scratch", 20) and exp.runs_at("mlp", 20)
     assert narrow_models_at(config)["models_at"] == {"pretrained": [5], "scratch": [5, 20], "mlp": [5],
                                                      "population": [5]}
@@ -182,18 +178,16 @@ def test_command_line_sweep_narrows_the_configs_models_at():
 
 
 def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_path):
-    from exotask.experiments.data_efficiency import _build, data_efficiency
-
     shared = tmp_path / "backbones"
     cfg = parse_config({
         "seed": 0, "data": {"synth": {"subjects": 2, "cadences": [100], "seconds": 12.0, "seed": 5}},
-        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3}, "transfer": {"epochs": 1},
+        "pipeline": {"stride": 4}, "train": {"batch_size": 64, "lr": 1e-3}, "transfer": {"head": {"epochs": 1}},
         "experiment": {"protocol": "per_subject", "pretrain_task": ["gait_phase", "terrain"],
                        "pretrain_dir": str(shared), "seeds": [0], "cycles": [2], "pretrain_epochs": 1,
                        "pretrain_stride": 8, "curve_windows": 100, "test_lengths": "deployed",
                        "models": ["pretrained", "population_calibrated"], "population_stride": 8,
                        "population_epochs": 1}})
-    assert cfg.experiment.pretrain_tasks == ["gait_phase", "terrain"]
+    assert experiment_settings(cfg).pretrain_tasks == ["gait_phase", "terrain"]
     res = data_efficiency(cfg, tmp_path / "cal")
     ckpt = shared / "subjectS01" / "model.ckpt"
     loaded = load_model(ckpt)
@@ -201,30 +195,30 @@ def test_a_backbone_pretrained_jointly_with_the_task_gets_a_new_head_of_it(tmp_p
     assert {(r["subject"], r["model"]) for r in res["runs"]} == {
         (s, m) for s in ("S01", "S02") for m in ("pretrained", "population_calibrated")}
     # Model 1 replaces the pretrained terrain head by a freshly initialised one at the attach block
-    module, _ = _build("pretrained", cfg, ckpt, "terrain", TerrainTask(), "block4", cfg.backbone)
+    head = resolve_task(cfg, "terrain", discover_tasks())
+    assert head.attach == "block4"
+    module = build("pretrained", Build(cfg, head, ckpt, cfg.backbone)).module
     old, new = loaded.module.heads["terrain"].state_dict(), module.heads["terrain"].state_dict()
     assert old.keys() == new.keys() and any(not torch.equal(old[k], new[k]) for k in old)
     assert set(module.tasks) == {"gait_phase", "terrain"}
     assert [p.requires_grad for p in module.heads["gait_phase"].parameters()] == [False] * len(
         list(module.heads["gait_phase"].parameters()))
     # joint_head*: the pretrained terrain head itself trains, every block and the other head frozen
-    joint, _ = _build("joint_head_calibrated", cfg, ckpt, "terrain", TerrainTask(), "block4", cfg.backbone)
+    joint = build("joint_head_calibrated", Build(cfg, head, ckpt, cfg.backbone)).module
     kept = joint.heads["terrain"].state_dict()
     assert old.keys() == kept.keys() and all(torch.equal(old[k], kept[k]) for k in old)
     assert all(p.requires_grad for p in joint.heads["terrain"].parameters())
     assert not any(p.requires_grad for p in joint.backbone.parameters())
     assert not any(p.requires_grad for p in joint.heads["gait_phase"].parameters())
     with pytest.raises(ConfigError, match="pretrained with a head of 'terrain' at block3"):
-        _build("joint_head", cfg, ckpt, "terrain", TerrainTask(), "block3", cfg.backbone)
+        build("joint_head", Build(cfg, dataclasses.replace(head, attach="block3"), ckpt, cfg.backbone))
     with pytest.raises(ConfigError, match="pretrain_task must include it"):
-        parse_config({"experiment": {"models": ["joint_head"], "pretrain_task": "gait_phase"}})
+        settings({"models": ["joint_head"], "pretrain_task": "gait_phase"})
     # a string is one task
-    assert parse_config({"experiment": {"pretrain_task": "gait_phase"}}).experiment.pretrain_tasks == ["gait_phase"]
+    assert settings({"pretrain_task": "gait_phase"}).pretrain_tasks == ["gait_phase"]
 
 
 def test_experiments_name_a_missing_plugin_and_a_pipeline_mismatch(tmp_path, monkeypatch):
-    from exotask.experiments.data_efficiency import data_efficiency
-
     monkeypatch.setenv("EXOTASK_DISABLE_TASKS", "terrain")
     with pytest.raises(PluginError, match="the data-efficiency experiment needs the task plugin 'terrain'"):
         data_efficiency(ExotaskConfig(), tmp_path / "e")

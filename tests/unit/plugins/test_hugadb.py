@@ -158,8 +158,6 @@ def test_clipped_and_flat_channels_are_found_from_the_signal(tmp_path):
     (["\t".join(["0"] * 38)] * 2, "line 5: wrong number of cells: expected 39 cells, got 38"),
     (["\t".join(["0"] * 20 + ["x"] + ["0"] * 18)], "line 5, column 'acc_lf_z': expected a whole number, got 'x'"),
 ])
-
-
 def test_bad_files_give_one_line_errors(tmp_path, lines, message):
     f = tmp_path / "HuGaDB_v1_walking_05_00.txt"
     if lines is None:

@@ -52,8 +52,6 @@ def test_rate_from_header_without_time_column(tmp_path):
     (lambda L: L[:1], "no data rows"),
     (lambda L: L[:21] + rows(20, start=0.41), "line 22, column 'time': sampling is not uniform"),
 ])
-
-
 def test_malformed_csv_gives_one_line_error_naming_file_line_and_column(tmp_path, mutate, message):
     lines = mutate([HEADER] + rows(100))
     path = write(tmp_path, lines)

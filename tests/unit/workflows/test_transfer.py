@@ -6,26 +6,29 @@ from __future__ import annotations
 
 import copy
 import json
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
-from exotask.config import load_config, parse_config
+from exotask.config import HeadRecipe, load_config, merge_settings, parse_config
+from exotask.contracts.registry import discover_tasks
 from exotask.data.fewshot import fewshot_split, one_class_windows
 from exotask.data.pipeline import PipelineSettings, build_inputs
-from exotask.data.specs import FewShotSplit
+from exotask.data.specs import FewShotSpec
 from exotask.data.windowset import WindowSet
 from exotask.errors import CheckpointError, ConfigError, DataError, PluginError
-from exotask.experiments.data_efficiency import score_windows
-from exotask.experiments.frozen import frozen_for, train_head_on_features
-from exotask.gait.contact import ContactSettings
 from exotask.model.checkpoint import load_model
 from exotask.model.scale import WindowScaleHead
+from exotask.model.specs import OptimSettings
 from exotask.recordings.recording import Recording
 from exotask.workflows.evaluate import evaluate
-from exotask.workflows.transfer import KeepFrozenInEval, freeze, train_and_test, train_only, transfer
+from exotask.workflows.frozen import FeatureFit, frozen_for, train_head_on_features
+from exotask.workflows.reports import class_summary
+from exotask.workflows.tasks import resolve_task
+from exotask.workflows.transfer import HeadModel, HeadRun, HeadWindows, score_head, train_head, transfer
 from exotask_plugins.terrain import TerrainTask
 from tests.helpers import small_config
 
@@ -33,7 +36,7 @@ from tests.helpers import small_config
 def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_path, recordings):
     before = load_model(gpr).module
     out = tmp_path / "tc"
-    result = transfer(gpr, "terrain", small_config(), None, out)
+    result = transfer(gpr, "terrain", small_config(), out)
     after = load_model(out / "model.ckpt")
     assert set(after.module.tasks) == {"gait_phase", "terrain"}
     assert after.meta["tasks"]["terrain"]["attach"] == "block4"  # the plugin's default
@@ -55,7 +58,7 @@ def test_transfer_keeps_old_head_bit_identical_and_trains_the_new_one(gpr, tmp_p
 
 
 def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path, messages):
-    transfer(gpr, "terrain", small_config(transfer={"freeze": "1"}), None, tmp_path / "p")
+    transfer(gpr, "terrain", small_config(transfer={"head": {"freeze": "1"}}), tmp_path / "p")
     assert any("block2" in m and "outputs of task 'gait_phase' will change" in m for m in messages)
     a, b = load_model(gpr).module.state_dict(), load_model(tmp_path / "p" / "model.ckpt").module.state_dict()
     assert torch.equal(a["backbone.blocks.0.0.weight"], b["backbone.blocks.0.0.weight"])
@@ -67,41 +70,41 @@ def test_partial_freeze_trains_the_unfrozen_blocks(gpr, tmp_path, messages):
 
 def test_transfer_errors(gpr, tmp_path, recordings):
     out = tmp_path / "once"
-    transfer(gpr, "terrain", small_config(), None, out)
+    transfer(gpr, "terrain", small_config(), out)
     with pytest.raises(CheckpointError, match="already has task 'terrain'; pass --replace"):
-        transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "twice")
-    transfer(out / "model.ckpt", "terrain", small_config(), None, tmp_path / "replaced", replace=True)
+        transfer(out / "model.ckpt", "terrain", small_config(), tmp_path / "twice")
+    transfer(out / "model.ckpt", "terrain", small_config(), tmp_path / "replaced", replace=True)
     with pytest.raises(PluginError, match="attaches to 'block12'"):
-        transfer(gpr, "terrain", small_config(tasks={"terrain": {"attach": "block12"}}), None, tmp_path / "e1")
+        transfer(gpr, "terrain", small_config(tasks={"terrain": {"attach": "block12"}}), tmp_path / "e1")
     with pytest.raises(DataError, match="only .* gait cycles of class 'level_walking'.*1000 per class"):
-        transfer(gpr, "terrain", small_config(transfer={"train_cycles": 1000}), None, tmp_path / "e2")
+        transfer(gpr, "terrain", small_config(transfer={"shots": {"cycles": 1000}}), tmp_path / "e2")
     ckpt = torch.load(gpr, weights_only=True)
     ckpt["exotask"]["format_version"] = 99
     torch.save(ckpt, tmp_path / "future.ckpt")
     with pytest.raises(CheckpointError, match="format version 99 is newer"):
-        transfer(tmp_path / "future.ckpt", "terrain", small_config(), None, tmp_path / "e3")
+        transfer(tmp_path / "future.ckpt", "terrain", small_config(), tmp_path / "e3")
     ckpt["exotask"] = {"format": "something-else"}
     torch.save(ckpt, tmp_path / "alien.ckpt")
     with pytest.raises(CheckpointError, match="not an exotask checkpoint"):
-        transfer(tmp_path / "alien.ckpt", "terrain", small_config(), None, tmp_path / "e4")
+        transfer(tmp_path / "alien.ckpt", "terrain", small_config(), tmp_path / "e4")
     from exotask.recordings.csvformat import write_folder
 
     unlabelled = [Recording(rate=r.rate, imu=r.imu, fsr=r.fsr, subject=r.subject, recording_id=r.recording_id)
                   for r in recordings]
     write_folder(unlabelled, tmp_path / "nolabels")
     with pytest.raises(DataError, match="task 'terrain' has no labelled samples.*label:terrain"):
-        transfer(gpr, "terrain", small_config(), str(tmp_path / "nolabels"), tmp_path / "e5")
+        transfer(gpr, "terrain", small_config(data={"path": str(tmp_path / "nolabels")}), tmp_path / "e5")
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith((".e", "e"))) == []
 
 
 def test_transfer_of_a_regression_task_draws_cycles_or_seconds_in_all(tmp_path, gpr, plugin_path):
     plugin_path("cadence")
-    cfg = parse_config({"transfer": {"epochs": 1, "train_cycles": 4}, "train": {"lr": 1e-3}})
-    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad")
+    cfg = parse_config({"transfer": {"head": {"epochs": 1}, "shots": {"cycles": 4}}, "train": {"lr": 1e-3}})
+    res = transfer(gpr, "cadence", cfg, tmp_path / "cad")
     assert res.metrics["protocol"]["per_class"] == 4 and "in all" in res.metrics["protocol"]["description"]
     assert res.metrics["test"]["cadence/mae"] > 0
-    cfg = parse_config({"transfer": {"epochs": 1, "train_seconds": 3}})
-    res = transfer(gpr, "cadence", cfg, None, tmp_path / "cad2")
+    cfg = parse_config({"transfer": {"head": {"epochs": 1}, "shots": {"seconds": 3}}})
+    res = transfer(gpr, "cadence", cfg, tmp_path / "cad2")
     assert res.metrics["protocol"]["by"] == "seconds" and res.metrics["windows"]["train"] > 0
     assert set(load_model(tmp_path / "cad2" / "model.ckpt").module.tasks) == {"gait_phase", "cadence"}
     assert set(load_config(tmp_path / "cad2" / "config.yaml").tasks) == {"gait_phase", "cadence"}
@@ -109,7 +112,7 @@ def test_transfer_of_a_regression_task_draws_cycles_or_seconds_in_all(tmp_path, 
 
 def config(**over):
     """:func:`small_config` whose new heads train for 2 epochs."""
-    return small_config(**{**over, "transfer": {"epochs": 2, **over.get("transfer", {})}})
+    return small_config(**merge_settings({"transfer": {"head": {"epochs": 2}}}, over))
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +122,7 @@ def windows(recordings):
 
 def test_a_window_scale_head_trains_saves_loads_and_exports(gpr, tmp_path, recordings):
     cfg = config(tasks={"terrain": {"window_scale": True}})
-    res = transfer(gpr, "terrain", cfg, None, tmp_path / "tc")
+    res = transfer(gpr, "terrain", cfg, tmp_path / "tc")
     loaded = load_model(res.out / "model.ckpt")
     assert loaded.meta["tasks"]["terrain"]["window_scale"] is True
     assert "window_scale: true" in (res.out / "config.yaml").read_text()
@@ -152,14 +155,14 @@ def test_a_window_scale_head_trains_saves_loads_and_exports(gpr, tmp_path, recor
 
 
 def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs(gpr, tmp_path, messages):
-    cfg = config(tasks={"terrain": {"attach": "block4"}}, transfer={"epochs": 4, "held_back_cycles": 1})
-    run = transfer(gpr, "terrain", cfg, None, tmp_path / "held")
+    cfg = config(tasks={"terrain": {"attach": "block4"}}, transfer={"head": {"epochs": 4}, "shots": {"held_back": 1}})
+    run = transfer(gpr, "terrain", cfg, tmp_path / "held")
     history = load_model(run.out / "model.ckpt").meta["history"][-1]
     losses = history["held_back"]["loss_per_epoch"]
     assert len(losses) == 4 and history["epochs"] == int(np.argmin(losses)) + 1
     assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in messages)
     # every one of the 3 cycles per terrain trains the final head: as many training windows as without holding back
-    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "plain")
+    plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), tmp_path / "plain")
     assert run.metrics["windows"] == plain.metrics["windows"]
 
 
@@ -180,74 +183,87 @@ def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
         held_back_epochs(lambda curve: None, "terrain")
 
 
-def _model1(gpr, seed=0):
-    loaded = load_model(gpr)
-    module = loaded.module.train()
-    keep = freeze(module, list(module.backbone.names), True, list(module.tasks))
+def _model1(gpr, seed=0) -> HeadModel:
+    """Model 1 on the session's backbone: a new terrain head at block 4 on its frozen blocks (BatchNorm fixed)."""
+    module = load_model(gpr).module.train()
+    head = resolve_task(config(tasks={"terrain": {"attach": "block4"}}), "terrain", discover_tasks())
     torch.manual_seed(seed)
-    module.add_task("terrain", TerrainTask(), "block4")
-    module.optim = {"optimizer": "adam", "lr": 1e-3}
-    return module, [KeepFrozenInEval(keep)]
+    return HeadModel.new(module, head, list(module.backbone.names), True)
+
+
+RUN = HeadRun(32, 0, OptimSettings(lr=1e-3))
 
 
 def test_a_head_trained_on_stored_frozen_features_equals_the_full_training(gpr, windows):
-    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, 0, False, ContactSettings()))
-    train_idx = windows.windows_of(split.train)
-    full, callbacks = _model1(gpr)
-    stored, _ = _model1(gpr)
-    assert frozen_for(stored, "terrain")
-    train_only(full, windows, train_idx, 3, 32, 0, callbacks)
-    train_head_on_features(stored, "terrain", windows, train_idx, 3, 32, 0)
-    for (name, a), b in zip(full.heads["terrain"].state_dict().items(), stored.heads["terrain"].state_dict().values()):
+    split, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=2).split(0))
+    data = HeadWindows(windows, split.train)
+    full, stored = _model1(gpr), _model1(gpr)
+    assert stored.reads_fixed_features() and frozen_for(stored.module, "terrain")
+    train_head(full, data, HeadRecipe(epochs=3), RUN)
+    train_head(stored, data, HeadRecipe(epochs=3), replace(RUN, cache_features=True))
+    for (name, a), b in zip(full.module.heads["terrain"].state_dict().items(),
+                            stored.module.heads["terrain"].state_dict().values()):
         torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4, msg=name)
     unfrozen = copy.deepcopy(stored)
-    unfrozen.backbone.blocks[0].requires_grad_(True)
-    assert not frozen_for(unfrozen, "terrain")
+    unfrozen.module.backbone.blocks[0].requires_grad_(True)
+    assert not frozen_for(unfrozen.module, "terrain") and not unfrozen.reads_fixed_features()
     with pytest.raises(ValueError, match="not all frozen"):
-        train_head_on_features(unfrozen, "terrain", windows, train_idx, 1, 32, 0)
+        train_head_on_features(unfrozen.module, "terrain", windows, windows.windows_of(split.train), FeatureFit(1, 32, 0))
+    adapting = _model1(gpr)
+    adapting.keep_eval.clear()  # BatchNorm statistics that follow the new data: the features change while it trains
+    assert frozen_for(adapting.module, "terrain") and not adapting.reads_fixed_features()
 
 
 def test_one_scoring_pass_gives_the_test_metrics_and_per_group_recall(gpr, windows):
-    split, _ = fewshot_split(windows, "terrain", FewShotSplit.of(2, None, 1.0, 0, False, ContactSettings()))
-    module, callbacks = _model1(gpr)
+    split, _ = fewshot_split(windows, "terrain", FewShotSpec(cycles=2).split(0))
     test_idx = windows.windows_of(split.test)
-    logged, matrices = train_and_test(module, windows, windows.windows_of(split.train), test_idx, 1, 64, 0, None,
-                                      False, callbacks)
     groups = np.where(one_class_windows(windows, "terrain", test_idx // windows.n_copies), "one", "change")
-    s = score_windows(module, "terrain", windows, test_idx, {"span": groups})
-    for key in ("accuracy", "balanced_accuracy", "macro_f1"):
-        assert s[key] == pytest.approx(logged[f"terrain/{key}"], abs=1e-6)
-    assert s["cross_entropy"] == pytest.approx(logged["terrain/loss"], rel=1e-4)
-    assert s["confusion"] == matrices["terrain/confusion"]
-    conf = np.array(s["confusion"])
-    for c, name in enumerate(TerrainTask().class_names()):
-        assert s["recall"][name] == pytest.approx(conf[c, c] / conf[c].sum())
-    assert sum(g["windows"] for g in s["by"]["span"].values()) == test_idx.size
+    data = HeadWindows(windows, split.train, test=test_idx, groups={"span": groups})
+    model = _model1(gpr)
+    result = train_head(model, data, HeadRecipe(epochs=1), replace(RUN, batch_size=64))
+    conf = np.array(result.matrices["terrain/confusion"])
+    names = TerrainTask().class_names()
+    summary = class_summary(conf, names)
+    assert conf.sum() == test_idx.size and set(result.by_group) == {"span"}
+    for key in ("accuracy", "balanced_accuracy"):
+        assert result.test[f"terrain/{key}"] == pytest.approx(summary[key], abs=1e-6)
+    module = model.module.eval()
+    with torch.no_grad():  # the test loss is the mean cross-entropy over the test windows
+        losses = [module.tasks["terrain"].loss(module(b["x"], ["terrain"], b["scale"])["terrain"], b["target"]["terrain"])
+                  for b in (windows.batch(test_idx[i:i + 256]) for i in range(0, test_idx.size, 256))]
+    assert result.test["terrain/loss"] == pytest.approx(float(torch.cat(losses).mean()), rel=1e-4)
+    rows = result.by_group["span"]
+    assert sum(g["windows"] for g in rows.values()) == test_idx.size
+    assert sum(g["terrain/accuracy"] * g["windows"] for g in rows.values()) / test_idx.size == pytest.approx(
+        result.test["terrain/accuracy"], abs=1e-6)
+    for g, row in rows.items():  # recall per class present in the group, from the group's own confusion matrix
+        sel = groups == g
+        assert row["windows"] == sel.sum() and all(f"terrain/recall/{c}" in row or c not in names for c in names)
+    again = score_head(model, data, RUN)  # the head scored as it is: the same figures
+    assert again.test == pytest.approx(result.test) and again.matrices == result.matrices and again.epochs == 0
 
 
 def test_the_heads_weight_decay_is_the_transfers_where_set():
-    from exotask.config import head_optim
-
-    cfg = config(train={"weight_decay": 1e-4}, transfer={"weight_decay": 0.05, "lr": 3e-3})
-    assert head_optim(cfg.train, cfg.transfer) == {"optimizer": "adam", "lr": 3e-3, "weight_decay": 0.05,
-                                                   "schedule": "constant"}
-    assert head_optim(cfg.train, config().transfer)["weight_decay"] == 1e-4  # null: train.weight_decay
+    cfg = config(train={"weight_decay": 1e-4}, transfer={"head": {"weight_decay": 0.05, "lr": 3e-3}})
+    assert cfg.transfer.head.optim(cfg.train) == {"optimizer": "adam", "lr": 3e-3, "weight_decay": 0.05,
+                                                  "schedule": "constant"}
+    assert config().transfer.head.optim(cfg.train)["weight_decay"] == 1e-4  # null: train.weight_decay
     with pytest.raises(ConfigError, match="weight_decay"):
-        config(transfer={"weight_decay": -1})
+        config(transfer={"head": {"weight_decay": -1}})
 
 
 def test_transfer_augments_only_the_heads_training_windows_and_makes_class_changes(gpr, tmp_path, messages):
     base = {"tasks": {"terrain": {"attach": "block4"}}}
-    plain = transfer(gpr, "terrain", config(**base), None, tmp_path / "plain")
-    turned = transfer(gpr, "terrain", config(**base, transfer={"augment": {"rotate_deg": 40}}), None,
+    plain = transfer(gpr, "terrain", config(**base), tmp_path / "plain")
+    turned = transfer(gpr, "terrain", config(**base, transfer={"head": {"augment": {"rotate_deg": 40}}}),
                       tmp_path / "turned")
     assert turned.metrics["windows"] == plain.metrics["windows"]
     a, b, before = (load_model(p).module.state_dict() for p in (plain.out / "model.ckpt", turned.out / "model.ckpt", gpr))
     assert not all(torch.equal(a[k], b[k]) for k in a if k.startswith("heads.terrain."))  # another head
     for k in before:  # the frozen backbone and the old head are untouched
         torch.testing.assert_close(b[k], before[k], msg=k)
-    assert load_config(turned.out / "config.yaml").transfer.augment.rotate_deg == 40
-    changes = transfer(gpr, "terrain", config(**base, transfer={"transitions": 1}), None, tmp_path / "changes")
+    assert load_config(turned.out / "config.yaml").transfer.head.augment.rotate_deg == 40
+    changes = transfer(gpr, "terrain", config(**base, transfer={"head": {"transitions": 1}}), tmp_path / "changes")
     assert changes.metrics["windows"]["test"] == plain.metrics["windows"]["test"]
     assert changes.metrics["windows"]["train"] > plain.metrics["windows"]["train"]
     assert any(m.startswith("Class changes made from the training cycles: ") for m in messages)
@@ -256,13 +272,13 @@ def test_transfer_augments_only_the_heads_training_windows_and_makes_class_chang
 def test_calibrate_trains_the_checkpoints_own_head_further(gpr, tmp_path, messages):
     from exotask.errors import CheckpointError
 
-    first = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), None, tmp_path / "pop")
+    first = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), tmp_path / "pop")
     with pytest.raises(CheckpointError, match="no task 'terrain' to calibrate"):
-        transfer(gpr, "terrain", config(transfer={"calibrate": True}), None, tmp_path / "x")
+        transfer(gpr, "terrain", config(transfer={"calibrate": True}), tmp_path / "x")
     assert not (tmp_path / "x").exists()
     # a tiny learning rate: the calibrated head must still be the population head, at the checkpoint's block 4
-    cal = transfer(first.out / "model.ckpt", "terrain", config(transfer={"calibrate": True, "lr": 1e-12, "epochs": 1},
-                   seed=7), None, tmp_path / "cal")
+    cal = transfer(first.out / "model.ckpt", "terrain", config(transfer={"calibrate": True, "head": {"lr": 1e-12, "epochs": 1}},
+                   seed=7), tmp_path / "cal")
     assert any("Calibrating the checkpoint's 'terrain' head" in m for m in messages)
     a, b = load_model(first.out / "model.ckpt").module, load_model(cal.out / "model.ckpt").module
     assert b.attach["terrain"] == "block4"

@@ -1,35 +1,39 @@
-"""A head on frozen features, trained on features computed once.
+"""A head on frozen features, trained on features computed once (the fast path of
+:func:`exotask.workflows.transfer.train_head`).
 
-When every block a new head reads is frozen and keeps its BatchNorm statistics (Model 1 of the data-efficiency
-experiment), the attached block's output for a window never changes during training. Computing it once per
-training window and training the head on the stored features gives the same head as running the backbone in
-every epoch (same batches in the same order; the backbone's arithmetic is the same) at the cost of one pass.
+When every block a head reads is frozen and keeps its BatchNorm statistics, the attached block's output for a
+window never changes during training. Computing it once per training window and training the head on the stored
+features gives the same head as running the backbone in every epoch (same batches in the same order; the
+backbone's arithmetic is the same) at the cost of one pass.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from dataclasses import dataclass
 
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import Callback
 from torch.utils.data import Dataset
 from torchmetrics import MetricCollection
 
 from ..data.loaders import batches_of  # the batches batch_loader draws, in the same order
 from ..data.windowset import WindowSet
 from ..model.module import MultiTaskModule, make_optimizers
-from ..workflows.trainer import TrainerOptions, make_trainer
+from .trainer import TrainerOptions, make_trainer
 
 
 def frozen_for(module: MultiTaskModule, name: str) -> bool:
     """True when no weight of the blocks task ``name`` reads can train (every block up to its attach point is
     frozen). Its features are then fixed only if those blocks also stay in eval mode (``KeepFrozenInEval`` with
     ``bn_fixed``): the caller's part."""
-    blocks = module.backbone.depends_on(module.attach[name])
-    return all(not any(p.requires_grad for p in module.backbone.blocks[module.backbone.names.index(b)].parameters())
-               for b in blocks)
+    return all(not any(p.requires_grad for p in block.parameters()) for block in blocks_read(module, name))
+
+
+def blocks_read(module: MultiTaskModule, name: str) -> list:
+    """The backbone blocks whose output the head of task ``name`` depends on (none for a head on the input)."""
+    names = module.backbone.names
+    return [module.backbone.blocks[names.index(b)] for b in module.backbone.depends_on(module.attach[name])]
 
 
 class _Features(Dataset):
@@ -100,18 +104,27 @@ class _HeadOnFeatures(L.LightningModule):
         return make_optimizers(self, self.optim)
 
 
+@dataclass(frozen=True)
+class FeatureFit:
+    """How :func:`train_head_on_features` trains: ``epochs``, ``batch_size``, ``seed`` (the batches' order, as the
+    full module's loaders draw it) and the trainer's ``options`` (hardware, callbacks)."""
+
+    epochs: int
+    batch_size: int
+    seed: int
+    options: TrainerOptions = TrainerOptions()
+
+
 def train_head_on_features(module: MultiTaskModule, name: str, windows: WindowSet, train_idx: np.ndarray,
-                           epochs: int, batch_size: int, seed: int, callbacks: Sequence[Callback] = (),
-                           curve_idx: np.ndarray | None = None, accelerator: str = "cpu") -> None:
+                           fit: FeatureFit, curve_idx: np.ndarray | None = None) -> None:
     """Train the head of ``name`` as ``trainer.fit(module)`` would on ``train_idx`` (``frozen_for`` must hold),
     scoring ``curve_idx`` after every epoch as validation."""
     if not frozen_for(module, name):
         raise ValueError(f"the blocks task '{name}' reads are not all frozen; train the whole module instead")
     train = attached_features(module, name, windows, np.asarray(train_idx, dtype=np.int64))
     val = attached_features(module, name, windows, np.asarray(curve_idx, dtype=np.int64)) if curve_idx is not None else None
-    L.seed_everything(seed, workers=True, verbose=False)
-    trainer, _ = make_trainer(None, epochs, TrainerOptions(hardware={"accelerator": accelerator},
-                                                           callbacks=list(callbacks)))
+    L.seed_everything(fit.seed, workers=True, verbose=False)
+    trainer, _ = make_trainer(None, fit.epochs, fit.options)
     head = _HeadOnFeatures(module, name)
-    trainer.fit(head, train_dataloaders=batches_of(train, batch_size, True, seed),
-                val_dataloaders=batches_of(val, batch_size, False, seed) if val is not None else None)
+    trainer.fit(head, train_dataloaders=batches_of(train, fit.batch_size, True, fit.seed),
+                val_dataloaders=batches_of(val, fit.batch_size, False, fit.seed) if val is not None else None)
