@@ -110,14 +110,6 @@ def test_builtin_plugins_import_only_the_public_api():
             assert target == "api", f"{path.relative_to(ROOT)}:{line} imports exotask.{target}; plugins use exotask.api"
 
 
-def test_the_core_names_no_plugin():
-    """No plugin name as a string literal in the workflow layers (experiments declare theirs as constants/config)."""
-    for path in list((PACKAGE / "workflows").rglob("*.py")) + [PACKAGE / "cli.py"]:
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Constant) and node.value in ("gait_phase", "terrain", "activity", "hugadb"):
-                pytest.fail(f"{path.relative_to(ROOT)}:{node.lineno}: names plugin-specific '{node.value}'")
-
-
 def test_api_names_resolve_and_data_tools_need_no_torch():
     code = ("import sys, exotask.api as a; [getattr(a, n) for n in a.__all__ if n not in ('Task', 'TaskLabels', "
             "'mlp_head', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference', 'BalancedAccuracy',"
@@ -176,3 +168,94 @@ def test_the_core_knows_no_third_party_task():
                 assert not any(n.startswith("exotask_har") for n in names), f"{path.name}:{node.lineno} imports exotask_har"
             if isinstance(node, ast.Constant) and node.value == "activity":
                 raise AssertionError(f"{path.relative_to(ROOT)}:{node.lineno}: the core special-cases 'activity'")
+
+
+def _public_functions(path: Path):
+    """(name, parameters) of every public function of a module and public method of its public classes
+    (``self``/``cls`` not counted); nested functions are the implementation's own."""
+    tree = ast.parse(path.read_text())
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not node.name.startswith("_"):
+            yield node.name, node
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            for item in node.body:
+                if isinstance(item, (ast.FunctionDef, ast.AsyncFunctionDef)) and not item.name.startswith("_"):
+                    yield f"{node.name}.{item.name}", item
+
+
+def _parameters(fn: ast.FunctionDef) -> list[str]:
+    args = fn.args
+    names = [a.arg for a in (*args.posonlyargs, *args.args, *args.kwonlyargs)]
+    if args.vararg:
+        names.append("*" + args.vararg.arg)
+    if args.kwarg:
+        names.append("**" + args.kwarg.arg)
+    return [n for n in names if n not in ("self", "cls")]
+
+
+#: what a function of the workflow and experiment layers may take at most: a few names and settings objects
+MAX_PARAMETERS = 6
+
+
+def test_public_functions_of_the_upper_layers_take_settings_objects_not_long_signatures():
+    long = []
+    for path in sorted((PACKAGE / "workflows").rglob("*.py")) + sorted((PACKAGE / "experiments").rglob("*.py")):
+        for name, fn in _public_functions(path):
+            params = _parameters(fn)
+            if len(params) > MAX_PARAMETERS:
+                long.append(f"{path.relative_to(ROOT)}: {name}({', '.join(params)})")
+    assert not long, "more than 6 parameters; group them in a settings object:\n" + "\n".join(long)
+
+
+#: the names the built-in and contrib plugins register under (tasks and dataset readers): configuration, never
+#: code, in the core. Label column names are data, not plugin names: a column key of a recording's labels is
+#: allowed (``labels={"terrain": ...}``, ``rec.labels["terrain"]``).
+PLUGIN_NAMES = ("gait_phase", "terrain", "activity", "hugadb", "csv")
+
+
+def _label_column_constants(tree: ast.AST) -> set[int]:
+    """ids of the string constants a module uses as label column keys of a recording."""
+    ids: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.keyword) and node.arg == "labels" and isinstance(node.value, ast.Dict):
+            ids |= {id(k) for k in node.value.keys if isinstance(k, ast.Constant)}
+        if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Attribute) and node.value.attr == "labels":
+            if isinstance(node.slice, ast.Constant):
+                ids.add(id(node.slice))
+    return ids
+
+
+def test_the_core_names_no_plugin():
+    """No plugin name as a string literal anywhere in the core but the experiments layer (a study names the
+    plugins it needs; the core takes them from configuration: experiment.task, report.group_by, --option ...)."""
+    found = []
+    for path in MODULES:
+        if _part(path) == "experiments":
+            continue
+        tree = ast.parse(path.read_text())
+        allowed = _label_column_constants(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and node.value in PLUGIN_NAMES and id(node) not in allowed:
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno}: names plugin-specific '{node.value}'")
+    assert not found, "\n".join(found)
+
+
+def _private_imports(path: Path) -> list[str]:
+    """The ``_private`` names of another module that ``path`` imports (``from exotask.x import _name``); a package
+    importing its own private module (``from . import _compat``) is its own business."""
+    tree = ast.parse(path.read_text())
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom) or not (node.level or (node.module or "").startswith("exotask")):
+            continue
+        for alias in node.names:
+            if alias.name.startswith("_") and not alias.name.startswith("__") and not (node.level and not node.module):
+                out.append(f"{path.relative_to(ROOT)}:{node.lineno}: {alias.name} from {node.module or '.'}")
+    return out
+
+
+def test_no_module_bench_or_test_imports_another_modules_private_names():
+    paths = [*MODULES, *sorted((ROOT / "bench").glob("*.py")), *sorted((ROOT / "tests").rglob("*.py")),
+             *sorted((ROOT / "plugins").rglob("*.py")), *sorted((ROOT / "contrib").rglob("*.py"))]
+    found = [line for p in paths if "fixtures" not in p.parts for line in _private_imports(p)]
+    assert not found, "\n".join(found)

@@ -91,7 +91,7 @@ def _batched(ds: Dataset, order: Sampler, batch_size: int, num_workers: int) -> 
                       num_workers=num_workers, persistent_workers=num_workers > 0)
 
 
-def _order(ds: Dataset, shuffle: bool, seed: int, rank: int = 0, world: int = 1) -> Sampler[int]:
+def epoch_order(ds: Dataset, shuffle: bool, seed: int, rank: int = 0, world: int = 1) -> Sampler[int]:
     """The positions of ``ds`` one process visits in an epoch. One process: every position, in a seeded random
     (:class:`EpochSampler`) or sequential order. ``world`` processes (data-parallel training): training shuffles
     and shards the Lightning way (a :class:`DistributedSampler`, the same number of batches on every process);
@@ -109,7 +109,7 @@ def batches_of(ds: Dataset, batch_size: int, shuffle: bool, seed: int, num_worke
                world: int = 1) -> DataLoader:
     """A DataLoader over a dataset indexed by a list of positions (one item = one whole batch), in seeded
     random or sequential order; with ``world`` > 1, this process's (``rank``'s) share of it."""
-    return _batched(ds, _order(ds, shuffle, seed, rank, world), batch_size, num_workers)
+    return _batched(ds, epoch_order(ds, shuffle, seed, rank, world), batch_size, num_workers)
 
 
 def balanced_weights(codes: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import dataclass
 from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
@@ -64,9 +65,17 @@ def loss_curves(log: dict[str, dict[int, float]], out: Path, title: str) -> None
     save(fig, out)
 
 
-def trace(times: np.ndarray, true: np.ndarray, pred: np.ndarray, out: Path, title: str, ylabel: str,
-          class_names: list[str] | None = None) -> None:
+@dataclass(frozen=True)
+class Axis:
+    """The value axis of a trace: its ``label`` and, for a class, the class names it steps through."""
+
+    label: str
+    class_names: list[str] | None = None
+
+
+def trace(times: np.ndarray, true: np.ndarray, pred: np.ndarray, out: Path, title: str, axis: Axis) -> None:
     """Predicted vs true over time; gaps where the truth is unknown (NaN)."""
+    ylabel, class_names = axis.label, axis.class_names
     fig, ax = new_figure(10, 3.6)
     if class_names is None:
         ax.plot(times, true, color="k", lw=1.6, label="true")

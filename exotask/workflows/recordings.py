@@ -56,4 +56,5 @@ def describe_data(desc: dict[str, Any]) -> str:
         s = desc["synth"]
         return (f"built-in synthetic data ({s['subjects']} subjects × {len(s['terrains'])} terrains × "
                 f"{len(s['cadences'])} cadences, {s['seconds']:g} s each, {s['rate']:g} Hz, seed {s['seed']}){who}")
-    return f"{desc['recordings']} {desc.get('format', 'csv')} recordings from {desc['path']}{who}"
+    fmt = f" {desc['format']}" if desc.get("format") else ""
+    return f"{desc['recordings']}{fmt} recordings from {desc['path']}{who}"

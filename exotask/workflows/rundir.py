@@ -181,5 +181,5 @@ def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Sp
             pred = np.array([lookup[p] for p in pred])
             true = np.array([lookup.get(p, -1) for p in true])
         plots.trace(t, plots.nan_where(true, invalid), pred, root / f"{name}_trace.png",
-              f"{name}: {rec.recording_id}, {len(pos)} windows of {windows.pipeline.window_seconds[copy]:g} s{note}",
-              task.outputs, list(names) if names is not None else None)
+                    f"{name}: {rec.recording_id}, {len(pos)} windows of {windows.pipeline.window_seconds[copy]:g} s{note}",
+                    plots.Axis(task.outputs, list(names) if names is not None else None))

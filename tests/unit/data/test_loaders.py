@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch.utils.data import DistributedSampler, RandomSampler
 
-from exotask.data.loaders import EpochSampler, ShardSampler, _order, balanced_weights
+from exotask.data.loaders import EpochSampler, ShardSampler, epoch_order, balanced_weights
 
 
 def test_one_process_draws_exactly_what_a_seeded_random_sampler_draws_epoch_after_epoch():
@@ -33,13 +33,13 @@ def test_a_resumed_epoch_sampler_replays_the_order_of_the_epoch_it_resumes_at():
 @pytest.mark.parametrize("n", [10, 11])
 def test_processes_share_the_windows(n):
     data = list(range(n))
-    train = [list(_order(data, True, 0, rank, 2)) for rank in (0, 1)]
-    assert all(isinstance(_order(data, True, 0, r, 2), DistributedSampler) for r in (0, 1))
+    train = [list(epoch_order(data, True, 0, rank, 2)) for rank in (0, 1)]
+    assert all(isinstance(epoch_order(data, True, 0, r, 2), DistributedSampler) for r in (0, 1))
     assert len(train[0]) == len(train[1])  # the same number of steps on every process (DDP needs it)
     assert set(train[0]) | set(train[1]) == set(data)
-    evaluation = [list(_order(data, False, 0, rank, 2)) for rank in (0, 1)]
+    evaluation = [list(epoch_order(data, False, 0, rank, 2)) for rank in (0, 1)]
     assert sorted(evaluation[0] + evaluation[1]) == data  # every window scored exactly once, no padding
-    assert isinstance(_order(data, False, 0, 1, 2), ShardSampler)
+    assert isinstance(epoch_order(data, False, 0, 1, 2), ShardSampler)
 
 
 def test_balanced_weights_draw_each_class_equally():
