@@ -201,7 +201,7 @@ def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
     d = np.array(d)
     support = confusion.sum(1)
     recall = np.diag(confusion)[support > 0] / support[support > 0]
-    ev = evaluate(ckpt, str(folder), data_format="hugadb", data_options=opts)
+    ev = evaluate(ckpt, DataSettings(path=str(folder), format="hugadb", options=opts))
     windows = sum(p["windows"] for p in ev["parts"])
     t = time.perf_counter()
     predict(ckpt, DataSettings(path=str(data), format="hugadb", options=opts), tmp / "pred")

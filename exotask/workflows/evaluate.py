@@ -7,7 +7,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from ..config import DataSettings, merge_settings, parse_config
+from ..config import DataSettings, merge_settings, stored_config
 from ..contracts.reader import choose_format
 from ..contracts.registry import discover_readers
 from ..data.loaders import batch_loader
@@ -23,34 +23,32 @@ from .trainer import TrainerOptions, make_trainer, quiet_lightning
 log = logging.getLogger(__name__)
 
 
-def trained_reader(meta: dict[str, Any], data_path: str, data_format: str | None,
-                   data_options: dict | None) -> tuple[str | None, dict]:
+def trained_reader(meta: dict[str, Any], data: DataSettings) -> DataSettings:
     """New data is read as the model's training data was: when the folder is of the checkpoint's format, the
     checkpoint's reader options apply (e.g. HuGaDB's side, rate and activities), under the user's own."""
     trained = meta.get("data", {})
-    options = dict(data_options or {})
     if trained.get("kind") != "path" or not trained.get("options"):
-        return data_format, options
-    fmt = data_format or choose_format(Path(data_path).expanduser(), discover_readers())
+        return data
+    fmt = data.format or choose_format(Path(data.path).expanduser(), discover_readers())
     if fmt != trained.get("format"):
-        return data_format, options
-    merged = merge_settings(trained["options"], options)
-    shown = ", ".join(f"{k}={v}" for k, v in trained["options"].items() if k not in options)
-    log.info(f"Reading {data_path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
+        return data
+    shown = ", ".join(f"{k}={v}" for k, v in trained["options"].items() if k not in data.options)
+    log.info(f"Reading {data.path} as the model's training data was read ({fmt}: {shown or 'no other options'});"
              " override with --option KEY=VALUE")
-    return fmt, merged
+    return data.model_copy(update={"format": fmt, "options": merge_settings(trained["options"], data.options)})
 
 
-def evaluate(ckpt_path: Path, data_path: str | None = None, progress: bool = False,
-             data_format: str | None = None, data_options: dict | None = None) -> dict[str, Any]:
-    """Test metrics of every task of a checkpoint: each on its own test split and data (no ``data_path``: the
-    split recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on
-    every window of new data."""
+def evaluate(ckpt_path: Path, new: DataSettings | None = None, progress: bool = False) -> dict[str, Any]:
+    """Test metrics of every task of a checkpoint: each on its own test split and data (no ``new`` data: the split
+    recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on every
+    window of the recordings ``new`` names (its path, format and reader options)."""
     loaded = load_model(ckpt_path)
     meta, module = loaded.meta, loaded.module
-    config = parse_config(meta["config"], f"{ckpt_path}: the stored config")
-    if data_path is not None:
-        data_format, data_options = trained_reader(meta, data_path, data_format, data_options)
+    config = stored_config(meta["config"], f"{ckpt_path}: the stored config")
+    data_path = new.path if new is not None else None
+    if new is not None:
+        new = trained_reader(meta, new)
+        data_format, data_options = new.format, new.options
     groups: dict[str, tuple[dict, dict, list[str]]] = {}
     for name, rec in meta["tasks"].items():
         if data_path is None:

@@ -20,7 +20,8 @@ from ..model.module import MultiTaskModule
 from ..model.weighting import build_weighting
 from .recordings import describe_data, load_recordings
 from .reports import grouped_test_metrics, label_counts, report_labels
-from .rundir import RunFolder, RunResult, is_rank_zero
+from .ranks import is_rank_zero
+from .rundir import RunFolder, RunResult
 from .tasks import resolve_tasks
 from .trainer import (TrainerOptions, check_loggers, fit_or_interrupt, flat_settings, make_trainer,
                       merge_resumed_log, quiet_lightning, resume_point, test_phase)

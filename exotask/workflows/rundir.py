@@ -16,7 +16,6 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 import torch
-from lightning.pytorch.utilities import rank_zero_only
 
 from ..config import ExotaskConfig, dump_config
 from ..data.splits import Split
@@ -25,17 +24,12 @@ from ..errors import ConfigError, ExotaskError, Interrupted, OutputError, os_err
 from ..fileio import atomic_folder, atomic_write_text, check_new_folder
 from ..model.module import MultiTaskModule
 from . import plots
+from .ranks import is_rank_zero
 
 
 PARTIAL = ".partial"  # suffix of an interrupted fit's folder
 RESUME_STATE = "resume.json"  # what it trains (tasks, config)
 LAST = "last.ckpt"  # Lightning's checkpoint of its last finished epoch
-
-
-def is_rank_zero() -> bool:
-    """Whether this process writes outputs: always, except the non-zero ranks of data-parallel training
-    (Lightning's rank, set from the launcher's environment or by the strategy)."""
-    return getattr(rank_zero_only, "rank", 0) == 0
 
 
 @contextmanager

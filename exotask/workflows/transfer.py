@@ -45,7 +45,8 @@ from ..model.specs import OptimSettings
 from .frozen import FeatureFit, blocks_read, frozen_for, train_head_on_features
 from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import metrics_of_windows, report_labels
-from .rundir import RunFolder, RunResult, is_rank_zero
+from .ranks import is_rank_zero
+from .rundir import RunFolder, RunResult
 from .tasks import ResolvedTask, resolve_task
 from .trainer import TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
 

@@ -7,6 +7,7 @@ import shutil
 
 import pytest
 
+from exotask.config import DataSettings
 from exotask.model.checkpoint import annotate_checkpoint, load_model
 from exotask.workflows.evaluate import evaluate
 from tests.helpers import HUGADB, LEGACY, needs_hugadb
@@ -47,8 +48,8 @@ def test_evaluate_on_a_new_folder_reads_it_as_the_model_was_trained(tmp_path, gp
     folder.mkdir()
     for name in ("HuGaDB_v1_walking_01_00.txt.xz", "HuGaDB_v1_various_01_00.txt.xz"):
         shutil.copy(HUGADB / name, folder / name)
-    out = evaluate(ckpt, str(folder))
+    out = evaluate(ckpt, DataSettings(path=str(folder)))
     assert out["parts"][0]["data"]["recordings"] == 1  # the walking file only, as trained
     assert any("as the model's training data was read" in m and "activities=['walking']" in m for m in messages)
-    out = evaluate(ckpt, str(folder), data_options={"activities": None})  # the user overrides
+    out = evaluate(ckpt, DataSettings(path=str(folder), options={"activities": None}))  # the user overrides
     assert out["parts"][0]["data"]["recordings"] == 2

@@ -1,0 +1,5 @@
+"""``python -m exotask.cli``: the ``exotask`` command."""
+
+from . import main
+
+main()

@@ -1,0 +1,52 @@
+"""``exotask export`` and ``exotask stream``: a model as one ONNX file, and that file played as a controller feeds it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .app import FORMAT_OPTION, READER_OPTION, app, out_console, user_errors
+from .evaluation import SMOOTH_OPTION, smoothing
+from .overrides import pairs
+from .training import task_names
+
+
+@app.command("export")
+@user_errors("interrupted; nothing was written")
+def export_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    out: Path = typer.Option(..., "--out", help="the ONNX file to write (its metadata also goes to <out>.json)"),
+    rate: Optional[float] = typer.Option(None, "--rate", help="input sampling rate in Hz (default: the training rate)"),
+    window_seconds: Optional[float] = typer.Option(None, "--window-seconds", help="window length T in seconds"
+                                                   " (default: the middle of the training window lengths)"),
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
+) -> None:
+    """Export a model as one self-contained ONNX file: input `imu` (batch, N, 6) raw samples, oldest first;
+    the input pipeline, one backbone pass and every head with its decoding inside the graph."""
+    from ..deploy.export import export_model
+
+    export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None)
+
+
+@app.command("stream")
+@user_errors("interrupted")
+def stream_cmd(
+    model: Path = typer.Option(..., "--model", help="an ONNX file written by `exotask export`"),
+    data: str = typer.Option(..., "--data", help="a recording (file or folder; the first recording is played)"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    realtime: bool = typer.Option(False, "--realtime", help="play at the recording's rate (default: as fast as possible)"),
+    recording: Optional[str] = typer.Option(None, "--recording", help="which recording of the folder to play"),
+    ckpt: Optional[Path] = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
+                                        " (default: the one the model was exported from, if it is there)"),
+    smooth: Optional[List[str]] = SMOOTH_OPTION,
+) -> None:
+    """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
+    print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`."""
+    from ..config import DataSettings
+    from ..workflows.streaming import Playback, play
+
+    play(model, DataSettings(path=data, format=data_format, options=pairs(option)),
+         Playback(realtime=realtime, recording=recording, ckpt=ckpt, smoothing=smoothing(smooth)), console=out_console)

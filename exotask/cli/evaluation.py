@@ -1,0 +1,78 @@
+"""``exotask evaluate`` and ``exotask predict``: a trained model on its own test split or on new recordings."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..errors import ConfigError
+from .app import FORMAT_OPTION, READER_OPTION, app, progress, say, user_errors
+from .overrides import pairs
+from .training import task_names
+
+
+def smoothing(items: list[str] | None) -> dict[str, float]:
+    """``--smooth terrain=0.5`` → ``{"terrain": 0.5}`` (seconds)."""
+    out = {}
+    for pair in items or []:
+        task, sep, value = pair.partition("=")
+        try:
+            out[task.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not task.strip():
+            raise ConfigError(f"--smooth {pair!r}: expected TASK=SECONDS, e.g. --smooth terrain=0.5")
+    return out
+
+
+SMOOTH_OPTION = typer.Option(None, "--smooth", metavar="TASK=SECONDS", help="causal exponential average of a"
+                             " classification task's probabilities, e.g. terrain=0.5")
+
+
+@app.command("evaluate")
+@user_errors()
+def evaluate_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
+    data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
+                                       " the checkpoint's own test split"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
+) -> None:
+    """Report every task's test metrics of a checkpoint."""
+    from ..config import DataSettings
+    from ..fileio import atomic_write_text
+    from ..workflows.evaluate import evaluate
+
+    new = DataSettings(path=data, format=data_format, options=pairs(option)) if data is not None else None
+    result = evaluate(ckpt, new, progress=progress())
+    if out is not None:
+        atomic_write_text(out, json.dumps(result, indent=2) + "\n")
+    for k, v in result["test"].items():
+        say(f"{k}: {v:.6g}")
+
+
+@app.command("predict")
+@user_errors()
+def predict_cmd(
+    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    data: str = typer.Option(..., "--data", help="recordings to run the model on (labels and foot contact optional)"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    out: Path = typer.Option(..., "--out", help="folder to create: one <recording>.csv (and .png) per recording"),
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
+    plot: bool = typer.Option(False, "--plot", help="also draw predicted (and true) outputs over time per recording"),
+    smooth: Optional[List[str]] = SMOOTH_OPTION,
+) -> None:
+    """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
+    class and its probabilities, ...), with the recording's labels beside where it has them. Samples before
+    the first full window have empty cells."""
+    from ..config import DataSettings
+    from ..workflows.predict import PredictOptions, predict
+
+    predict(ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
+            PredictOptions(tasks=task_names(tasks) if tasks else None, plot=plot, smoothing=smoothing(smooth)))
+    say(f"Predictions: {out}")

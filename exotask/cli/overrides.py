@@ -1,0 +1,147 @@
+"""The one override path of the command line: a command's settings are its config file (over the file's ``base:``),
+then every ``--set KEY=VALUE``, then every ``--option KEY=VALUE`` (under ``data.options``), then its own flags,
+each merged over the last exactly as :func:`exotask.config.merge_settings` merges. A flag is one row of the
+command's table below: the dotted config key it sets and how its value becomes the key's value, so ``--epochs 3``
+is ``--set train.epochs=3`` for ``exotask fit`` and ``--set transfer.head.epochs=3`` for ``exotask transfer``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import yaml
+
+from ..errors import ConfigError
+
+
+def pairs(items: list[str] | None, flag: str = "--option", example: str = "side=both") -> dict[str, Any]:
+    """``["side=both", "faults.flat_s=0.5"]`` → ``{"side": "both", "faults": {"flat_s": 0.5}}`` (YAML values)."""
+    options: dict[str, Any] = {}
+    for pair in items or []:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{flag} {pair!r}: expected KEY=VALUE, e.g. {flag} {example}")
+        try:
+            value = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            value = text
+        *parents, leaf = [k.strip() for k in key.split(".")]
+        node = options
+        for k in parents:
+            node = node.setdefault(k, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{flag} {pair!r}: '{k}' is given both as a value and as a group")
+        node[leaf] = value
+    return options
+
+
+def nested(key: str, value: Any) -> dict[str, Any]:
+    """``("train.epochs", 3)`` → ``{"train": {"epochs": 3}}``."""
+    *parents, leaf = key.split(".")
+    out: dict[str, Any] = {leaf: value}
+    for k in reversed(parents):
+        out = {k: out}
+    return out
+
+
+def names(text: str) -> list[str]:
+    """``"06, 07"`` → ``["06", "07"]``."""
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def whole_numbers(option: str) -> Callable[[str], list[int]]:
+    """The converter of an option taking comma-separated whole numbers (``--seeds 0,1,2``)."""
+
+    def convert(text: str) -> list[int]:
+        try:
+            values = [int(v) for v in text.split(",") if v.strip()]
+        except ValueError:
+            raise ConfigError(f"{option} expects comma-separated whole numbers, got {text!r}") from None
+        if not values:
+            raise ConfigError(f"{option} is empty")
+        return values
+
+    return convert
+
+
+def _devices(text: str) -> int | str:
+    return int(text) if text.strip().isdigit() else text.strip()
+
+
+@dataclass(frozen=True)
+class Flag:
+    """A command-line option that sets a config key: ``key`` (dotted) gets ``value(the option's value)``; ``also``:
+    more keys it sets at the same time (``--train-seconds`` also says ``transfer.shots.by: seconds``)."""
+
+    key: str
+    value: Callable[[Any], Any] = lambda v: v
+    also: Mapping[str, Any] = field(default_factory=dict)
+
+
+#: flags every command that reads recordings shares
+DATA = {"data": Flag("data.path"), "data_format": Flag("data.format")}
+#: flags of the commands that train
+HARDWARE = {"accelerator": Flag("train.accelerator"), "devices": Flag("train.devices", _devices),
+            "strategy": Flag("train.strategy"), "precision": Flag("train.precision"),
+            "logger": Flag("train.loggers"), "seed": Flag("seed")}
+
+FIT = {**DATA, **HARDWARE, "epochs": Flag("train.epochs"), "split": Flag("split.kind")}
+TRANSFER = {
+    **DATA, **HARDWARE,
+    "epochs": Flag("transfer.head.epochs"),
+    "freeze": Flag("transfer.head.freeze"),
+    "update_bn_stats": Flag("transfer.head.bn_fixed", lambda on: not on),
+    "train_cycles": Flag("transfer.shots.cycles", also={"transfer.shots.by": "cycles", "transfer.shots.seconds": None}),
+    "train_seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
+    "held_back": Flag("transfer.shots.held_back"),
+    "keep_overlap": Flag("transfer.shots.keep_overlap"),
+    "calibrate": Flag("transfer.calibrate"),
+}
+DATA_EFFICIENCY = {
+    **DATA,
+    "epochs": Flag("transfer.head.epochs"),
+    "cycles": Flag("experiment.cycles", whole_numbers("--cycles")),
+    "seeds": Flag("experiment.seeds", whole_numbers("--seeds")),
+    "models": Flag("experiment.models", names),
+    "subjects": Flag("experiment.calibration_subjects", names),
+}
+GAIT_PHASE = dict(DATA)
+
+
+def flag_settings(table: Mapping[str, Flag], given: Mapping[str, Any]) -> dict[str, Any]:
+    """The settings the flags ``given`` (option name → value; None, False or an empty list: not given) set."""
+    from ..config import merge_settings
+
+    out: dict[str, Any] = {}
+    for name, value in given.items():
+        if value is None or value is False or value == []:
+            continue
+        flag = table[name]
+        for key, v in {flag.key: flag.value(value), **flag.also}.items():
+            out = merge_settings(out, nested(key, v))
+    return out
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """What the command line says over a config file: ``--set`` pairs, ``--option`` pairs and the command's flags
+    (read through ``table``)."""
+
+    table: Mapping[str, Flag]
+    flags: Mapping[str, Any] = field(default_factory=dict)
+    settings: list[str] | None = None
+    options: list[str] | None = None
+
+
+def raw_settings(config: Path | None, overrides: Overrides) -> tuple[dict[str, Any], str]:
+    """The settings of a command as plain data, and the source its errors name (the file, or ``command-line
+    options``): the config file, ``--set``, ``--option``, the flags, in that order, each merged over the last."""
+    from ..config import load_config, merge_settings
+
+    raw = load_config(config).model_dump(mode="json")
+    raw = merge_settings(raw, pairs(overrides.settings, "--set", "train.augment.rotate_deg=15"))
+    raw = merge_settings(raw, {"data": {"options": pairs(overrides.options)}})
+    raw = merge_settings(raw, flag_settings(overrides.table, overrides.flags))
+    return raw, str(config) if config is not None else "command-line options"

@@ -1,0 +1,146 @@
+"""``exotask fit`` and ``exotask transfer``: training commands, each a run folder."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..workflows.ranks import is_rank_zero
+from . import render
+from .app import (ACCELERATOR_OPTION, DEVICES_OPTION, FORMAT_OPTION, LOGGER_OPTION, PRECISION_OPTION, READER_OPTION,
+                  SET_OPTION, STRATEGY_OPTION, app, fail, progress, user_errors)
+from .overrides import FIT, TRANSFER, Overrides, raw_settings
+
+
+def task_names(tasks: str) -> list[str]:
+    """``--tasks gait_phase,terrain`` → the names, each once (a name given twice is a one-line error)."""
+    names = [t.strip() for t in tasks.split(",") if t.strip()]
+    if len(set(names)) != len(names):
+        fail(f"--tasks names a task twice: {tasks}")
+    return names
+
+
+@app.command("fit")
+@user_errors()
+def fit_cmd(
+    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated task names, trained jointly (see"
+                                        " `exotask tasks`)"),
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml, configs/README.md);"
+                                          " defaults otherwise"),
+    data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    settings: Optional[List[str]] = SET_OPTION,
+    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
+    split: Optional[str] = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
+    accelerator: Optional[str] = ACCELERATOR_OPTION,
+    devices: Optional[str] = DEVICES_OPTION,
+    strategy: Optional[str] = STRATEGY_OPTION,
+    precision: Optional[str] = PRECISION_OPTION,
+    logger: Optional[List[str]] = LOGGER_OPTION,
+    resume: Optional[Path] = typer.Option(None, "--resume", help="continue the interrupted fit whose --out was"
+                                          " this folder, from its last finished epoch, with its own tasks and"
+                                          " settings (running the same command again does the same)"),
+) -> None:
+    """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
+    logs/metrics.csv and PNG plots. While it trains, the folder is <out>.partial; an interrupted fit (Ctrl-C,
+    an error, a kill) keeps it there after its first epoch, and resumes with --resume <out>."""
+    from ..config import parse_config, stored_config
+    from ..workflows.fit import fit
+
+    flags = dict(data=data, data_format=data_format, epochs=epochs, seed=seed, split=split, accelerator=accelerator,
+                 devices=devices, strategy=strategy, precision=precision, logger=logger)
+    if resume is not None:
+        given = [f"--{n}" for n, v in (("tasks", tasks), ("config", config), ("data", data), ("format", data_format),
+                                       ("option", option), ("set", settings), ("out", out), ("epochs", epochs),
+                                       ("seed", seed), ("split", split), ("accelerator", accelerator),
+                                       ("devices", devices), ("strategy", strategy), ("precision", precision),
+                                       ("logger", logger)) if v]
+        if given:
+            fail(f"--resume continues a fit with its own settings; drop {', '.join(given)}")
+        from ..workflows.rundir import RESUME_STATE, RunFolder
+
+        run = RunFolder(resume)
+        state = run.interrupted_fit()
+        if state is None:
+            fail(f"--resume {resume}: no interrupted fit there ({run.partial} does not exist or holds no"
+                 " resume state); a fit keeps one once its first epoch has finished")
+        result = fit(stored_config(state["config"], str(run.partial / RESUME_STATE)), state["tasks"], resume,
+                     progress=progress())
+        if is_rank_zero():
+            render.run_report(result, f"{result.metrics['split']['kind']} split")
+        return
+    if tasks is None:
+        fail("give --tasks (e.g. --tasks gait_phase), or --resume RUNDIR to continue an interrupted fit")
+    names = task_names(tasks)
+    raw, source = raw_settings(config, Overrides(FIT, flags, settings, option))
+    cfg = parse_config(raw, source)
+    out = out or Path("runs") / f"{'+'.join(names)}-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = fit(cfg, names, out, progress=progress())
+    if not is_rank_zero():  # data-parallel training: rank zero wrote the run folder and reports it
+        return
+    render.run_report(result, f"{result.metrics['split']['kind']} split")
+
+
+@app.command("transfer")
+@user_errors()
+def transfer_cmd(
+    from_ckpt: Path = typer.Option(..., "--from", help="checkpoint written by `exotask fit` (any task set)"),
+    task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (e.g. configs/paper_tc.yaml): the"
+                                          " task's options, training and transfer settings"),
+    data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
+                                       " config's data.path, else the checkpoint's own data"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
+    train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
+                                               " (transfer.shots.cycles, default 5; needs foot contact)"),
+    train_seconds: Optional[float] = typer.Option(None, "--train-seconds", min=0.01, help="instead: S seconds per class"
+                                                  " train, in contiguous stretches (transfer.shots.seconds; no foot"
+                                                  " sensor needed)"),
+    freeze: Optional[str] = typer.Option(None, "--freeze", help="blocks kept fixed: all (default), none, N, or"
+                                         " block1,block2 (transfer.head.freeze)"),
+    update_bn_stats: bool = typer.Option(False, "--update-bn-stats", help="let BatchNorm statistics of frozen blocks"
+                                         " adapt (transfer.head.bn_fixed false; changes the old tasks' outputs)"),
+    keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
+                                      " cycle (the paper's protocol); excluded by default"),
+    replace: bool = typer.Option(False, "--replace", help="retrain the task if the checkpoint already has it"),
+    calibrate: bool = typer.Option(False, "--calibrate", help="per-user calibration: train the checkpoint's own head"
+                                   " of --task further on these recordings (e.g. one trained on other people), with"
+                                   " its attach block and options, instead of a new head"),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.head.epochs"),
+    settings: Optional[List[str]] = SET_OPTION,
+    held_back: Optional[int] = typer.Option(None, "--held-back-cycles", min=0, help="hold this many of the K cycles"
+                                            " per class back to choose the epoch count (up to --epochs), then train on"
+                                            " all K for it (transfer.shots.held_back; default 0: --epochs)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
+    accelerator: Optional[str] = ACCELERATOR_OPTION,
+    devices: Optional[str] = DEVICES_OPTION,
+    strategy: Optional[str] = STRATEGY_OPTION,
+    precision: Optional[str] = PRECISION_OPTION,
+    logger: Optional[List[str]] = LOGGER_OPTION,
+) -> None:
+    """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
+    The new checkpoint serves every task it now has; the old heads are left untouched."""
+    from ..config import parse_config
+    from ..workflows.transfer import transfer
+
+    if train_cycles is not None and train_seconds is not None:
+        fail("give --train-cycles or --train-seconds, not both")
+    flags = dict(data=data, data_format=data_format, train_cycles=train_cycles, train_seconds=train_seconds,
+                 freeze=freeze, update_bn_stats=update_bn_stats, keep_overlap=keep_overlap, calibrate=calibrate,
+                 epochs=epochs, held_back=held_back, seed=seed, accelerator=accelerator, devices=devices,
+                 strategy=strategy, precision=precision, logger=logger)
+    raw, source = raw_settings(config, Overrides(TRANSFER, flags, settings, option))
+    cfg = parse_config(raw, source)
+    out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = transfer(from_ckpt, task, cfg, out, replace=replace, progress=progress())
+    if not is_rank_zero():
+        return
+    render.run_report(result, result.metrics["protocol"]["description"])
