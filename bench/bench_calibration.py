@@ -3,7 +3,7 @@ saw, against the head's training settings and attach block (issue 10, hypotheses
 
     python bench/bench_calibration.py --ckpt runs/hugadb_gpr_holdout07/model.ckpt --subject 07 [--write FILE]
 
-The backbone (configs/hugadb_gpr_holdout07.yaml) was trained on everyone but ``--subject``. For each setting and
+The backbone (results/hugadb-tc-calibration-07/gpr_holdout07.yaml) was trained on everyone but ``--subject``. For each setting and
 seed, ``exotask transfer`` trains a terrain head on K = 5 gait cycles per terrain **of that person** (their
 calibration walk) and tests on every other terrain-labelled window of that person, minus windows that overlap a
 training cycle. One person only: a first look at what limits the head, not the leave-one-subject-out protocol

@@ -2,7 +2,7 @@
 
     python bench/bench_terrain_calibration.py [--variants paper,lr,...] [--seeds 0,1,2,3,4] [--write FILE]
 
-Each variant is ``configs/hugadb_tc_calibration_gpr.yaml`` with a few settings changed, run by the data-efficiency
+Each variant is ``results/hugadb-tc-calibration/config.yaml`` with a few settings changed, run by the data-efficiency
 experiment itself (``exotask.experiments.data_efficiency``: per-user calibration, leave-one-fold-out backbones
 shared in ``experiment.pretrain_dir``), Model 1 only, K = 5 gait cycles per terrain of each person, and tested on
 every other terrain-labelled window of that person at the deployed window length (1.6 s), minus the windows
@@ -28,7 +28,7 @@ from exotask.config import load_config, merge_settings, parse_config  # noqa: E4
 from exotask.experiments.data_efficiency import calibration_folds, data_efficiency  # noqa: E402
 from exotask.experiments.settings import experiment_settings  # noqa: E402
 
-BASE = Path(__file__).resolve().parents[1] / "configs" / "hugadb_tc_calibration_gpr.yaml"
+BASE = Path(__file__).resolve().parents[1] / "results" / "hugadb-tc-calibration" / "config.yaml"
 SHORT = {"population": "no calibration", "population_calibrated": "then calibrated on the person's cycles"}
 BEST = {"transfer": {"head": {"lr": 1e-3, "epochs": 40}}, "pipeline": {"stride": 1}}
 
@@ -85,7 +85,7 @@ def variant_config(name: str, seeds: list[int], data: Path | None):
         over = merge_settings(over, {"data": {"path": str(data)}})
     merged = merge_settings(raw, over)
     merged["experiment"]["models_at"] = {}  # every model of a variant runs at its one K
-    return parse_config(merged, f"{BASE.name} + variant {name}")
+    return parse_config(merged, f"{BASE} + variant {name}")
 
 
 def summarise(res: dict, model: str) -> dict:

@@ -1,6 +1,6 @@
 """Terrain for a new user (issue 10): the same-person ceiling beside per-user calibration, per person.
 
-    python bench/bench_terrain_ceilings.py [--config configs/hugadb_tc_calibration_gpr.yaml] [--pretrain-dir DIR] [--write FILE]
+    python bench/bench_terrain_ceilings.py [--config results/hugadb-tc-calibration/config.yaml] [--pretrain-dir DIR] [--write FILE]
 
 Model 1's structure (the fold's gait-phase backbone, pretrained without the fold's people, frozen; a terrain
 head at the config's attach block, trained with the config's head settings on stored features). Each person's
@@ -84,7 +84,7 @@ def main() -> None:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", type=Path, default=Path("configs/hugadb_tc_calibration_gpr.yaml"))
+    ap.add_argument("--config", type=Path, default=Path("results/hugadb-tc-calibration/config.yaml"))
     ap.add_argument("--stride", type=int, default=2, help="a training window every this many samples")
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--pretrain-dir", type=Path, default=None, help="the fold backbones' folder (default: the"

@@ -1,6 +1,7 @@
-# Gait phase recognition (GPR) with the paper's settings (Kim et al., table of hyper-parameters):
-# Adam, lr 1e-4, batch 128, 20 epochs, MSE on (cos, sin). Backbone: Table 1 (the default block spec).
-# Run: exotask fit --tasks gait_phase --config configs/gait_phase.yaml [--data DIR]
+# Gait phase with the paper's settings (Kim et al.'s hyper-parameters): the first model to train, on the built-in
+# synthetic set or a folder of your recordings. Adam, lr 1e-4, batch 128, 20 epochs, MSE on (cos, sin); backbone:
+# the paper's Table 1 (the default block spec).
+#   exotask fit --tasks gait_phase --config configs/gait_phase.yaml [--data DIR]
 seed: 0
 tasks:
   gait_phase:

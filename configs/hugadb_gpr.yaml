@@ -1,11 +1,11 @@
-# Gait phase on HuGaDB v1: left thigh IMU input, gait events from the left foot IMU (no insole in HuGaDB).
-# Run: exotask fit --tasks gait_phase --data ../shared/data/hugadb --config configs/hugadb_gpr.yaml
-# Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 24 epochs (the paper: every sample, 20),
-# with a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
-# Training windows are seen through a randomly turned sensor (up to 25°): lower error on people never seen, for
-# every one of them (leave one subject out, docs/results-hugadb.md). No validation part: the 10 % it held train
-# too and the last epoch is kept (the cosine schedule ends there), 1.44 % against 1.54 % on the same test windows
-# (old labels); 1.34 % with the toe-first landing labels of the foot-event detector (stair descent 2.14 -> 1.63 %).
+# The shipped gait-phase model of HuGaDB v1: a thigh IMU in, gait events from the foot IMU of the same leg (HuGaDB
+# has no insole). The settings to start from for a model of real walks on a 2-core CPU.
+#   exotask fit --tasks gait_phase --data ../shared/data/hugadb --config configs/hugadb_gpr.yaml
+# Budget: ≤ 30 min on a 2-core CPU, hence a window every 4th sample and 24 epochs (the paper: every sample, 20), with
+# a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
+# Training windows are seen through a randomly turned sensor (up to 25°): lower error on people never seen. No
+# validation part: the 10 % it held train too and the last epoch is kept (the cosine schedule ends there). Figures:
+# docs/results-hugadb.md.
 seed: 0
 tasks:
   gait_phase:

@@ -1,4 +1,5 @@
-# The gait-phase experiment on HuGaDB: `exotask experiment gait-phase --data ../shared/data/hugadb`
+# Gait phase over splits on HuGaDB (random 9:1, by recording, leave subjects out), the settings of each run:
+#   exotask experiment gait-phase --data ../shared/data/hugadb
 # 5 runs × 3 splits (random 9:1 over windows; by recording; leave-subjects-out, 5 folds) must fit in 30 min
 # on a 2-core CPU, so each run is cheaper than configs/hugadb_gpr.yaml: a window every 16th sample (0.27 s),
 # 6 epochs, and a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4) to make up for the fewer steps.

@@ -1,8 +1,8 @@
-# The backbone a new user's terrain head is calibrated on (issue 10, the settings measured best in
+# Terrain for a new wearer: the backbone their terrain head is calibrated on (the settings measured best in
 # docs/results-hugadb.md, "Terrain for a new user"): gait phase and terrain trained jointly on everyone's
-# recordings, every training window seen through a randomly turned sensor (up to 25°); the transfer settings
-# below are those of the per-user calibration. This is what configs/hugadb_tc_calibration.yaml pretrains for each
-# fold of people (there without the fold's people).
+# recordings, every training window seen through a randomly turned sensor (up to 25°); the transfer settings below
+# are those of the per-user calibration. This is what configs/hugadb_tc_calibration.yaml pretrains for each fold of
+# people (there without the fold's people).
 # 1. exotask fit --tasks gait_phase,terrain --config configs/hugadb_gpr_tc.yaml --out runs/hugadb_gpr_tc
 # 2. a new person's walk, 5 gait cycles per terrain of it calibrate the terrain head, the rest tests:
 #    exotask transfer --from runs/hugadb_gpr_tc/model.ckpt --task terrain --calibrate \
@@ -26,4 +26,6 @@ train:
   batch_size: 128
   epochs: 12
   augment: {rotate_deg: 25}
-transfer: {epochs: 40, lr: 1.0e-3, schedule: constant, stride: 1, train_cycles: 5, freeze: all, bn_fixed: true}
+transfer:
+  head: {epochs: 40, lr: 1.0e-3, schedule: constant, stride: 1, freeze: all, bn_fixed: true}
+  shots: {cycles: 5}

@@ -1,5 +1,5 @@
-# Gait phase + terrain + activity (the contrib/exotask-har plugin) on one backbone, from partially labelled HuGaDB
-# (issue 12): walking, various, running, standing and sitting files, left leg. Gait phase is labelled only inside
+# Gait phase + terrain + activity (the contrib/exotask-har plugin) on one backbone, from partially labelled HuGaDB:
+# walking, various, running, standing and sitting files, left leg. Gait phase is labelled only inside
 # complete gait cycles of recordings with a usable foot IMU, terrain only on level walking and stairs, activity on
 # every sample. foot_required: false keeps recordings whose foot gyroscope is corrupted (listed or found) for the
 # thigh-only tasks (16 people instead of 15, 882 k samples instead of 555 k).

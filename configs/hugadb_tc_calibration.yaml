@@ -1,11 +1,11 @@
-# Terrain for a new user (issue 10): per-user calibration, with the settings measured best
-# (docs/results-hugadb.md, "Terrain for a new user"). For each person below, a backbone is pretrained on the
-# other people only (one per fold of two): gait phase and terrain jointly, every training window seen through a
-# randomly turned sensor (up to 25°). Then K gait cycles per terrain of that person calibrate the backbone's own
-# terrain head (joint_head_calibrated: the best model), beside Models 1/2/3 on the same cycles per seed; every
-# other terrain-labelled window of that person tests. Nothing of the person calibrated is seen before the
-# calibration walk. The paper's gait-phase-only pretraining, with the head trained on other people:
-# configs/hugadb_tc_calibration_gpr.yaml.
+# Terrain for a new user, measured on people it never saw: per-user calibration with the settings measured best
+# (docs/results-hugadb.md, "Terrain for a new user"). For each person below, a backbone is pretrained on the other
+# people only (one per fold of two): gait phase and terrain jointly, every training window seen through a randomly
+# turned sensor (up to 25°). Then K gait cycles per terrain of that person calibrate the backbone's own terrain head
+# (joint_head_calibrated: the best model), beside Models 1/2/3 on the same cycles per seed; every other
+# terrain-labelled window of that person tests. Nothing of the person calibrated is seen before the calibration
+# walk. The paper's gait-phase-only pretraining, with the head trained on other people:
+# results/hugadb-tc-calibration/config.yaml.
 # Run: exotask experiment data-efficiency --config configs/hugadb_tc_calibration.yaml --out results/hugadb-tc-calibration-joint-rotate25
 # Time on the 2-core CPU: 48 min 37 s measured from nothing for every model, alone on the machine (three backbones
 # of about 11 min; Models 1, 2, 3 and the joint heads of two people about 5 min per fold).
@@ -27,7 +27,9 @@ train:                                 # the backbones' pretraining (epochs: exp
   batch_size: 128
   epochs: 24
   augment: {rotate_deg: 25}            # training windows only; calibration and tests see the sensor as it is
-transfer: {epochs: 40, lr: 1.0e-3, schedule: constant, freeze: all, bn_fixed: true, train_cycles: 5, keep_overlap: false}
+transfer:
+  head: {epochs: 40, lr: 1.0e-3, schedule: constant, freeze: all, bn_fixed: true}
+  shots: {cycles: 5, keep_overlap: false}
 experiment:
   protocol: per_subject
   pretrain_task: [gait_phase, terrain]

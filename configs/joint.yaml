@@ -1,6 +1,6 @@
-# Joint training of gait phase and terrain on one backbone: every window contributes to the tasks its end
-# sample has labels for; the loss is the weighted sum of the per-task masked means (default: plain sum).
-# Run: exotask fit --tasks gait_phase,terrain --config configs/joint.yaml [--data DIR]
+# Gait phase and terrain trained jointly on one backbone (the paper's multitask model): every window trains the
+# tasks its end sample has labels for; the loss is the sum of the per-task masked means (train.weighting for others).
+#   exotask fit --tasks gait_phase,terrain --config configs/joint.yaml [--data DIR]
 seed: 0
 tasks:
   gait_phase:

@@ -1,5 +1,6 @@
-# Terrain classification (TC) by frozen-backbone transfer, with the paper's settings: 5 gait cycles per terrain
-# train, Adam, lr 1e-4, batch 128, 10 epochs, cross-entropy; TC head on block 2 of a gait-phase backbone.
+# Terrain from a few gait cycles by frozen-backbone transfer, with the paper's settings: 5 gait cycles per terrain
+# train a head on block 2 of a gait-phase backbone (Adam, lr 1e-4, batch 128, 10 epochs, cross-entropy); and the
+# paper's data-efficiency experiment (Models 1/2/3 over seeds and K).
 #   exotask transfer --from runs/gait_phase/model.ckpt --task terrain --config configs/paper_tc.yaml
 #   exotask experiment data-efficiency --config configs/paper_tc.yaml [--cycles 1,2,5,10,20]
 seed: 0
@@ -27,11 +28,13 @@ train:
   batch_size: 128
   epochs: 20                 # GPR pretraining epochs are experiment.pretrain_epochs
 transfer:
-  epochs: 10
-  freeze: all                # Model 1: the pretrained blocks stay fixed
-  bn_fixed: true
-  train_cycles: 5
-  keep_overlap: false        # true = the paper's protocol (test windows may share samples with training cycles)
+  head:                      # how the new head trains
+    epochs: 10
+    freeze: all              # Model 1: the pretrained blocks stay fixed
+    bn_fixed: true
+  shots:                     # which windows train it
+    cycles: 5
+    keep_overlap: false      # true = the paper's protocol (test windows may share samples with training cycles)
 experiment:
   seeds: [0, 1, 2, 3, 4]
   cycles: [5]

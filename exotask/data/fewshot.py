@@ -152,7 +152,7 @@ def hold_back(chosen: Intervals, per_class: int, seed: int) -> tuple[Intervals, 
         pool = np.flatnonzero(chosen.cls == c)
         if pool.size <= per_class:
             raise DataError(f"{per_class} of the {pool.size} training intervals of class {int(c)} held back would leave"
-                            " none to train; hold back fewer (transfer.held_back_cycles) or draw more")
+                            " none to train; hold back fewer (transfer.shots.held_back) or draw more")
         held.append(rng.choice(pool, size=per_class, replace=False))
     held_idx = np.sort(np.concatenate(held))
     rest = np.setdiff1d(np.arange(len(chosen)), held_idx)

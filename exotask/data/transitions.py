@@ -1,4 +1,4 @@
-"""Class changes made from a few-shot training set (``transfer.transitions``): windows that start in one class
+"""Class changes made from a few-shot training set (``transfer.head.transitions``): windows that start in one class
 and end in another, built from the training intervals alone.
 
 A head trained on K gait cycles per terrain sees a window that spans a terrain change only when a drawn cycle

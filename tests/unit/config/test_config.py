@@ -1,14 +1,16 @@
 """Validated configs: the shipped presets, errors that name the file and every bad field, YAML errors, round trips."""
 
-from pathlib import Path
+import re
+import warnings
 
 import pytest
 
-from exotask.config import ExotaskConfig, load_config, parse_config
+from exotask._compat import ExotaskDeprecationWarning
+from exotask.config import ExotaskConfig, load_config, merge_settings, parse_config, stored_config
 from exotask.errors import ConfigError
 from exotask.experiments.settings import experiment_settings
 from exotask.workflows.fit import fit
-from tests.helpers import tiny_config
+from tests.helpers import ROOT, tiny_config
 
 
 def test_shipped_gait_phase_config_has_the_papers_settings():
@@ -18,11 +20,92 @@ def test_shipped_gait_phase_config_has_the_papers_settings():
     assert cfg.pipeline.window_seconds == [1.5, 1.6, 1.7] and cfg.pipeline.length == 200
 
 
-def test_every_shipped_config_is_valid():
-    paths = sorted(Path("configs").glob("*.yaml"))
-    assert len(paths) > 10
-    for path in paths:
-        load_config(path)
+PRESETS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+def test_the_presets_are_few_each_says_what_it_is_for_and_the_readme_lists_them():
+    assert 0 < len(PRESETS) <= 8
+    readme = (ROOT / "configs" / "README.md").read_text()
+    for path in PRESETS:
+        head = path.read_text().splitlines()
+        assert head[0].startswith("# ") and any("exotask " in line for line in head if line.startswith("#")), path
+        assert f"`{path.name}`" in readme, f"{path.name} is not in configs/README.md"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # current keys only
+            load_config(path)
+
+
+#: the repository's config files the documented commands name: `--config configs/...` or `--config results/...` in
+#: the docs, the READMEs and the results
+DOCUMENTED = sorted({m for doc in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "configs").glob("*.md"),
+                                   *(ROOT / "results").rglob("*.md"),
+                                   *(p for p in (ROOT / "results").rglob("*.yaml") if "\nbase: " in p.read_text())]
+                     for m in re.findall(r"--config[ =]((?:configs|results)/[\w./+-]+\.yaml)", doc.read_text())})
+
+
+def test_every_config_a_documented_command_names_exists_and_loads():
+    assert len(DOCUMENTED) >= 10
+    for name in DOCUMENTED:
+        path = ROOT / name
+        assert path.is_file(), f"a documented command names {name}, which does not exist"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            load_config(path)
+
+
+def test_every_study_variant_loads_in_todays_keys():
+    """Study variants: a ``base:`` over a preset, beside their results (``results/<study>/*.yaml``)."""
+    variants = [p for p in (ROOT / "results").rglob("*.yaml") if "\nbase: " in p.read_text()]
+    assert len(variants) >= 10
+    for path in variants:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            load_config(path)
+
+
+def test_a_config_is_written_over_its_base_as_set_would_change_it(tmp_path):
+    (tmp_path / "presets").mkdir()
+    (tmp_path / "presets" / "base.yaml").write_text("seed: 3\ntrain: {lr: 0.01, epochs: 5, augment: {rotate_deg: 10}}\n"
+                                                    "data: {options: {side: left, rate_hz: 58.8}}\n")
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "mid.yaml").write_text("base: ../presets/base.yaml\ntrain: {epochs: 7}\n")
+    (study / "run.yaml").write_text("# a study variant\nbase: mid.yaml\ntrain: {augment: {gain: 0.1}}\n"
+                                    "data: {options: {side: both}}\n")
+    cfg = load_config(study / "run.yaml")
+    over = parse_config(merge_settings(load_config(tmp_path / "presets" / "base.yaml").model_dump(mode="json"),
+                                       {"train": {"epochs": 7, "augment": {"gain": 0.1}}, "data": {"options": {"side": "both"}}}))
+    assert cfg == over  # key by key, nested, as --set train.epochs=7 --set train.augment.gain=0.1 ...
+    assert (cfg.seed, cfg.train.lr, cfg.train.epochs, cfg.train.augment.rotate_deg, cfg.train.augment.gain) == (3, 0.01, 7, 10, 0.1)
+    assert cfg.data.options == {"side": "both", "rate_hz": 58.8}
+    assert cfg.source == str(study / "run.yaml")
+
+
+def test_a_missing_or_circular_base_is_one_line(tmp_path):
+    (tmp_path / "a.yaml").write_text("base: nowhere.yaml\n")
+    with pytest.raises(ConfigError, match=rf"^{tmp_path / 'a.yaml'}: base: {tmp_path / 'nowhere.yaml'} does not exist$"):
+        load_config(tmp_path / "a.yaml")
+    (tmp_path / "b.yaml").write_text("base: c.yaml\n")
+    (tmp_path / "c.yaml").write_text("base: b.yaml\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(tmp_path / "b.yaml")
+    assert str(exc.value) == f"{tmp_path / 'b.yaml'}: circular base: {tmp_path / 'b.yaml'} -> {tmp_path / 'c.yaml'} -> {tmp_path / 'b.yaml'}"
+    (tmp_path / "d.yaml").write_text("base: [x.yaml]\n")
+    with pytest.raises(ConfigError, match="d.yaml: base: expected the path of the config file"):
+        load_config(tmp_path / "d.yaml")
+
+
+def test_the_flat_transfer_keys_of_0_2_still_work_with_a_warning_naming_the_new_ones():
+    with pytest.warns(ExotaskDeprecationWarning, match="transfer.train_cycles -> transfer.shots.cycles"):
+        old = parse_config({"transfer": {"epochs": 4, "train_cycles": 3, "held_back_cycles": 1, "lr": 1e-3}}, "old.yaml")
+    new = parse_config({"transfer": {"head": {"epochs": 4, "lr": 1e-3}, "shots": {"cycles": 3, "held_back": 1}}})
+    assert old.transfer == new.transfer
+    with pytest.warns(ExotaskDeprecationWarning):
+        seconds = parse_config({"transfer": {"train_seconds": 2.5, "train_cycles": 5}})
+    assert (seconds.transfer.shots.by, seconds.transfer.shots.seconds) == ("seconds", 2.5)  # seconds win, as in 0.2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # what exotask wrote itself (a checkpoint's config) is read quietly
+        assert stored_config({"transfer": {"epochs": 4}}).transfer.head.epochs == 4
 
 
 def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_measured():
