@@ -259,3 +259,14 @@ def test_no_module_bench_or_test_imports_another_modules_private_names():
              *sorted((ROOT / "plugins").rglob("*.py")), *sorted((ROOT / "contrib").rglob("*.py"))]
     found = [line for p in paths if "fixtures" not in p.parts for line in _private_imports(p)]
     assert not found, "\n".join(found)
+
+
+def test_the_map_in_the_docs_lists_every_part():
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    table = doc[doc.index("| part | holds | may import from exotask |"):]
+    for part in ALLOWED:
+        if part == "__init__":
+            continue
+        name = part if part in {"_compat", "config", "errors", "fileio", "stream", "api", "testing"} else f"{part}/"
+        name = f"{name}.py" if not name.endswith("/") else name
+        assert f"| `{name}` |" in table, f"docs/architecture.md does not list {name}"
