@@ -9,11 +9,12 @@ while a command runs.
 from __future__ import annotations
 
 import functools
+import inspect
 import logging
 import sys
 import warnings
 from contextlib import contextmanager
-from typing import Callable, Iterator
+from typing import Callable, Iterator, List, Optional
 
 import typer
 from rich.console import Console
@@ -61,6 +62,27 @@ LOGGER_OPTION = typer.Option(None, "--logger", help="an experiment tracker besid
                              " tensorboard, mlflow or wandb (its package must be installed)")
 PRECISION_OPTION = typer.Option(None, "--precision", help="override train.precision: 32-true, bf16-mixed, 16-mixed"
                                 " (GPU) or 64-true")
+#: the options of a training command that choose where it runs and what tracks it: name → (type, option)
+HARDWARE_OPTIONS = {"accelerator": (Optional[str], ACCELERATOR_OPTION), "devices": (Optional[str], DEVICES_OPTION),
+                    "strategy": (Optional[str], STRATEGY_OPTION), "precision": (Optional[str], PRECISION_OPTION),
+                    "logger": (Optional[List[str]], LOGGER_OPTION)}
+
+
+def hardware_options(command: Callable) -> Callable:
+    """Give a training command the :data:`HARDWARE_OPTIONS` (after its own options); it receives their values as one
+    dict, its parameter ``hardware``, which typer does not see."""
+    signature = inspect.signature(command)
+    own = [p for p in signature.parameters.values() if p.name != "hardware"]
+    added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option, annotation=kind)
+             for name, (kind, option) in HARDWARE_OPTIONS.items()]
+
+    @functools.wraps(command)
+    def with_hardware(**given):
+        hardware = {name: given.pop(name) for name in HARDWARE_OPTIONS}
+        return command(**given, hardware=hardware)
+
+    with_hardware.__signature__ = signature.replace(parameters=own + added)
+    return with_hardware
 
 
 def fail(message: str, code: int = 2) -> None:

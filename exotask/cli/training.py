@@ -10,8 +10,7 @@ import typer
 
 from ..workflows.ranks import is_rank_zero
 from . import render
-from .app import (ACCELERATOR_OPTION, DEVICES_OPTION, FORMAT_OPTION, LOGGER_OPTION, PRECISION_OPTION, READER_OPTION,
-                  SET_OPTION, STRATEGY_OPTION, app, fail, progress, user_errors)
+from .app import FORMAT_OPTION, READER_OPTION, SET_OPTION, app, fail, hardware_options, progress, user_errors
 from .overrides import FIT, TRANSFER, Overrides, raw_settings
 
 
@@ -25,6 +24,7 @@ def task_names(tasks: str) -> list[str]:
 
 @app.command("fit")
 @user_errors()
+@hardware_options
 def fit_cmd(
     tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated task names, trained jointly (see"
                                         " `exotask tasks`)"),
@@ -38,14 +38,10 @@ def fit_cmd(
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
     split: Optional[str] = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
-    accelerator: Optional[str] = ACCELERATOR_OPTION,
-    devices: Optional[str] = DEVICES_OPTION,
-    strategy: Optional[str] = STRATEGY_OPTION,
-    precision: Optional[str] = PRECISION_OPTION,
-    logger: Optional[List[str]] = LOGGER_OPTION,
     resume: Optional[Path] = typer.Option(None, "--resume", help="continue the interrupted fit whose --out was"
                                           " this folder, from its last finished epoch, with its own tasks and"
                                           " settings (running the same command again does the same)"),
+    hardware: Optional[dict] = None,
 ) -> None:
     """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
     logs/metrics.csv and PNG plots. While it trains, the folder is <out>.partial; an interrupted fit (Ctrl-C,
@@ -53,14 +49,11 @@ def fit_cmd(
     from ..config import parse_config, stored_config
     from ..workflows.fit import fit
 
-    flags = dict(data=data, data_format=data_format, epochs=epochs, seed=seed, split=split, accelerator=accelerator,
-                 devices=devices, strategy=strategy, precision=precision, logger=logger)
+    flags = dict(data=data, data_format=data_format, epochs=epochs, seed=seed, split=split, **hardware)
     if resume is not None:
         given = [f"--{n}" for n, v in (("tasks", tasks), ("config", config), ("data", data), ("format", data_format),
                                        ("option", option), ("set", settings), ("out", out), ("epochs", epochs),
-                                       ("seed", seed), ("split", split), ("accelerator", accelerator),
-                                       ("devices", devices), ("strategy", strategy), ("precision", precision),
-                                       ("logger", logger)) if v]
+                                       ("seed", seed), ("split", split), *hardware.items()) if v]
         if given:
             fail(f"--resume continues a fit with its own settings; drop {', '.join(given)}")
         from ..workflows.rundir import RESUME_STATE, RunFolder
@@ -89,6 +82,7 @@ def fit_cmd(
 
 @app.command("transfer")
 @user_errors()
+@hardware_options
 def transfer_cmd(
     from_ckpt: Path = typer.Option(..., "--from", help="checkpoint written by `exotask fit` (any task set)"),
     task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
@@ -120,11 +114,7 @@ def transfer_cmd(
                                             " per class back to choose the epoch count (up to --epochs), then train on"
                                             " all K for it (transfer.shots.held_back; default 0: --epochs)"),
     seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
-    accelerator: Optional[str] = ACCELERATOR_OPTION,
-    devices: Optional[str] = DEVICES_OPTION,
-    strategy: Optional[str] = STRATEGY_OPTION,
-    precision: Optional[str] = PRECISION_OPTION,
-    logger: Optional[List[str]] = LOGGER_OPTION,
+    hardware: Optional[dict] = None,
 ) -> None:
     """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
     The new checkpoint serves every task it now has; the old heads are left untouched."""
@@ -135,8 +125,7 @@ def transfer_cmd(
         fail("give --train-cycles or --train-seconds, not both")
     flags = dict(data=data, data_format=data_format, train_cycles=train_cycles, train_seconds=train_seconds,
                  freeze=freeze, update_bn_stats=update_bn_stats, keep_overlap=keep_overlap, calibrate=calibrate,
-                 epochs=epochs, held_back=held_back, seed=seed, accelerator=accelerator, devices=devices,
-                 strategy=strategy, precision=precision, logger=logger)
+                 epochs=epochs, held_back=held_back, seed=seed, **hardware)
     raw, source = raw_settings(config, Overrides(TRANSFER, flags, settings, option))
     cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
