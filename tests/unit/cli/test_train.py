@@ -6,6 +6,7 @@ import json
 
 import pytest
 import torch
+import yaml
 
 from exotask.testing import run
 from tests.helpers import tiny_config
@@ -141,3 +142,20 @@ def test_set_overrides_config_settings_and_the_run_keeps_them(tmp_path):
     bad = run("fit", "--tasks", "gait_phase", "--config", cfg, "--out", tmp_path / "r2",
                               "--set", "train.rotate=10")
     assert bad.returncode == 2 and "unknown field 'train.rotate'" in bad.stderr
+
+
+def test_fit_and_transfer_run_from_a_study_config_whose_experiment_section_the_core_leaves_alone(tmp_path):
+    study = {"models": ["pretrained", "scratch"], "seeds": [0], "cycles": [3]}
+    cfg = tiny_config(tmp_path, experiment=study,
+                      tasks={"terrain": {"options": {"classes": ["level_walking", "stair_ascent"]}}})
+    out = tmp_path / "run"
+    run_ok("fit", "--tasks", "gait_phase", "--config", cfg, "--epochs", "1", "--out", out)
+    assert yaml.safe_load((out / "config.yaml").read_text())["experiment"] == study
+    run_ok("transfer", "--from", out / "model.ckpt", "--task", "terrain", "--config", cfg, "--train-seconds", "2",
+           "--epochs", "1", "--out", tmp_path / "tc")
+    assert yaml.safe_load((tmp_path / "tc" / "config.yaml").read_text())["experiment"] == study
+    # the experiments layer validates it: an unknown model is one line there, not in fit
+    bad = tiny_config(tmp_path, experiment={"models": ["pretrained", "bogus"]})
+    res = run("experiment", "data-efficiency", "--config", bad, "--from", out / "model.ckpt", "--out", tmp_path / "x")
+    assert res.returncode == 2 and "bogus" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "x").exists()
