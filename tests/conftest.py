@@ -19,7 +19,7 @@ def tiny_recordings():
 
 
 @pytest.fixture
-def cli(monkeypatch):
+def cli():
     """``cli(*args, cwd=None, env=None)``: ``exotask ARGS`` through the console entry point, in this process
     (:func:`exotask.testing.run`): exit status, stdout and stderr as a ``subprocess.CompletedProcess``. The e2e
     tests run the installed script itself where the process is what they test."""

@@ -311,7 +311,7 @@ CASES: list[Case] = [
          interrupt=_ctrl_c_export),
 ]
 
-#: what each case gives: the exit code and the exact stderr line (`python -m tests.test_reliability` prints them now)
+#: what each case gives: the exit code and the exact stderr line (`python -m tests.e2e.test_bad_inputs` prints them now)
 EXPECTED: dict[str, tuple[int, str]] = {
     'nan': (2, "error: <tmp>/data/a.csv line 6, column 'gyro_x': expected a finite number, got 'nan'"),
     'inf': (2, "error: <tmp>/data/a.csv line 13, column 'acc_x': expected a finite number, got 'inf'"),
