@@ -133,7 +133,8 @@ class TrainSettings(OptimSettings):
 class HeadRecipe(_Strict):
     """How a head trains on a trained model's blocks (``transfer.head``): the new head of ``exotask transfer``, a
     head calibrated further, every model of the data-efficiency experiment. Stored in the checkpoint beside the head
-    it made (``tasks.<name>.recipe``). Its attach block is the task's (``tasks.<name>.attach``)."""
+    it made (``tasks.<name>.recipe``, with the attach block it read, the blocks it kept frozen, its optimiser settings
+    and the epochs it trained). The attach block is set per task (``tasks.<name>.attach``), like a fit's heads."""
 
     epochs: int = Field(default=10, ge=1, description="training epochs of the head (the paper's TC: 10)")
     lr: float | None = Field(default=None, gt=0, description="learning rate of the head; null = train.lr")
@@ -176,6 +177,42 @@ def flat_transfer_keys(raw: Any) -> list[str]:
     return [k for k in raw if k in FLAT_TRANSFER] if isinstance(raw, dict) else []
 
 
+def nested_transfer(raw: dict[str, Any]) -> dict[str, Any]:
+    """A raw ``transfer`` section with exotask 0.2's flat keys moved into ``head`` and ``shots``; a flat key wins
+    over the nested one it names (they came from the same file or the same ``--set``), a null one is not given
+    (0.2 wrote ``train_cycles: null`` beside ``train_seconds``)."""
+    flat = flat_transfer_keys(raw)
+    if not flat:
+        return raw
+    out = {k: v for k, v in raw.items() if k not in flat}
+    head, shots = dict(out.get("head") or {}), dict(out.get("shots") or {})
+    for key in flat:
+        if raw[key] is None:
+            continue
+        section, _, name = FLAT_TRANSFER[key].partition(".")
+        (head if section == "head" else shots)[name or key] = raw[key]
+    if raw.get("train_seconds") is not None:  # seconds win over cycles, as in 0.2
+        shots["by"] = "seconds"
+    elif raw.get("train_cycles") is not None:
+        shots["by"] = "cycles"
+        shots.pop("seconds", None)
+    return {**out, "head": head, "shots": shots}
+
+
+def upgrade_settings(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Plain settings with an older layout's keys moved where they live now, with a deprecation warning that names
+    ``source`` (a file, ``--set``) and each moved key. Each layer of settings is upgraded before it is merged over
+    the last, so a later layer wins whichever layout either is written in."""
+    flat = flat_transfer_keys(data.get("transfer"))
+    if not flat:
+        return data
+    moved = ", ".join(f"transfer.{k} -> transfer.{FLAT_TRANSFER[k]}" + ("" if "." in FLAT_TRANSFER[k] else f".{k}")
+                      for k in flat)
+    warnings.warn(f"{source}: the transfer settings are grouped into transfer.head and transfer.shots ({moved});"
+                  " the flat keys are still read, until exotask 0.4", ExotaskDeprecationWarning, stacklevel=3)
+    return {**data, "transfer": nested_transfer(data["transfer"])}
+
+
 class TransferSettings(_Strict):
     """A head trained on a trained model (``exotask transfer``): how it trains (``head``), which windows train it
     (``shots``), and whether it starts from the model's own head of the task (``calibrate``)."""
@@ -190,21 +227,8 @@ class TransferSettings(_Strict):
     @classmethod
     def _from_flat(cls, value: Any) -> Any:
         """exotask 0.2's flat keys (``transfer.epochs``, ``transfer.train_cycles``, ...) read into ``head`` and
-        ``shots``; a flat key wins over the nested one it names (so ``--set transfer.epochs=2`` still works)."""
-        flat = flat_transfer_keys(value)
-        if not flat:
-            return value
-        out = {k: v for k, v in value.items() if k not in flat}
-        head, shots = dict(out.get("head") or {}), dict(out.get("shots") or {})
-        for key in flat:
-            section, _, name = FLAT_TRANSFER[key].partition(".")
-            (head if section == "head" else shots)[name or key] = value[key]
-        if value.get("train_seconds") is not None:
-            shots["by"] = "seconds"
-        elif "train_cycles" in value:
-            shots["by"] = "cycles"
-            shots.pop("seconds", None)
-        return {**out, "head": head, "shots": shots}
+        ``shots`` (:func:`nested_transfer`)."""
+        return nested_transfer(value) if isinstance(value, dict) else value
 
 
 class ReportSettings(_Strict):
@@ -245,13 +269,7 @@ class ExotaskConfig(_Strict):
 def parse_config(data: dict[str, Any] | None, source: str = "config") -> ExotaskConfig:
     """Validate plain settings; errors name ``source`` (a file, ``command-line options``) and every bad field.
     Settings in exotask 0.2's flat ``transfer`` layout still work, with a warning naming the new keys."""
-    flat = flat_transfer_keys((data or {}).get("transfer"))
-    if flat:
-        moved = ", ".join(f"transfer.{k} -> transfer.{FLAT_TRANSFER[k]}" + ("" if "." in FLAT_TRANSFER[k] else f".{k}")
-                          for k in flat)
-        warnings.warn(f"{source}: the transfer settings are grouped into transfer.head and transfer.shots ({moved});"
-                      " the flat keys are still read, until exotask 0.4", ExotaskDeprecationWarning, stacklevel=2)
-    return stored_config(data, source)
+    return stored_config(upgrade_settings(data or {}, source), source)
 
 
 def stored_config(data: dict[str, Any] | None, source: str = "config") -> ExotaskConfig:
@@ -291,6 +309,7 @@ def read_settings(path: str | os.PathLike, chain: tuple[Path, ...] = ()) -> dict
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: expected a mapping of settings at the top level, got {type(data).__name__}")
     base = data.pop(BASE_KEY, None)
+    data = upgrade_settings(data, str(p))
     if base is None:
         return data
     if not isinstance(base, str):

@@ -90,6 +90,8 @@ HARDWARE = {"accelerator": Flag("train.accelerator"), "devices": Flag("train.dev
 FIT = {**DATA, **HARDWARE, "epochs": Flag("train.epochs"), "split": Flag("split.kind")}
 TRANSFER = {
     **DATA, **HARDWARE,
+    # another folder than the config's: read with the config's reader options, not its format or subject filters
+    "data": Flag("data.path", also={"data.format": None, "data.subjects": None, "data.exclude_subjects": []}),
     "epochs": Flag("transfer.head.epochs"),
     "freeze": Flag("transfer.head.freeze"),
     "update_bn_stats": Flag("transfer.head.bn_fixed", lambda on: not on),
@@ -114,11 +116,14 @@ def flag_settings(table: Mapping[str, Flag], given: Mapping[str, Any]) -> dict[s
     """The settings the flags ``given`` (option name → value; None, False or an empty list: not given) set."""
     from ..config import merge_settings
 
+    unknown = set(given) - set(table)
+    if unknown:
+        raise KeyError(f"flags not in the table: {sorted(unknown)}")
     out: dict[str, Any] = {}
-    for name, value in given.items():
+    for name, flag in table.items():  # in the table's order: --format after the --data that clears it
+        value = given.get(name)
         if value is None or value is False or value == []:
             continue
-        flag = table[name]
         for key, v in {flag.key: flag.value(value), **flag.also}.items():
             out = merge_settings(out, nested(key, v))
     return out
@@ -138,10 +143,10 @@ class Overrides:
 def raw_settings(config: Path | None, overrides: Overrides) -> tuple[dict[str, Any], str]:
     """The settings of a command as plain data, and the source its errors name (the file, or ``command-line
     options``): the config file, ``--set``, ``--option``, the flags, in that order, each merged over the last."""
-    from ..config import load_config, merge_settings
+    from ..config import load_config, merge_settings, upgrade_settings
 
     raw = load_config(config).model_dump(mode="json")
-    raw = merge_settings(raw, pairs(overrides.settings, "--set", "train.augment.rotate_deg=15"))
+    raw = merge_settings(raw, upgrade_settings(pairs(overrides.settings, "--set", "train.augment.rotate_deg=15"), "--set"))
     raw = merge_settings(raw, {"data": {"options": pairs(overrides.options)}})
     raw = merge_settings(raw, flag_settings(overrides.table, overrides.flags))
     return raw, str(config) if config is not None else "command-line options"

@@ -88,8 +88,9 @@ def transfer_cmd(
     task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
     config: Optional[Path] = typer.Option(None, "--config", help="YAML config (e.g. configs/paper_tc.yaml): the"
                                           " task's options, training and transfer settings"),
-    data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task; default: the"
-                                       " config's data.path, else the checkpoint's own data"),
+    data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task, read with the"
+                                       " config's reader options (its format and subject filters are its data.path's);"
+                                       " default: the config's data.path, else the checkpoint's own data"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
     out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),

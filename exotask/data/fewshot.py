@@ -11,7 +11,6 @@ samples with training windows); ``keep_overlap`` keeps them, as the paper did.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -191,6 +190,9 @@ def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool
 def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
     """The split a :class:`~exotask.data.specs.FewShotSplit` describes; deterministic for its seed."""
     if spec.by == "balanced":  # a population's head: every class as often, nothing of this data tests
+        if windows.tasks[task].class_names() is None:
+            raise DataError(f"transfer.shots.by: balanced draws as many windows of every class, and task '{task}'"
+                            " has no classes; use cycles or seconds")
         none = np.zeros(0, dtype=np.int64)
         return Split("few-shot", balanced_ends(windows, task, spec.seed), none, none), 0
     if spec.by == "cycles":

@@ -7,6 +7,7 @@ import pytest
 
 from exotask._compat import ExotaskDeprecationWarning
 from exotask.config import ExotaskConfig, load_config, merge_settings, parse_config, stored_config
+from exotask.data.specs import FewShotSpec
 from exotask.errors import ConfigError
 from exotask.experiments.settings import experiment_settings
 from exotask.workflows.fit import fit
@@ -33,6 +34,16 @@ def test_the_presets_are_few_each_says_what_it_is_for_and_the_readme_lists_them(
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # current keys only
             load_config(path)
+
+
+def test_the_readmes_own_config_over_a_preset_loads_and_names_no_reader_option(tmp_path):
+    example = re.search(r"```yaml\n(.*?)```", (ROOT / "configs" / "README.md").read_text(), re.S).group(1)
+    (tmp_path / "configs").symlink_to(ROOT / "configs")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "my_run.yaml").write_text(example)
+    cfg = load_config(tmp_path / "mine" / "my_run.yaml")
+    assert (cfg.data.path, cfg.data.format, cfg.data.options, cfg.train.epochs) == ("/data/our-lab", "csv", {}, 12)
+    assert cfg.tasks == load_config(ROOT / "configs" / "gait_phase.yaml").tasks  # the rest is the base's
 
 
 #: the repository's config files the documented commands name: `--config configs/...` or `--config results/...` in
@@ -106,6 +117,19 @@ def test_the_flat_transfer_keys_of_0_2_still_work_with_a_warning_naming_the_new_
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # what exotask wrote itself (a checkpoint's config) is read quietly
         assert stored_config({"transfer": {"epochs": 4}}).transfer.head.epochs == 4
+        # 0.2 wrote every flat key, null where not given (train_cycles beside train_seconds)
+        written = stored_config({"transfer": {"train_cycles": None, "train_seconds": 2.0, "lr": None,
+                                               "held_back_cycles": 0}})
+        assert (written.transfer.shots.by, written.transfer.shots.seconds) == ("seconds", 2.0)
+        assert written.transfer.head.lr is None and written.transfer.shots.cycles == FewShotSpec().cycles
+
+
+def test_a_config_file_in_the_new_layout_wins_over_its_base_in_the_old_one(tmp_path):
+    (tmp_path / "old.yaml").write_text("transfer: {epochs: 3, train_cycles: 4}\n")
+    (tmp_path / "new.yaml").write_text("base: old.yaml\ntransfer: {head: {epochs: 9}}\n")
+    with pytest.warns(ExotaskDeprecationWarning, match="old.yaml: the transfer settings are grouped"):
+        cfg = load_config(tmp_path / "new.yaml")
+    assert (cfg.transfer.head.epochs, cfg.transfer.shots.cycles) == (9, 4)
 
 
 def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_measured():
