@@ -45,7 +45,7 @@ from ..workflows.tasks import ResolvedTask, require_tasks, resolve_task
 from ..workflows.trainer import quiet_lightning, quiet_messages
 from ..workflows.transfer import HeadRun, HeadWindows, score_head, train_head, training_windows
 from . import report
-from .models import MODELS, Build, build
+from .models import MODELS, Build, build, on_backbone
 from .settings import ExperimentSettings, experiment_settings
 
 log = logging.getLogger(__name__)
@@ -201,11 +201,13 @@ def _population_head(sweep: _Sweep, recordings, fold: list[str], ckpt: Path, pat
     windows = WindowSet(others, {head.name: head.task},
                         config.pipeline.model_copy(update={"stride": exp.population_stride}))
     L.seed_everything(config.seed, workers=True, verbose=False)
-    model = build("pretrained", Build(config, head, ckpt, sweep.spec))
+    # on the frozen backbone's fixed features (BatchNorm statistics fixed, whatever transfer.head.bn_fixed says)
+    model = on_backbone(Build(config, head, ckpt, sweep.spec), bn_fixed=True)
     split, _ = FewShotSpec(by="balanced").split(config.seed).make(windows, head.name)
     recipe = config.transfer.head.model_copy(update={"epochs": exp.population_epochs, "transitions": 0,
                                                      "augment": AugmentSettings()})
-    train_head(model, HeadWindows(windows, split.train), recipe, _head_run(config, config.seed))
+    with quiet_messages("exotask.workflows"):
+        train_head(model, HeadWindows(windows, split.train), recipe, _head_run(config, config.seed))
     state = {k: v.detach().clone() for k, v in model.module.heads[head.name].state_dict().items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:

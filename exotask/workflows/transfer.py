@@ -25,7 +25,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import lightning as L
 import numpy as np
@@ -48,7 +48,8 @@ from .reports import metrics_of_windows, report_labels
 from .ranks import is_rank_zero
 from .rundir import RunFolder, RunResult
 from .tasks import ResolvedTask, resolve_task
-from .trainer import TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, test_phase
+from .trainer import (TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, quiet_messages,
+                      test_phase)
 
 log = logging.getLogger(__name__)
 
@@ -238,10 +239,10 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
         probe = copy.deepcopy(model)
         probe_run = HeadRun(run.batch_size, run.seed, run.optim,
                             {"accelerator": run.hardware.get("accelerator", "cpu")}, cache_features=run.cache_features)
-        with quiet_lightning():
+        with quiet_lightning(), quiet_messages("exotask.workflows.trainer"):  # the trial's epochs are not shown
             epochs, held_losses = held_back_epochs(lambda curve: _fit(
-                probe, windows, (windows.windows_of(data.train), windows.windows_of(data.held_back), None),
-                (recipe.epochs, recipe, probe_run), [curve]), task)
+                probe, windows, _Parts(windows.windows_of(data.train), windows.windows_of(data.held_back), None),
+                _Plan(recipe.epochs, recipe, probe_run), [curve]), task)
         log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f});"
                  f" the head trains on all {data.train.size + data.held_back.size} training window ends for"
                  f" {epochs} epochs")
@@ -251,7 +252,8 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
                  f" ({train_idx.size} training windows in all)")
     curve = EpochCurve(task)
     with quiet_lightning():
-        test, matrices = _fit(model, trained_on, (train_idx, data.curve, data.test), (epochs, recipe, run), [curve])
+        test, matrices = _fit(model, trained_on, _Parts(train_idx, data.curve, data.test), _Plan(epochs, recipe, run),
+                              [curve])
     return HeadResult(epochs, held_losses, test, matrices, _by_group(model, data), curve.epochs, int(train_idx.size))
 
 
@@ -288,10 +290,26 @@ def _test(model: HeadModel, windows: WindowSet, test_idx: np.ndarray | None,
     return test_phase(trainer, model.module, IndexDataModule(windows, None, None, test_idx, run.batch_size, run.seed))
 
 
-def _fit(model: HeadModel, windows: WindowSet, parts: tuple, plan: tuple,
+class _Parts(NamedTuple):
+    """Window indices of :func:`_fit`: the training windows, those scored after every epoch, the test windows."""
+
+    train: np.ndarray
+    curve: np.ndarray | None
+    test: np.ndarray | None
+
+
+class _Plan(NamedTuple):
+    """How :func:`_fit` trains: for ``epochs``, as ``recipe`` says, as ``run`` says."""
+
+    epochs: int
+    recipe: HeadRecipe
+    run: HeadRun
+
+
+def _fit(model: HeadModel, windows: WindowSet, parts: _Parts, plan: _Plan,
          callbacks: list[Callback]) -> tuple[dict[str, float], dict[str, list]]:
-    """Train ``model`` on ``parts`` = (train, curve, test) window indices for ``plan`` = (epochs, recipe, run),
-    scoring the curve windows after every epoch; then test (nothing without test windows)."""
+    """Train ``model`` on ``parts.train`` for ``plan``, scoring ``parts.curve`` after every epoch; then test on
+    ``parts.test`` (nothing without test windows)."""
     (train_idx, curve_idx, test_idx), (epochs, recipe, run) = parts, plan
     keep = [KeepFrozenInEval(model.keep_eval)]
     if run.cache_features and not recipe.augment.active and model.reads_fixed_features():
@@ -368,7 +386,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     if head_state is not None:
         log.info(f"Calibrating the checkpoint's '{task_name}' head (attach {new.attach}) on these recordings")
     optim = ts.head.optim(config.train)
-    recipe = {**ts.head.model_dump(mode="json"), "frozen": frozen, "calibrated": ts.calibrate, "optim": optim}
+    recipe = {**ts.head.model_dump(mode="json"), "attach": new.attach, "frozen": frozen, "calibrated": ts.calibrate,
+              "optim": optim}
     meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe}
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
     served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}

@@ -108,6 +108,9 @@ def test_transfer_of_a_regression_task_draws_cycles_or_seconds_in_all(tmp_path, 
     assert res.metrics["protocol"]["by"] == "seconds" and res.metrics["windows"]["train"] > 0
     assert set(load_model(tmp_path / "cad2" / "model.ckpt").module.tasks) == {"gait_phase", "cadence"}
     assert set(load_config(tmp_path / "cad2" / "config.yaml").tasks) == {"gait_phase", "cadence"}
+    with pytest.raises(DataError, match="balanced draws as many windows of every class, and task 'cadence' has no"):
+        transfer(gpr, "cadence", parse_config({"transfer": {"shots": {"by": "balanced"}}}), tmp_path / "cad3")
+    assert not (tmp_path / "cad3").exists()
 
 
 def config(**over):
@@ -161,6 +164,13 @@ def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs
     losses = history["held_back"]["loss_per_epoch"]
     assert len(losses) == 4 and history["epochs"] == int(np.argmin(losses)) + 1
     assert any(f"lowest loss after epoch {history['epochs']} of 4" in m for m in messages)
+    assert sum(m.startswith("epoch ") for m in messages) == history["epochs"]  # the trial's epochs are not shown
+    # the head's recipe is stored beside it: how it trained, at which block, for how many epochs
+    recipe = load_model(run.out / "model.ckpt").meta["tasks"]["terrain"]["recipe"]
+    assert {k: recipe[k] for k in ("epochs", "lr", "stride", "schedule", "freeze", "bn_fixed", "transitions")} == {
+        "epochs": 4, "lr": None, "stride": None, "schedule": None, "freeze": "all", "bn_fixed": True, "transitions": 0}
+    assert recipe["attach"] == "block4" and recipe["epochs_trained"] == history["epochs"] and not recipe["calibrated"]
+    assert recipe["optim"]["lr"] == cfg.train.lr and len(recipe["frozen"]) == 9
     # every one of the 3 cycles per terrain trains the final head: as many training windows as without holding back
     plain = transfer(gpr, "terrain", config(tasks={"terrain": {"attach": "block4"}}), tmp_path / "plain")
     assert run.metrics["windows"] == plain.metrics["windows"]
@@ -228,17 +238,34 @@ def test_one_scoring_pass_gives_the_test_metrics_and_per_group_recall(gpr, windo
     for key in ("accuracy", "balanced_accuracy"):
         assert result.test[f"terrain/{key}"] == pytest.approx(summary[key], abs=1e-6)
     module = model.module.eval()
-    with torch.no_grad():  # the test loss is the mean cross-entropy over the test windows
-        losses = [module.tasks["terrain"].loss(module(b["x"], ["terrain"], b["scale"])["terrain"], b["target"]["terrain"])
-                  for b in (windows.batch(test_idx[i:i + 256]) for i in range(0, test_idx.size, 256))]
+    losses, predicted, true = [], [], []
+    with torch.no_grad():  # the head's outputs on the test windows, computed here
+        for b in (windows.batch(test_idx[i:i + 256]) for i in range(0, test_idx.size, 256)):
+            out, target = module(b["x"], ["terrain"], b["scale"])["terrain"], b["target"]["terrain"]
+            losses.append(module.tasks["terrain"].loss(out, target))
+            predicted.append(out.argmax(-1))
+            true.append(target)
+    predicted, true = torch.cat(predicted).numpy(), torch.cat(true).numpy()
     assert result.test["terrain/loss"] == pytest.approx(float(torch.cat(losses).mean()), rel=1e-4)
+    own = np.zeros_like(conf)
+    np.add.at(own, (true, predicted), 1)
+    assert (own == conf).all()  # the confusion matrix is of these outputs
+    tp, fp, fn = np.diag(conf), conf.sum(0) - np.diag(conf), conf.sum(1) - np.diag(conf)
+    seen = tp + fp + fn > 0
+    assert result.test["terrain/macro_f1"] == pytest.approx(float(np.mean(2 * tp[seen] / (2 * tp + fp + fn)[seen])),
+                                                            abs=1e-6)
     rows = result.by_group["span"]
     assert sum(g["windows"] for g in rows.values()) == test_idx.size
     assert sum(g["terrain/accuracy"] * g["windows"] for g in rows.values()) / test_idx.size == pytest.approx(
         result.test["terrain/accuracy"], abs=1e-6)
-    for g, row in rows.items():  # recall per class present in the group, from the group's own confusion matrix
+    for g, row in rows.items():  # recall per class present in the group, of the group's own windows
         sel = groups == g
-        assert row["windows"] == sel.sum() and all(f"terrain/recall/{c}" in row or c not in names for c in names)
+        assert row["windows"] == sel.sum()
+        for c, name in enumerate(names):
+            mine = sel & (true == c)
+            assert (f"terrain/recall/{name}" in row) == mine.any()
+            if mine.any():
+                assert row[f"terrain/recall/{name}"] == pytest.approx(float(np.mean(predicted[mine] == c)))
     again = score_head(model, data, RUN)  # the head scored as it is: the same figures
     assert again.test == pytest.approx(result.test) and again.matrices == result.matrices and again.epochs == 0
 
@@ -263,6 +290,7 @@ def test_transfer_augments_only_the_heads_training_windows_and_makes_class_chang
     for k in before:  # the frozen backbone and the old head are untouched
         torch.testing.assert_close(b[k], before[k], msg=k)
     assert load_config(turned.out / "config.yaml").transfer.head.augment.rotate_deg == 40
+    assert not any(m.startswith("Class changes made") for m in messages)
     changes = transfer(gpr, "terrain", config(**base, transfer={"head": {"transitions": 1}}), tmp_path / "changes")
     assert changes.metrics["windows"]["test"] == plain.metrics["windows"]["test"]
     assert changes.metrics["windows"]["train"] > plain.metrics["windows"]["train"]
@@ -277,6 +305,7 @@ def test_calibrate_trains_the_checkpoints_own_head_further(gpr, tmp_path, messag
         transfer(gpr, "terrain", config(transfer={"calibrate": True}), tmp_path / "x")
     assert not (tmp_path / "x").exists()
     # a tiny learning rate: the calibrated head must still be the population head, at the checkpoint's block 4
+    assert not any("Calibrating" in m for m in messages)
     cal = transfer(first.out / "model.ckpt", "terrain", config(transfer={"calibrate": True, "head": {"lr": 1e-12, "epochs": 1}},
                    seed=7), tmp_path / "cal")
     assert any("Calibrating the checkpoint's 'terrain' head" in m for m in messages)
