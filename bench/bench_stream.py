@@ -94,7 +94,8 @@ def latency_paths(ckpt: Path, onnx: Path, updates: int, warmup: int = 500) -> di
     span, end = np.array([n]), np.array([n - 1])
     names = list(module.tasks)
     gpr, tc = single_task(loaded, "gait_phase"), single_task(loaded, "terrain")
-    session, feeds_name = predictor.session, predictor._names
+    session = predictor.session
+    feeds_name = [predictor.tasks[t]["outputs"]["decoded"] for t in predictor.tasks]  # the decoded outputs
 
     def eager(window):
         x = torch.from_numpy(build_windows(window, end, span, pipeline))

@@ -34,3 +34,4 @@ train:
   epochs: 24
   checkpoint: last
   augment: {rotate_deg: 25}
+report: {group_by: [terrain]}   # test metrics per terrain (null: per value of every label column, activity too)

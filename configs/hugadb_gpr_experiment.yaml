@@ -26,3 +26,4 @@ train:
   schedule: cosine
   batch_size: 128
   epochs: 6
+report: {group_by: [terrain]}   # test metrics per terrain (null: per value of every label column, activity too)

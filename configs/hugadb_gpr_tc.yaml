@@ -29,3 +29,4 @@ train:
 transfer:
   head: {epochs: 40, lr: 1.0e-3, schedule: constant, stride: 1, freeze: all, bn_fixed: true}
   shots: {cycles: 5}
+report: {group_by: [terrain]}   # test metrics per terrain (null: per value of every label column, activity too)

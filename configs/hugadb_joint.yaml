@@ -29,3 +29,4 @@ split:
   test_subjects: ["07", "09", "13", "17"]
   val_subjects: ["03"]
 train: {optimizer: adam, lr: 1.0e-3, schedule: cosine, batch_size: 128, epochs: 6, weighting: sum, balance: activity}
+report: {group_by: [terrain]}   # test metrics per terrain (null: per value of every label column, activity too)

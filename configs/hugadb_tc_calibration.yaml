@@ -30,6 +30,7 @@ train:                                 # the backbones' pretraining (epochs: exp
 transfer:
   head: {epochs: 40, lr: 1.0e-3, schedule: constant, freeze: all, bn_fixed: true}
   shots: {cycles: 5, keep_overlap: false}
+report: {group_by: [terrain]}   # test metrics per terrain (null: per value of every label column, activity too)
 experiment:
   protocol: per_subject
   pretrain_task: [gait_phase, terrain]

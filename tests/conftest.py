@@ -97,7 +97,7 @@ def synthetic_set():
 @pytest.fixture
 def messages(caplog):
     """What exotask said during the test (its INFO messages and warnings, loggers ``exotask.*``), read when
-    iterated."""
+    iterated; ``clear()`` forgets what was said so far (to check what one call says)."""
     import logging
 
     caplog.set_level(logging.INFO, logger="exotask")
@@ -105,5 +105,8 @@ def messages(caplog):
     class Messages:
         def __iter__(self):
             return iter([r.getMessage() for r in caplog.records if r.name.startswith("exotask")])
+
+        def clear(self):
+            caplog.clear()
 
     return Messages()

@@ -2,6 +2,7 @@
 the built-in plugins use only the public API, the data tools need no torch, and 0.1 import paths still work."""
 
 import ast
+import re
 import subprocess
 import sys
 import warnings
@@ -254,19 +255,41 @@ def _private_imports(path: Path) -> list[str]:
     return out
 
 
+def _private_attributes(path: Path) -> list[str]:
+    """``obj._name`` reads of another object's private members (not ``self``'s or ``cls``'s)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                and not (isinstance(node.value, ast.Name) and node.value.id in {"self", "cls"})):
+            out.append(f"{path.relative_to(ROOT)}:{node.lineno}: .{node.attr}")
+    return out
+
+
 def test_no_module_bench_or_test_imports_another_modules_private_names():
-    paths = [*MODULES, *sorted((ROOT / "bench").glob("*.py")), *sorted((ROOT / "tests").rglob("*.py")),
-             *sorted((ROOT / "plugins").rglob("*.py")), *sorted((ROOT / "contrib").rglob("*.py"))]
-    found = [line for p in paths if "fixtures" not in p.parts for line in _private_imports(p)]
+    outside = [*sorted((ROOT / "bench").glob("*.py")), *sorted((ROOT / "tests").rglob("*.py")),
+               *sorted((ROOT / "plugins").rglob("*.py")), *sorted((ROOT / "contrib").rglob("*.py"))]
+    found = [line for p in [*MODULES, *outside] if "fixtures" not in p.parts for line in _private_imports(p)]
+    # benches, tests and plugins use what a user can: no private member of exotask's objects either
+    found += [line for p in outside if "fixtures" not in p.parts and p.name != "test_architecture.py"
+              for line in _private_attributes(p)]
     assert not found, "\n".join(found)
 
 
-def test_the_map_in_the_docs_lists_every_part():
+def documented_imports() -> dict[str, set[str] | None]:
+    """The last column of the table in docs/architecture.md: part → the parts it may import (None: anything)."""
     doc = (ROOT / "docs" / "architecture.md").read_text()
-    table = doc[doc.index("| part | holds | may import from exotask |"):]
-    for part in ALLOWED:
-        if part == "__init__":
-            continue
-        name = part if part in {"_compat", "config", "errors", "fileio", "stream", "api", "testing"} else f"{part}/"
-        name = f"{name}.py" if not name.endswith("/") else name
-        assert f"| `{name}` |" in table, f"docs/architecture.md does not list {name}"
+    rows = re.findall(r"^\| `([\w.]+?)(?:\.py|/)` \| .* \| ([^|]+) \|$", doc, re.M)
+    out: dict[str, set[str] | None] = {}
+    for part, column in rows:
+        column = re.sub(r"\([^)]*\)", "", column).strip()  # notes in parentheses narrow a part, not the graph
+        out[part] = None if column == "anything" else set() if column == "nothing" else {
+            n.strip() for n in column.split(",")}
+    return out
+
+
+def test_the_map_in_the_docs_is_the_table_this_test_enforces():
+    doc = documented_imports()
+    assert set(doc) == set(ALLOWED), f"docs/architecture.md lists {sorted(doc)}; the package has {sorted(ALLOWED)}"
+    for part, allowed in ALLOWED.items():
+        mine = None if allowed is None else allowed - {part}
+        assert doc[part] == mine, f"docs/architecture.md says {part} may import {doc[part]}; the test allows {mine}"

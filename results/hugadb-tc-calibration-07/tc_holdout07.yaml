@@ -11,3 +11,4 @@ data:
     rate_hz: 58.8
     activities: [walking, various]
   exclude_subjects: ['07']
+report: {group_by: [terrain]}

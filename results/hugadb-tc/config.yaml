@@ -11,4 +11,5 @@ data:
     rate_hz: 58.8
     activities: [walking, various]
 pipeline: {stride: 4}
+report: {group_by: [terrain]}
 experiment: {pretrain_epochs: 6, pretrain_stride: 12}

@@ -19,6 +19,6 @@ def test_task_loss_is_not_logged_for_batches_without_its_labels(tiny_recordings)
     x = torch.zeros(4, 6, 200)
     batch = {"x": x, "target": {"gait_phase": torch.zeros(4, 2), "terrain": torch.zeros(4, dtype=torch.long)},
              "valid": {"gait_phase": torch.tensor([True, True, False, True]), "terrain": torch.zeros(4, dtype=torch.bool)}}
-    module._step(batch, "train")
+    module.training_step(batch, 0)
     assert "train/terrain/loss" not in logged  # 0.1 logged 0 here, biasing the epoch mean down
     assert logged["train/gait_phase/loss"][1] == 3  # weighted by its labelled samples

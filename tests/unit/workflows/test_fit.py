@@ -146,6 +146,7 @@ def test_ctrl_c_keeps_a_resumable_fit_and_the_same_command_resumes_it(tmp_path, 
 
     with pytest.raises(ConfigError, match="holds an interrupted fit of other tasks or settings"):
         fit(load_config(path), ["gait_phase", "terrain"], tmp_path / "run")
+    messages.clear()
     again = fit(load_config(path), ["gait_phase"], tmp_path / "run")
     assert any("Resuming the interrupted fit after epoch 2/3" in s for s in messages)
     assert again.metrics["test"] == straight.metrics["test"] and leftovers(tmp_path) == []
