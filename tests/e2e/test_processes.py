@@ -14,15 +14,27 @@ import pytest
 import torch
 
 from exotask.config import load_config
-from exotask.workflows.fit import fit
 from tests.helpers import console_script, leftovers, one_torch_thread, run_config
 
 pytestmark = pytest.mark.e2e
 
 
-def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp_path):
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """The uninterrupted fit of :func:`run_config` in one process, on one thread as a process started with
+    OMP_NUM_THREADS=1 computes (the same float sums): its run folder."""
+    from exotask.testing import run
+
+    root = tmp_path_factory.mktemp("straight")
+    with one_torch_thread():
+        done = run("fit", "--config", run_config(root), "--tasks", "gait_phase", "--out", root / "run")
+    assert done.returncode == 0, done.stderr
+    return root / "run"
+
+
+def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp_path, straight):
     path = run_config(tmp_path)
-    single = fit(load_config(path), ["gait_phase"], tmp_path / "one")
+    single = json.loads((straight / "metrics.json").read_text())
     proc = console_script("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "two", "--devices",
                           "2", "--strategy", "ddp", "--accelerator", "cpu", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -32,8 +44,8 @@ def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp
     assert not (out / "last.ckpt").exists() and leftovers(tmp_path) == []
     metrics = json.loads((out / "metrics.json").read_text())
     # every test window scored once across the two processes (the unpadded shards), metrics synced
-    assert metrics["windows"] == single.metrics["windows"]
-    one, two = single.metrics["test"]["gait_phase/rmse"], metrics["test"]["gait_phase/rmse"]
+    assert metrics["windows"] == single["windows"]
+    one, two = single["test"]["gait_phase/rmse"], metrics["test"]["gait_phase/rmse"]
     # the stated tolerance (docs/scaling.md): within 1 point of phase RMSE (two processes take half the optimiser
     # steps at twice the global batch; broken sharding or syncing gives tens of points)
     assert abs(two - one) <= 1.0, (one, two)
@@ -55,12 +67,10 @@ def test_transfer_under_ddp_spawn_trains_and_tests_every_window(tmp_path, gpr):
     assert abs(res.metrics["test"]["terrain/accuracy"] - alone.metrics["test"]["terrain/accuracy"]) <= 0.25
 
 
-def test_a_killed_fit_resumes_to_the_uninterrupted_result(tmp_path, cli):
+def test_a_killed_fit_resumes_to_the_uninterrupted_result(tmp_path, cli, straight):
     path = run_config(tmp_path)
-    # the uninterrupted run and the resumed one in this process, on one thread as the killed process computes: the
-    # same float sums
-    with one_torch_thread():
-        assert cli("fit", "--config", path, "--tasks", "gait_phase", "--out", tmp_path / "straight").returncode == 0
+    # the uninterrupted run (straight) and the resumed one in this process, on one thread as the killed process
+    # computes: the same float sums
     log = open(tmp_path / "killed.log", "w")
     proc = subprocess.Popen([sys.executable, "-m", "exotask.cli", "fit", "--config", str(path), "--tasks",
                              "gait_phase", "--out", str(tmp_path / "run")], stdout=log, stderr=subprocess.STDOUT,
@@ -76,11 +86,10 @@ def test_a_killed_fit_resumes_to_the_uninterrupted_result(tmp_path, cli):
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "Resuming the interrupted fit after epoch" in resumed.stdout
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    straight = json.loads((tmp_path / "straight" / "metrics.json").read_text())
-    assert metrics["test"] == straight["test"]  # optimiser, schedule, RNG and data order all restored
-    a, b = (torch.load(tmp_path / n / "model.ckpt", weights_only=True)["state_dict"] for n in ("straight", "run"))
+    assert metrics["test"] == json.loads((straight / "metrics.json").read_text())["test"]  # optimiser, schedule,
+    # RNG and data order all restored
+    a, b = (torch.load(d / "model.ckpt", weights_only=True)["state_dict"] for d in (straight, tmp_path / "run"))
     assert all(torch.equal(a[k], b[k]) for k in a)
     # one log, as if never interrupted; no resume state left behind
-    assert (tmp_path / "run" / "logs" / "metrics.csv").read_text() == \
-        (tmp_path / "straight" / "logs" / "metrics.csv").read_text()
+    assert (tmp_path / "run" / "logs" / "metrics.csv").read_text() == (straight / "logs" / "metrics.csv").read_text()
     assert not (tmp_path / "run" / "last.ckpt").exists() and leftovers(tmp_path) == []
