@@ -75,15 +75,45 @@ def quiet_messages(name: str = "exotask") -> Iterator[None]:
 
 class AtomicCheckpoint(ModelCheckpoint):
     """Lightning's checkpointing, each file written under a temporary name and renamed into place, so a fit
-    killed while saving leaves the previous ``last.ckpt`` whole (resume reads it)."""
+    killed while saving leaves the previous ``last.ckpt`` whole (resume reads it).
+
+    A checkpoint saved at the end of an epoch is renamed into place when the next epoch starts (or training ends),
+    once the loggers have written that epoch's metrics, which Lightning logs after the checkpoint is saved: a fit
+    killed in between resumes from the epoch before, and its log on disk always covers the checkpoint it resumes
+    from."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.pending: dict[Path, Path] = {}  # final path -> the saved file, not yet in place
 
     def _save_checkpoint(self, trainer, filepath: str) -> None:
         path = Path(filepath)
         tmp = path.with_name(f".{path.name}.saving")
         super()._save_checkpoint(trainer, str(tmp))
         if trainer.is_global_zero:
-            os.replace(tmp, path)
+            self.pending[path] = tmp
         self._last_checkpoint_saved = filepath
+
+    def publish(self, trainer) -> None:
+        """The loggers' metrics written out, then the saved checkpoints renamed into place."""
+        if trainer.is_global_zero:
+            _flush_loggers(trainer)
+            for path, tmp in self.pending.items():
+                os.replace(tmp, path)
+        self.pending = {}
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        self.publish(trainer)
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        super().on_train_end(trainer, pl_module)
+        self.publish(trainer)
+
+
+def _flush_loggers(trainer) -> None:
+    if trainer.is_global_zero:
+        for logger in trainer.loggers:
+            logger.save()
 
 
 class RngState(Callback):

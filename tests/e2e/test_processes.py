@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from exotask.config import load_config
+from exotask.workflows.trainer import resume_point
 from tests.helpers import console_script, leftovers, one_torch_thread, run_config
 
 pytestmark = pytest.mark.e2e
@@ -75,16 +76,17 @@ def test_a_killed_fit_resumes_to_the_uninterrupted_result(tmp_path, cli, straigh
     proc = subprocess.Popen([sys.executable, "-m", "exotask.cli", "fit", "--config", str(path), "--tasks",
                              "gait_phase", "--out", str(tmp_path / "run")], stdout=log, stderr=subprocess.STDOUT,
                             cwd=tmp_path, env={**os.environ, "PYTHONPATH": "", "OMP_NUM_THREADS": "1"})
-    deadline = time.time() + 300
-    while "epoch 2/4" not in (tmp_path / "killed.log").read_text() and time.time() < deadline:
-        time.sleep(0.1)
+    last, deadline = tmp_path / "run.partial" / "last.ckpt", time.time() + 300
+    # the worst moment: just after the checkpoint of epoch 2 is on disk (what the log holds must cover it)
+    while not (last.is_file() and resume_point(last)[0] >= 2) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
     proc.kill()  # like a power cut: no clean-up runs
     proc.wait()
-    assert not (tmp_path / "run").exists() and (tmp_path / "run.partial" / "last.ckpt").is_file()
+    assert not (tmp_path / "run").exists() and last.is_file()
     with one_torch_thread():
         resumed = cli("fit", "--resume", tmp_path / "run", cwd=tmp_path)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "Resuming the interrupted fit after epoch" in resumed.stdout
+    assert "Resuming the interrupted fit after epoch 2/4" in resumed.stdout
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["test"] == json.loads((straight / "metrics.json").read_text())["test"]  # optimiser, schedule,
     # RNG and data order all restored

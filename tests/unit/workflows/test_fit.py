@@ -3,6 +3,7 @@ weightings and balanced draws in the checkpoint, interruptions and resume, track
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -131,7 +132,22 @@ def test_balance_by_a_label_column_of_the_data(tmp_path, messages):
 
 def test_ctrl_c_keeps_a_resumable_fit_and_the_same_command_resumes_it(tmp_path, monkeypatch, messages):
     path = run_config(tmp_path, train={**RUN_TRAIN, "epochs": 3}, pipeline={"stride": 16})
+    seen = []
+
+    def on_disk_when_an_epoch_starts(self, trainer, pl_module):  # what a fit killed now would resume from
+        folder = tmp_path / "straight.partial"
+        if (folder / "last.ckpt").is_file():
+            done = trainer_module.resume_point(folder / "last.ckpt")[0]
+            with open(folder / "logs" / "metrics.csv", newline="") as f:
+                logged = {int(r["epoch"]) for r in csv.DictReader(f) if r.get("train/loss")}
+            seen.append((trainer.current_epoch, done, set(range(done)) <= logged))
+
+    monkeypatch.setattr(trainer_module.EpochLine, "on_train_epoch_start", on_disk_when_an_epoch_starts, raising=False)
     straight = fit(load_config(path), ["gait_phase"], tmp_path / "straight")
+    monkeypatch.delattr(trainer_module.EpochLine, "on_train_epoch_start")
+    # an epoch's checkpoint is put in place only once its log lines are written (Lightning logs an epoch's training
+    # loss after saving its checkpoint): at the third epoch's start, the first epoch's, whose lines are on disk
+    assert seen == [(2, 1, True)]
     def ctrl_c_in_epoch_3(self, trainer, pl_module, batch, batch_idx):
         if trainer.current_epoch == 2 and batch_idx == 3:
             raise KeyboardInterrupt
