@@ -25,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "e2e" / "golden"
 OUTPUTS = GOLDEN / "outputs.json"
 CONFIG = GOLDEN / "small.yaml"  # the data, pipeline and training settings every command below shares
+#: torch's thread count when the outputs were written (float sums, and so the last digits, depend on it)
+THREADS = 2
 
 
 def commands(tmp: Path) -> list[tuple[str, list[str], Path]]:
@@ -82,14 +84,22 @@ def measured(name: str, path: Path) -> dict[str, Any]:
 
 
 def produce() -> dict[str, Any]:
-    with tempfile.TemporaryDirectory(prefix="exotask-golden-") as tmp:
-        root = Path(tmp)
-        person_folder(root)
-        out = {}
-        for name, args, result in commands(root):
-            run(args)
-            out[name] = measured(name, result)
-        return out
+    """What the commands measure now, computed on :data:`THREADS` threads (restored afterwards)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(THREADS)
+    try:
+        with tempfile.TemporaryDirectory(prefix="exotask-golden-") as tmp:
+            root = Path(tmp)
+            person_folder(root)
+            out = {}
+            for name, args, result in commands(root):
+                run(args)
+                out[name] = measured(name, result)
+            return out
+    finally:
+        torch.set_num_threads(threads)
 
 
 def leaves(value: Any, path: str = "") -> Iterator[tuple[str, Any]]:

@@ -3,10 +3,25 @@ distributions on the path, and small trained checkpoints made once per session."
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import pytest
+
+
+def _threads_per_worker() -> None:
+    """Under pytest-xdist (``-n``), each worker computes on its share of the cores (torch's default is every core,
+    so two workers on two cores would start four threads and slow each other down); the processes tests start
+    inherit it. Set before any test module imports torch."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if workers:
+        os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+
+
+_threads_per_worker()
 
 from exotask.recordings.synth import SynthSettings, generate
 
