@@ -103,6 +103,10 @@ class ProbabilitySmoother:
 class StreamPredictor:
     """Decoded outputs per task for the newest sample of a stream (see the module's documentation).
 
+    Samples come in the sensor's own axes and units, as the recordings the model's newest head was trained on
+    were (their reader options ``axes``, ``mirror``, ``acc_unit``, ``gyro_unit``): the export's metadata carries
+    the matrices that map them into the model's frame (``meta["input"]["frame"]``), applied to every sample.
+
     Args:
         path: an ``.onnx`` file written by ``exotask export``, or an exotask checkpoint (exported in memory
             first, which needs exotask's training stack).
@@ -135,6 +139,14 @@ class StreamPredictor:
         self.rate = float(inp["rate_hz"])
         self.window = int(inp["window_samples"])
         self.channels = len(inp["channels"])
+        # the sensor's own axes and units → the model's frame (the reader options the model was trained with)
+        frame = inp.get("frame")
+        self._frame = None
+        if frame is not None and not (np.allclose(frame["acc_matrix"], np.eye(3))
+                                      and np.allclose(frame["gyro_matrix"], np.eye(3))):
+            block = np.zeros((6, 6), dtype=np.float32)
+            block[:3, :3], block[3:, 3:] = frame["acc_matrix"], frame["gyro_matrix"]
+            self._frame = block.T  # row samples: x @ block.T
         self.tasks = dict(self.meta["tasks"])
         self._names = [self.tasks[t]["outputs"]["decoded"] for t in self.tasks]
         self._decoders = [(t, spec["class_names"]) for t, spec in self.tasks.items()]
@@ -191,6 +203,8 @@ class StreamPredictor:
         """Push one sample ``(6,)`` or a block ``(k, 6)``; the decoded outputs for the newest sample, or None
         until the buffer holds a full window."""
         x = np.asarray(sample, dtype=np.float32)
+        if self._frame is not None and x.shape[-1:] == (6,):
+            x = x @ self._frame
         if x.shape == (self.channels,):
             self._push(x, bool(np.isfinite(x).all()))
         elif x.ndim == 2 and x.shape[1] == self.channels:
@@ -224,6 +238,9 @@ class StreamPredictor:
     def predict_windows(self, windows: np.ndarray) -> list[np.ndarray]:
         """The decoded outputs (one array per task, in :attr:`tasks` order) for a batch of raw windows
         ``(batch, window_samples, 6)``: offline use of the same graph."""
+        windows = np.asarray(windows, dtype=np.float32)
+        if self._frame is not None:
+            windows = windows @ self._frame
         return self.session.run(self._names, {"imu": np.ascontiguousarray(windows, dtype=np.float32)})
 
 

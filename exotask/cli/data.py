@@ -22,23 +22,29 @@ def synth_cmd(
     seconds: Optional[float] = typer.Option(None, help="duration of each recording in seconds"),
     rate: Optional[float] = typer.Option(None, help="sampling rate in Hz"),
     seed: Optional[int] = typer.Option(None, help="random seed (same seed, same data)"),
+    foot_imu: bool = typer.Option(False, "--foot-imu", help="simulate an IMU on the foot of the same leg instead of"
+                                  " heel/toe FSR (columns foot_acc_x … foot_gyro_z; gait events from the foot-IMU"
+                                  " event detector)"),
 ) -> None:
-    """Write the built-in synthetic data set (thigh IMU + heel/toe FSR, 3 terrains × 4 cadences per subject)."""
+    """Write the built-in synthetic data set (thigh IMU + heel/toe FSR or a foot IMU, 3 terrains × 4 cadences per
+    subject) as CSV recordings (docs/reference/data-format.md)."""
     from pydantic import ValidationError
 
     from ..errors import format_validation_error
     from ..recordings.csvformat import write_folder
     from ..recordings.synth import SynthSettings, generate
 
-    given = {k: v for k, v in dict(subjects=subjects, seconds=seconds, rate=rate, seed=seed).items() if v is not None}
+    given = {k: v for k, v in dict(subjects=subjects, seconds=seconds, rate=rate, seed=seed,
+                                   contact="foot_imu" if foot_imu else None).items() if v is not None}
     try:
         settings = SynthSettings(**given)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, "options", SynthSettings)) from None
     recs = generate(settings)
     write_folder(recs, out)
+    sensor = "a foot IMU" if settings.contact == "foot_imu" else "heel/toe FSR"
     say(f"Wrote {len(recs)} recordings ({settings.subjects} subjects, {settings.seconds:g} s each at"
-        f" {settings.rate:g} Hz, seed {settings.seed}) to {out}")
+        f" {settings.rate:g} Hz, thigh IMU and {sensor}, seed {settings.seed}) to {out}")
 
 
 @data_app.command("formats")
@@ -64,6 +70,10 @@ def inspect_cmd(
                                 " each person's sensor mounting is estimated (gravity in the sensor frame)"),
     limit: float = typer.Option(20.0, "--mounting-limit", help="degrees: flag a person whose gravity direction in"
                                 " the posture lies further than this from the other people's"),
+    against: Optional[str] = typer.Option(None, "--against", help="a model (model.ckpt, model.onnx or its .json):"
+                                          " estimate the rotation from this data's sensor frame to the model's (gravity"
+                                          " while still, the thigh's swing axis while walking) and print the -o axes=..."
+                                          " map that brings the data into it, or say they agree"),
 ) -> None:
     """Per subject and recording: duration, rate, samples per label value (terrain, activity, ...), gait cycles
     and stance fraction per value of one label (--by), and every sensor fault found with the action taken.
@@ -78,7 +88,7 @@ def inspect_cmd(
         written = plot_recording(data, plot, out or Path(f"{plot}.png"))
         say(f"Wrote {written}")
         return
-    report = inspect(data, by, MountingCheck(posture=posture, limit_deg=limit))
+    report = inspect(data, by, MountingCheck(posture=posture, limit_deg=limit, against=against))
     if out is not None:
         atomic_write_text(out, json.dumps(report, indent=1) + "\n")
     render.inspect_report(report)

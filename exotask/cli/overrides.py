@@ -7,6 +7,7 @@ is ``--set train.epochs=3`` for ``exotask fit`` and ``--set transfer.head.epochs
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -14,6 +15,9 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from ..errors import ConfigError
+
+
+log = logging.getLogger(__name__)
 
 
 def pairs(items: list[str] | None, flag: str = "--option", example: str = "side=both") -> dict[str, Any]:
@@ -99,7 +103,17 @@ TRANSFER = {
     "train_seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
     "held_back": Flag("transfer.shots.held_back"),
     "keep_overlap": Flag("transfer.shots.keep_overlap"),
+    "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
     "calibrate": Flag("transfer.calibrate"),
+}
+#: ``exotask calibrate``: the checkpoint's settings come first (workflows/calibrate.py), its data already chosen
+CALIBRATE = {
+    **HARDWARE,
+    "epochs": Flag("transfer.head.epochs"),
+    "cycles": Flag("transfer.shots.cycles", also={"transfer.shots.by": "cycles", "transfer.shots.seconds": None}),
+    "seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
+    "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
+    "keep_overlap": Flag("transfer.shots.keep_overlap"),
 }
 DATA_EFFICIENCY = {
     **DATA,
@@ -143,10 +157,39 @@ class Overrides:
 def raw_settings(config: Path | None, overrides: Overrides) -> tuple[dict[str, Any], str]:
     """The settings of a command as plain data, and the source its errors name (the file, or ``command-line
     options``): the config file, ``--set``, ``--option``, the flags, in that order, each merged over the last."""
-    from ..config import load_config, merge_settings, upgrade_settings
+    from ..config import load_config
 
     raw = load_config(config).model_dump(mode="json")
+    if overrides.flags.get("data"):
+        raw = _own_format_options(raw, overrides.flags["data"], overrides.flags.get("data_format"), config)
+    return layered(raw, overrides), str(config) if config is not None else "command-line options"
+
+
+def layered(raw: dict[str, Any], overrides: Overrides) -> dict[str, Any]:
+    """``raw`` settings with ``--set``, then ``--option``, then the command's flags merged over them."""
+    from ..config import merge_settings, upgrade_settings
+
     raw = merge_settings(raw, upgrade_settings(pairs(overrides.settings, "--set", "train.augment.rotate_deg=15"), "--set"))
     raw = merge_settings(raw, {"data": {"options": pairs(overrides.options)}})
-    raw = merge_settings(raw, flag_settings(overrides.table, overrides.flags))
-    return raw, str(config) if config is not None else "command-line options"
+    return merge_settings(raw, flag_settings(overrides.table, overrides.flags))
+
+
+def _own_format_options(raw: dict[str, Any], folder: str, fmt: str | None, config: Path | None) -> dict[str, Any]:
+    """A config's reader options are its own format's: ``--data`` of another format leaves them out (the config's
+    HuGaDB options never reach the CSV reader of a team's folder)."""
+    from ..contracts.reader import choose_format
+    from ..contracts.registry import discover_readers
+
+    data = raw.get("data") or {}
+    if not data.get("options"):
+        return raw
+    readers = discover_readers()
+    theirs = data.get("format")
+    if theirs is None and data.get("path") and Path(data["path"]).expanduser().exists():
+        theirs = choose_format(Path(data["path"]).expanduser(), readers)
+    ours = fmt or (choose_format(Path(folder).expanduser(), readers) if Path(folder).expanduser().exists() else None)
+    if theirs is None or ours is None or theirs == ours:
+        return raw
+    log.info(f"{folder} holds {ours} recordings: {config}'s {theirs} reader options"
+             f" ({', '.join(sorted(data['options']))}) are left out; pass --option KEY=VALUE for the {ours} reader")
+    return {**raw, "data": {**data, "options": {}}}

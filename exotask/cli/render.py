@@ -89,6 +89,25 @@ def inspect_report(report: dict[str, Any]) -> None:
         for rid, why in report["excluded"].items():
             table.add_row(rid, why)
         out_console.print(table)
+    if "frame" in report:
+        frame_match(report["frame"])
+
+
+def frame_match(f: dict[str, Any]) -> None:
+    """``data inspect --against``: the axis map that brings the data into the model's frame, or that they agree."""
+    shown = lambda v: "[" + ",".join(map(str, v)) + "]" if isinstance(v, list) else str(v)  # noqa: E731
+    given = ", ".join(f"{k}={shown(v)}" for k, v in f["options"].items() if k in ("axes", "mirror"))
+    read = f" (read with {given})" if given else ""
+    if f["agree"]:
+        say(f"Sensor frame: the data{read} and the model {f['against']} agree ({f['angle_deg']:.0f}° apart, within"
+            " the usual spread of mounting between people); no axis map needed")
+    else:
+        say(f"Sensor frame: the data{read} is turned {f['angle_deg']:.0f}° from the model {f['against']}'s frame:"
+            f" read it with -o axes={f['axes']} ({f['residual_deg']:.0f}° remain, the spread of mounting between"
+            " people)")
+    if f["residual_deg"] > 30:
+        say(f"The remaining {f['residual_deg']:.0f}° is more than people's mounting differs: the sensor may sit on"
+            f" another segment or at an angle; the full rotation is -o axes={f['matrix']}")
 
 
 def mounting(report: dict[str, Any]) -> None:

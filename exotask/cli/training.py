@@ -11,7 +11,7 @@ import typer
 from ..workflows.ranks import is_rank_zero
 from . import render
 from .app import FORMAT_OPTION, READER_OPTION, SET_OPTION, app, fail, hardware_options, progress, user_errors
-from .overrides import FIT, TRANSFER, Overrides, raw_settings
+from .overrides import CALIBRATE, FIT, TRANSFER, Overrides, layered, pairs, raw_settings
 
 
 def task_names(tasks: str) -> list[str]:
@@ -106,6 +106,9 @@ def transfer_cmd(
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (the paper's protocol); excluded by default"),
     replace: bool = typer.Option(False, "--replace", help="retrain the task if the checkpoint already has it"),
+    balanced: bool = typer.Option(False, "--balanced", help="instead: every labelled window trains, each class drawn"
+                                  " as often as the rarest (transfer.shots.by balanced: a population head trained on"
+                                  " whole recordings; test on other data)"),
     calibrate: bool = typer.Option(False, "--calibrate", help="per-user calibration: train the checkpoint's own head"
                                    " of --task further on these recordings (e.g. one trained on other people), with"
                                    " its attach block and options, instead of a new head"),
@@ -122,15 +125,65 @@ def transfer_cmd(
     from ..config import parse_config
     from ..workflows.transfer import transfer
 
-    if train_cycles is not None and train_seconds is not None:
-        fail("give --train-cycles or --train-seconds, not both")
+    if sum(v is not None and v is not False for v in (train_cycles, train_seconds, balanced)) > 1:
+        fail("give one of --train-cycles, --train-seconds and --balanced")
     flags = dict(data=data, data_format=data_format, train_cycles=train_cycles, train_seconds=train_seconds,
+                 balanced=balanced,
                  freeze=freeze, update_bn_stats=update_bn_stats, keep_overlap=keep_overlap, calibrate=calibrate,
                  epochs=epochs, held_back=held_back, seed=seed, **hardware)
     raw, source = raw_settings(config, Overrides(TRANSFER, flags, settings, option))
     cfg = parse_config(raw, source)
     out = out or Path("runs") / f"{task}-transfer-{time.strftime('%Y%m%d-%H%M%S')}"
     result = transfer(from_ckpt, task, cfg, out, replace=replace, progress=progress())
+    if not is_rank_zero():
+        return
+    render.run_report(result, result.metrics["protocol"]["description"])
+
+
+@app.command("calibrate")
+@user_errors()
+@hardware_options
+def calibrate_cmd(
+    from_ckpt: Path = typer.Option(..., "--from", help="a model with a head of the task (from `exotask fit` or"
+                                   " `exotask transfer`), e.g. a terrain head trained on other people"),
+    data: str = typer.Option(..., "--data", help="the new wearer's labelled recordings (a folder or one file), any"
+                             " format: a folder of the head's training-data format is read with the checkpoint's"
+                             " reader options, another format with its own defaults; --option over either"),
+    task: Optional[str] = typer.Option(None, "--task", help="the task whose head to calibrate; default: the"
+                                       " checkpoint's newest transferred head, or its only task"),
+    cycles: Optional[int] = typer.Option(None, "--cycles", min=1, help="K gait cycles per class train (default 5;"
+                                         " needs foot contact: FSR, a contact column or a foot IMU)"),
+    seconds: Optional[float] = typer.Option(None, "--seconds", min=0.01, help="instead: S seconds per class train,"
+                                            " in contiguous stretches (no foot sensor needed)"),
+    balanced: bool = typer.Option(False, "--balanced", help="instead: every labelled window trains, classes"
+                                  " balanced (test on other recordings with `exotask evaluate --data`)"),
+    data_format: Optional[str] = FORMAT_OPTION,
+    option: Optional[List[str]] = READER_OPTION,
+    settings: Optional[List[str]] = SET_OPTION,
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
+    keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
+                                      " cycle (excluded by default)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, order)"),
+    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-calibrate-<time>)"),
+    hardware: Optional[dict] = None,
+) -> None:
+    """Calibrate a model for a new wearer: train its head of a task further on K gait cycles per class of the
+    wearer's recordings (the rest of them test), with the recipe stored beside the head (attach block, learning
+    rate, epochs, stride, frozen blocks): no config needed. Writes a run folder whose model.ckpt serves every task."""
+    from ..config import DataSettings, parse_config
+    from ..workflows.calibrate import calibration_settings
+    from ..workflows.transfer import transfer
+
+    if sum(v is not None and v is not False for v in (cycles, seconds, balanced)) > 1:
+        fail("give one of --cycles, --seconds and --balanced")
+    new = DataSettings(path=data, format=data_format, options=pairs(option))
+    base, name = calibration_settings(from_ckpt, task, new)
+    flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, epochs=epochs, keep_overlap=keep_overlap,
+                 seed=seed, **hardware)
+    source = f"calibration of {from_ckpt}"
+    cfg = parse_config(layered(base, Overrides(CALIBRATE, flags, settings)), source)
+    out = out or Path("runs") / f"{name}-calibrate-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = transfer(from_ckpt, name, cfg, out, progress=progress())
     if not is_rank_zero():
         return
     render.run_report(result, result.metrics["protocol"]["description"])

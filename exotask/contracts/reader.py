@@ -17,6 +17,7 @@ from typing import Any, ClassVar, Mapping
 from pydantic import BaseModel
 
 from ..errors import DataError
+from ..recordings.frame import SensorFrame, framed, split_frame
 from ..recordings.recording import Recording
 from .options import NoOptions
 from .registry import PluginRegistry, discover_readers
@@ -37,7 +38,11 @@ class DatasetReader(ABC):
     def __init__(self, options: BaseModel | Mapping[str, Any] | None = None):
         if isinstance(options, BaseModel):
             options = options.model_dump()
-        self.options = self.Options.model_validate(dict(options or {}))
+        frame, own = split_frame(dict(options or {}))
+        #: the sensor frame and units (options ``axes``, ``mirror``, ``acc_unit``, ... that every reader takes):
+        #: :func:`open_data` maps every recording into the model's frame with it
+        self.frame = SensorFrame.model_validate(frame)
+        self.options = self.Options.model_validate(own)
         #: recording id → why the reader left it out (faulty sensors, ...); reports show it
         self.excluded: dict[str, str] = {}
 
@@ -125,7 +130,7 @@ def open_data(path: str | Path, fmt: str | None = None, options: Mapping[str, An
     if not p.exists():
         raise DataError(f"data folder {p} does not exist")
     reader = make_reader(registry, name, options, source)
-    recs = reader.read(p)
+    recs = [framed(r, reader.frame) for r in reader.read(p)]
     if not recs:
         why = f"; all {len(reader.excluded)} were excluded (e.g. {next(iter(reader.excluded.values()))})" if reader.excluded else ""
         raise DataError(f"{p}: no readable {name} recordings (patterns {', '.join(reader.patterns)}){why}")

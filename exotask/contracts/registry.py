@@ -92,7 +92,10 @@ class PluginRegistry:
         try:
             return cls(*args, dict(options or {}))
         except ValidationError as exc:
-            raise ConfigError(format_validation_error(exc, source, cls.Options, prefix=prefix)) from None
+            from ..recordings.frame import SensorFrame  # every reader's frame options (contracts/reader.py)
+
+            model = SensorFrame if exc.title == SensorFrame.__name__ else cls.Options
+            raise ConfigError(format_validation_error(exc, source, model, prefix=prefix)) from None
 
 
 def _reason(exc: BaseException) -> str:

@@ -19,6 +19,7 @@ from .. import __version__
 from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
 from ..model.checkpoint import LoadedModel, load_model
+from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
 from .format import FORMAT, METADATA_KEY
 from .graph import DeployGraph
@@ -39,6 +40,16 @@ def training_rate(meta: dict[str, Any]) -> float | None:
         return float(data["synth"]["rate"])
     rate = data.get("options", {}).get("rate_hz")
     return float(rate) if rate else None
+
+
+def deployed_frame(meta: dict[str, Any]) -> SensorFrame:
+    """The sensor frame of the data the model's newest head was trained on (a per-user calibration's, when the
+    model was calibrated; else the fit's): the reader options ``axes``, ``mirror``, ``acc_unit``, ... that
+    brought those recordings into the model's frame. The robot's samples come from that sensor."""
+    history = [h.get("transfer") for h in meta.get("history", []) if h.get("transfer") in meta.get("tasks", {})]
+    data = meta["tasks"][history[-1]].get("data", meta.get("data", {})) if history else meta.get("data", {})
+    frame, _ = split_frame(dict(data.get("options") or {}) if data.get("kind") == "path" else {})
+    return SensorFrame.model_validate(frame)
 
 
 def checkpoint_metrics(loaded: LoadedModel) -> dict[str, float]:
@@ -62,6 +73,8 @@ def output_names(tasks: Sequence[str]) -> list[str]:
 def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seconds: float, n: int) -> dict[str, Any]:
     """The metadata of an exported model (plain JSON)."""
     meta = loaded.meta
+    frame = deployed_frame(meta)
+    acc, gyro = frame.matrices()
     described = {}
     for t in tasks:
         task, rec = loaded.module.tasks[t], meta["tasks"][t]
@@ -78,8 +91,12 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
         "format": FORMAT, "format_version": FORMAT_VERSION, "exotask_version": __version__,
         "input": {"name": "imu", "shape": ["batch", n, len(IMU_CHANNELS)], "dtype": "float32",
                   "rate_hz": rate, "window_samples": n, "window_seconds": seconds, "order": "oldest sample first",
-                  "channels": list(IMU_CHANNELS), "units": list(UNITS)},
+                  "channels": list(IMU_CHANNELS), "units": list(UNITS),
+                  # the sensor's samples, in its own axes and units, are mapped into the model's frame by these
+                  # (acc' = acc_matrix · acc, gyro' = gyro_matrix · gyro; the streaming predictor applies them)
+                  "frame": {"options": frame.options(), "acc_matrix": acc.tolist(), "gyro_matrix": gyro.tolist()}},
         "training_rate_hz": training_rate(meta),
+        "frame_reference": meta.get("frame_reference"),
         "pipeline": meta["pipeline"],
         "tasks": described,
         "outputs": output_names(tasks),

@@ -2,8 +2,15 @@
 
 Optional ``# key: value`` lines first (``rate_hz``, ``subject``, ``recording``), then a header row and one row
 per sample. Columns: ``time`` (s, optional when ``rate_hz`` is given), ``acc_x acc_y acc_z`` (m/s²),
-``gyro_x gyro_y gyro_z`` (rad/s), optional ``fsr_heel fsr_toe`` or ``contact`` (0/1), optional
-``label_<name>`` columns of per-sample strings (empty = unknown). Other columns are ignored.
+``gyro_x gyro_y gyro_z`` (rad/s), optional ``fsr_heel fsr_toe`` or ``contact`` (0/1), optional foot IMU of the
+same leg ``foot_acc_x … foot_gyro_z`` (gait events then come from the foot-IMU event detector when there is no
+contact or FSR column), optional ``label_<name>`` columns of per-sample strings (empty = unknown). Other columns
+are ignored. UTF-8 with or without a byte-order mark.
+
+Time: a sample whose time repeats the previous one (a retransmitted packet) is dropped and counted; lost samples
+(intervals of whole multiples of the median) are put back on the grid; times off the grid by more than
+``RATE_TOLERANCE`` (a host's jittery clock) are resampled by time onto the uniform grid of the median interval.
+Every one of these is noted on the recording; a time that goes back is an error naming the line.
 """
 
 from __future__ import annotations
@@ -12,7 +19,7 @@ import csv
 import io
 import os
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import numpy as np
 
@@ -22,6 +29,7 @@ from .gaps import regrid
 from .recording import IMU_CHANNELS, Recording
 
 FSR_COLUMNS = ("fsr_heel", "fsr_toe")
+FOOT_COLUMNS = tuple("foot_" + c for c in IMU_CHANNELS)
 LABEL_PREFIX = "label_"
 META_KEYS = ("rate_hz", "subject", "recording")
 #: sampling must be uniform: every interval within this fraction of the median interval
@@ -40,6 +48,24 @@ def _meta_and_body(text: str, path: Path) -> tuple[dict[str, str], list[str], in
                 meta[key] = value
         i += 1
     return meta, lines[i:], i  # i lines precede the header
+
+
+def _decode(raw: bytes, path: Path) -> str:
+    """UTF-8 text (a spreadsheet's byte-order mark dropped); UTF-16 and other encodings are one line saying so."""
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\x00" in raw[:4096]:
+        try:
+            wide = raw.decode("utf-16")
+            table = "," in wide and "\n" in wide and "\x00" not in wide
+        except UnicodeDecodeError:
+            table = False
+        if table:
+            raise DataError(f"{path}: the file is UTF-16 encoded; save it as UTF-8 (e.g. 'CSV UTF-8' in a spreadsheet)")
+        raise DataError(f"{path}: not a text file (binary data); a recording is CSV text in UTF-8")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise DataError(f"{path} line {line}: not UTF-8 text (byte {raw[exc.start]:#04x}); save the file as UTF-8") from None
 
 
 def _column(values: list[str], name: str, path: Path, first_line: int) -> np.ndarray:
@@ -73,9 +99,10 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
         if size > MAX_FILE_BYTES:
             raise DataError(f"{path}: {size / 2**30:.1f} GiB; a recording is read into memory whole, and files over"
                             f" {MAX_FILE_BYTES / 2**30:.0f} GiB (days of samples) are refused: split it into several recordings")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        raw = path.read_bytes()
+    except OSError as exc:
         raise DataError(f"{path}: cannot read ({exc.__class__.__name__}: {exc})") from None
+    text = _decode(raw, path)
     meta, body, n_meta = _meta_and_body(text, path)
     rows = list(csv.reader(io.StringIO("\n".join(body))))
     if not rows:
@@ -98,7 +125,12 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
     cols = {h: [r[k].strip() for r in data] for k, h in enumerate(header)}
 
     imu = np.stack([_column(cols[c], c, path, first) for c in IMU_CHANNELS], axis=1)
-    rate = _rate(cols, meta, path, first)
+    has_foot = [c in cols for c in FOOT_COLUMNS]
+    if any(has_foot) and not all(has_foot):
+        raise DataError(f"{path}: column '{FOOT_COLUMNS[has_foot.index(False)]}' is missing; a foot IMU needs all of"
+                        f" {', '.join(FOOT_COLUMNS)}")
+    foot = np.stack([_column(cols[c], c, path, first) for c in FOOT_COLUMNS], axis=1) if all(has_foot) else None
+    rate, t = _rate(cols, meta, path, first)
     fsr = None
     has_fsr = [c in cols for c in FSR_COLUMNS]
     if any(has_fsr) and not all(has_fsr):
@@ -116,15 +148,15 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
     labels = {h[len(LABEL_PREFIX):]: np.array(v, dtype=str) for h, v in cols.items() if h.startswith(LABEL_PREFIX)}
     notes: tuple[str, ...] = ()
     valid = None
-    if "time" in cols and len(cols["time"]) > 1:
-        t = np.array(cols["time"], dtype=np.float64)
-        counter = np.round((t - t[0]) * rate).astype(np.int64)
-        if counter[-1] + 1 != counter.size:  # lost samples: put everything on the uniform grid
-            imu, fsr, contact, labels, valid, notes = _fill_gaps(counter, rate, imu, fsr, contact, labels, path)
+    if t is not None and t.size > 1:
+        signals = _Signals(imu, foot, fsr, contact, labels)
+        signals, valid, notes = _on_grid(t, rate, signals, path)
+        imu, foot, fsr, contact, labels = signals
     rid = meta.get("recording") or path.stem
     subject = meta.get("subject") or (path.parent.name if root is not None and path.parent != root else rid)
     return Recording(
         rate=rate, imu=imu.astype(np.float32), fsr=fsr, contact=contact, labels=labels,
+        foot_imu=None if foot is None else foot.astype(np.float32),
         subject=subject, recording_id=rid, source=str(path), input_valid=valid, contact_valid=valid, notes=notes,
     )
 
@@ -133,23 +165,73 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
 MAX_FILL_S = 0.2
 
 
-def _fill_gaps(counter, rate, imu, fsr, contact, labels, path):
-    """Lost samples (gaps in the time column): interpolate short gaps, mask long ones (never shift time)."""
-    numeric = [imu] + ([fsr] if fsr is not None else []) + ([contact[:, None].astype(float)] if contact is not None else [])
-    values, report = regrid(counter, np.concatenate(numeric, axis=1), int(round(MAX_FILL_S * rate)), str(path))
-    imu_g = values[:, :6]
-    k = 6
-    fsr_g = None
-    if fsr is not None:
-        fsr_g, k = values[:, k : k + 2].astype(np.float32), k + 2
-    contact_g = np.round(values[:, k]).astype(np.int8) if contact is not None else None
-    nearest = np.searchsorted(counter, np.arange(values.shape[0]), side="right") - 1  # last real sample
-    labels_g = {name: v[nearest] for name, v in labels.items()}
-    note = f"{path.name}: {report.note(rate)}"
-    return imu_g, fsr_g, contact_g, labels_g, ~report.too_long, (note,)
+class _Signals(NamedTuple):
+    imu: np.ndarray
+    foot: np.ndarray | None
+    fsr: np.ndarray | None
+    contact: np.ndarray | None
+    labels: dict[str, np.ndarray]
+
+    def numeric(self) -> np.ndarray:
+        parts = [self.imu] + [p for p in (self.foot, self.fsr) if p is not None]
+        if self.contact is not None:
+            parts.append(self.contact[:, None].astype(np.float64))
+        return np.concatenate(parts, axis=1)
+
+    def rows(self, keep: np.ndarray) -> "_Signals":
+        return _Signals(*(None if v is None else v[keep] for v in self[:4]),
+                        {k: v[keep] for k, v in self.labels.items()})
+
+    def with_numeric(self, values: np.ndarray, nearest: np.ndarray) -> "_Signals":
+        """These signals on another grid: numeric ``values`` (columns as :meth:`numeric`), labels from the samples
+        ``nearest``."""
+        imu, k = values[:, :6], 6
+        foot = fsr = contact = None
+        if self.foot is not None:
+            foot, k = values[:, k : k + 6], k + 6
+        if self.fsr is not None:
+            fsr, k = values[:, k : k + 2].astype(np.float32), k + 2
+        if self.contact is not None:
+            contact = np.round(values[:, k]).astype(np.int8)
+        return _Signals(imu, foot, fsr, contact, {name: v[nearest] for name, v in self.labels.items()})
 
 
-def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: int) -> float:
+def _on_grid(t: np.ndarray, rate: float, sig: _Signals, path: Path):
+    """The signals on the uniform grid of ``rate`` from ``t[0]``: repeated times dropped, lost samples filled
+    (short gaps interpolated, long ones masked), jittery times resampled by time. Returns the signals, the mask
+    of trustworthy samples (None: all) and the notes."""
+    notes = []
+    repeated = np.concatenate(([False], np.diff(t) == 0))
+    if repeated.any():
+        notes.append(f"{path.name}: {int(repeated.sum())} sample(s) repeating the previous time (retransmitted"
+                     " packets) dropped")
+        sig, t = sig.rows(~repeated), t[~repeated]
+    pos = (t - t[0]) * rate
+    counter = np.round(pos).astype(np.int64)
+    jitter = float(np.abs(pos - counter).max())
+    if jitter <= RATE_TOLERANCE and counter[-1] + 1 == counter.size:
+        return sig, None, tuple(notes)
+    max_fill = int(round(MAX_FILL_S * rate))
+    if jitter <= RATE_TOLERANCE:  # lost samples: put everything on the uniform grid
+        values, report = regrid(counter, sig.numeric(), max_fill, str(path))
+        notes.append(f"{path.name}: {report.note(rate)}")
+        too_long = report.too_long
+        grid = np.arange(values.shape[0])
+        nearest = np.searchsorted(counter, grid, side="right") - 1  # last real sample
+    else:  # a jittery clock: resample by time onto the grid of the median interval
+        grid = np.arange(int(np.floor(pos[-1] + 1e-9)) + 1)
+        values = np.stack([np.interp(grid, pos, col) for col in sig.numeric().T], axis=1)
+        nearest = np.clip(np.searchsorted(pos, grid + 1e-9, side="right") - 1, 0, pos.size - 1)
+        after = np.clip(nearest + 1, 0, pos.size - 1)
+        too_long = (pos[after] - pos[nearest]) > max_fill + 1
+        notes.append(f"{path.name}: time stamps up to {jitter:.0%} of an interval off the {rate:.4g} Hz grid"
+                     f" (a jittery clock): resampled by time onto it; {int(too_long.sum())} sample(s) in gaps"
+                     f" over {MAX_FILL_S:g} s masked")
+    return sig.with_numeric(values, nearest), ~too_long, tuple(notes)
+
+
+def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: int) -> tuple[float, np.ndarray | None]:
+    """The sampling rate (the declared one, else the median interval's) and the time column, if any."""
     declared = None
     if "rate_hz" in meta:
         try:
@@ -161,31 +243,25 @@ def _rate(cols: dict[str, list[str]], meta: dict[str, str], path: Path, first: i
     if "time" not in cols:
         if declared is None:
             raise DataError(f"{path}: no 'time' column and no '# rate_hz: N' line; one of them is required")
-        return declared
+        return declared, None
     t = _column(cols["time"], "time", path, first)
     if t.size < 2:
         if declared is None:
             raise DataError(f"{path}: one sample cannot give a sampling rate; add '# rate_hz: N'")
-        return declared
+        return declared, t
     dt = np.diff(t)
-    back = np.flatnonzero(dt <= 0)
+    back = np.flatnonzero(dt < 0)
     if back.size:
         j = int(back[0]) + 1
-        raise DataError(f"{path} line {first + j}, column 'time': time must increase, got {cols['time'][j]} after {cols['time'][j - 1]}")
-    med = float(np.median(dt))
-    steps = dt / med
-    # lost samples show as intervals of (about) whole multiples of the median; anything else is not uniform
-    off = np.flatnonzero((np.abs(steps - np.round(steps)) > RATE_TOLERANCE * np.round(steps).clip(1)) | (steps < 0.5))
-    if off.size:
-        j = int(off[0]) + 1
-        raise DataError(
-            f"{path} line {first + j}, column 'time': sampling is not uniform (interval {dt[j - 1]:.6g} s, "
-            f"median {med:.6g} s); resample the recording first"
-        )
+        raise DataError(f"{path} line {first + j}, column 'time': time goes back, {cols['time'][j]} after"
+                        f" {cols['time'][j - 1]} (time must increase)")
+    if not (dt > 0).any():
+        raise DataError(f"{path} line {first + 1}, column 'time': every sample has the same time {cols['time'][0]}")
+    med = float(np.median(dt[dt > 0]))
     rate = 1.0 / med
     if declared is not None and abs(rate / declared - 1) > RATE_TOLERANCE:
         raise DataError(f"{path}: '# rate_hz: {meta['rate_hz']}' disagrees with the time column ({rate:.4g} Hz)")
-    return declared or rate
+    return declared or rate, t
 
 
 def read_folder(path: str | os.PathLike, files: list[Path] | None = None) -> list[Recording]:
@@ -216,6 +292,9 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
     header = ["time", *IMU_CHANNELS]
     columns = [_format(np.arange(rec.n_samples) / rec.rate, "%.6f")]
     columns += [_format(rec.imu[:, k], "%.6g") for k in range(6)]
+    if rec.foot_imu is not None:
+        header += list(FOOT_COLUMNS)
+        columns += [_format(rec.foot_imu[:, k], "%.6g") for k in range(6)]
     if rec.fsr is not None:
         header += list(FSR_COLUMNS)
         columns += [_format(rec.fsr[:, k], "%.6g") for k in range(2)]

@@ -12,7 +12,11 @@ Physically motivated rather than a toy:
 - rigid-body kinematics of a sensor on the thigh: hip translation (with vertical oscillation and, on stairs,
   the climb) plus the thigh's rotation give the specific force incl. gravity and the angular rate in the
   sensor frame; white sensor noise on top;
-- FSR heel/toe loading patterns per terrain (heel-first on level ground, forefoot-first on stairs).
+- FSR heel/toe loading patterns per terrain (heel-first on level ground, forefoot-first on stairs);
+- or (``contact: foot_imu``) an IMU on the foot of the same leg: the foot's pitch rate is a push-off trough
+  ending at foot-off, a swing peak, and a loading trough starting at foot-strike (the shape a foot gyroscope
+  shows, Rampp et al. 2014), with the foot still and flat in mid-stance; gravity turns with the foot's pitch,
+  the sensor sits turned on the foot (a random mounting per subject), plus small out-of-plane rates and noise.
 
 Deterministic for a seed; ``exotask data synth`` writes it as the generic CSV format.
 """
@@ -22,6 +26,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
@@ -53,6 +59,9 @@ class SynthSettings(BaseModel):
     seconds: float = Field(default=20.0, gt=2, description="duration of each recording")
     rate: float = Field(default=50.0, ge=20, le=1000, description="sampling rate in Hz")
     seed: int = 0
+    contact: Literal["fsr", "foot_imu"] = Field(
+        default="fsr", description="the foot sensor simulated: heel/toe FSR, or an IMU on the foot of the same leg"
+        " (gait events then come from the foot-IMU event detector)")
 
     @field_validator("terrains")
     @classmethod
@@ -214,11 +223,13 @@ def _recording(subject: _Subject, terrain: str, cadence: float, s: SynthSettings
             heel += 0.45 * load * _raised(ts, a + h0 * d, a + h1 * d, edge)
     fsr = np.stack([heel, toe], axis=1) + rng.uniform(5, 20) + rng.normal(0, 4, (n, 2))
 
+    foot = _foot_imu(ts, flp, fsp, subject, rng) if s.contact == "foot_imu" else None
     rid = f"{subject.sid}_{terrain}_{int(cadence)}"
     rec = Recording(
         rate=s.rate,
         imu=imu.astype(np.float32),
-        fsr=fsr.astype(np.float32),
+        fsr=fsr.astype(np.float32) if foot is None else None,
+        foot_imu=foot,
         labels={"terrain": np.full(n, terrain)},
         subject=subject.sid,
         recording_id=rid,
@@ -226,6 +237,51 @@ def _recording(subject: _Subject, terrain: str, cadence: float, s: SynthSettings
     )
     inside = lambda e: e[(e >= 0) & (e <= ts[-1])]  # noqa: E731
     return rec, SynthTruth(inside(flp), inside(fsp))
+
+
+# the foot's pitch rate (rad/s) around its events: push-off trough before foot-off, loading trough after
+# foot-strike (depth, width σ in s); the swing peak's height closes each stride's pitch back to flat
+_PUSH_OFF = (3.5, 0.08)
+_LOADING = (2.5, 0.03)
+#: at foot-off the pitch rate has recovered to this fraction of the push-off trough, at foot-strike it has
+#: fallen to this fraction of the loading trough: where the foot-IMU detector places the events (its defaults)
+_EVENT_FRACTION = 0.7
+_SHIFT = np.sqrt(2 * np.log(1 / _EVENT_FRACTION))  # a Gaussian is at that fraction of its peak this many σ away
+
+
+def _bump(t: np.ndarray, centre: np.ndarray, sigma: float | np.ndarray, height: np.ndarray) -> np.ndarray:
+    sigma = np.broadcast_to(sigma, centre.shape)
+    out = np.zeros_like(t)
+    for c, sg, h in zip(centre, sigma, height):
+        near = np.abs(t - c) < 5 * sg
+        out[near] += h * np.exp(-0.5 * ((t[near] - c) / sg) ** 2)
+    return out
+
+
+def _foot_imu(ts: np.ndarray, flp: np.ndarray, fsp: np.ndarray, subject: _Subject, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 6)`` acc (m/s², incl. gravity) and gyro (rad/s) of an IMU on the foot, in its turned sensor frame."""
+    n_strides = flp.size
+    po_depth = _PUSH_OFF[0] * (1 + 0.08 * rng.standard_normal(n_strides))
+    ld_depth = _LOADING[0] * (1 + 0.08 * rng.standard_normal(n_strides))
+    swing = fsp - flp
+    sw_sigma = 0.15 * swing
+    # the pitch returns to flat over a stride: the swing peak's area equals the two troughs'
+    sw_height = (po_depth * _PUSH_OFF[1] + ld_depth * _LOADING[1]) / sw_sigma
+    pitch_rate = (_bump(ts, flp - _SHIFT * _PUSH_OFF[1], _PUSH_OFF[1], -po_depth)
+                  + _bump(ts, flp + 0.5 * swing, sw_sigma, sw_height)
+                  + _bump(ts, fsp + _SHIFT * _LOADING[1], _LOADING[1], -ld_depth))
+    dt = ts[1] - ts[0] if ts.size > 1 else 1.0
+    pitch = np.cumsum(pitch_rate) * dt  # toe-up positive, flat in mid-stance
+    # foot frame: x forward, y to the left, z up; pitching toe-up turns about -y
+    wobble = _bump(ts, flp + 0.5 * swing, sw_sigma, 0.08 * sw_height)
+    gyro = np.stack([0.5 * wobble, -pitch_rate, 0.3 * wobble], axis=1)
+    forward = np.gradient(_bump(ts, flp + 0.5 * swing, sw_sigma, 1.5 * np.ones(n_strides)), dt)  # speeds up, slows down
+    acc = np.stack([GRAVITY * np.sin(pitch) + forward, np.zeros_like(ts), GRAVITY * np.cos(pitch)], axis=1)
+    twist = np.deg2rad(rng.normal(0, 15, size=3))
+    mount = _rot(0, twist[0]) @ _rot(1, twist[1]) @ _rot(2, twist[2])
+    foot = np.concatenate([acc @ mount, gyro @ mount], axis=1)
+    foot += np.concatenate([rng.normal(0, 0.1, (ts.size, 3)), rng.normal(0, 0.03, (ts.size, 3))], axis=1)
+    return foot.astype(np.float32)
 
 
 def generate_with_truth(settings: SynthSettings | None = None) -> list[tuple[Recording, SynthTruth]]:

@@ -18,7 +18,7 @@ from ..data.windowset import WindowSet
 from ..model.checkpoint import annotate_checkpoint, describe
 from ..model.module import MultiTaskModule
 from ..model.weighting import build_weighting
-from .recordings import describe_data, load_recordings
+from .recordings import describe_data, frame_reference, load_recordings
 from .reports import grouped_test_metrics, label_counts, report_labels
 from .ranks import is_rank_zero
 from .rundir import RunFolder, RunResult
@@ -66,7 +66,12 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
              f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
-    meta = describe(config.model_dump(mode="json"), {n: r.record() for n, r in resolved.items()}, data_desc, spec.record(), weighting_record)
+    # each head's recipe: how `exotask calibrate` trains it further for a new wearer (the config's transfer.head)
+    records = {n: {**r.record(), "recipe": {**config.transfer.head.model_dump(mode="json"), "attach": r.attach,
+                                            "made_by": "fit"}} for n, r in resolved.items()}
+    meta = describe(config.model_dump(mode="json"), records, data_desc, spec.record(), weighting_record)
+    # the frame the model is trained in, as gravity and swing directions: `exotask data inspect --against` compares
+    meta["frame_reference"] = frame_reference(recordings)
     module = MultiTaskModule(config.backbone, tasks, {n: r.attach for n, r in resolved.items()},
                              {n: r.loss_weight for n, r in resolved.items()}, optim=config.train.optim(),
                              description=meta, window_scale={n for n, r in resolved.items() if r.window_scale},

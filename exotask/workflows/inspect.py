@@ -14,6 +14,7 @@ from ..contracts.reader import open_data
 from ..errors import DataError
 from ..gait.contact import ContactSettings, phase_labels, recording_contact, recording_cycles
 from ..gait.foot_imu import detect
+from ..recordings.alignment import FrameSignature, match_frames, signature
 from ..recordings.mounting import mounting, parse_posture
 from ..recordings.recording import CONTACT, Recording
 from . import plots
@@ -56,6 +57,8 @@ class MountingCheck:
 
     posture: str
     limit_deg: float = 20.0
+    #: a model (checkpoint, exported .onnx or its .json) whose sensor frame the data's is compared with
+    against: str | None = None
 
 
 def inspect(data: DataSettings, by: str | None, check: MountingCheck,
@@ -72,10 +75,44 @@ def inspect(data: DataSettings, by: str | None, check: MountingCheck,
     gait: dict[str, np.ndarray] = {}
     rows = [inspect_recording(r, contact, by, gait) for r in recs]
     people = mounting(recs, known, gait, check.limit_deg)
-    return {"path": str(Path(data.path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
-            "mounting": {"posture": check.posture, "limit_deg": check.limit_deg,
-                         "subjects": [m.record() for m in people]},
-            "excluded": dict(sorted(reader.excluded.items()))}
+    report = {"path": str(Path(data.path).resolve()), "format": reader.name, "group_by": by, "recordings": rows,
+              "mounting": {"posture": check.posture, "limit_deg": check.limit_deg,
+                           "subjects": [m.record() for m in people]},
+              "excluded": dict(sorted(reader.excluded.items()))}
+    if check.against is not None:
+        new = signature(recs)
+        match = match_frames(new, model_frame(Path(check.against)))
+        report["frame"] = {"against": check.against, "options": dict(data.options), **match.record(),
+                           "data": new.record()}
+    return report
+
+
+def model_frame(path: Path) -> FrameSignature:
+    """The frame a model was trained in (its training data's gravity and swing directions), from a checkpoint
+    (needs torch), an exported ``.onnx`` or the ``.json`` beside it."""
+    if not path.is_file():
+        raise DataError(f"--against: model file {path} does not exist")
+    if path.suffix == ".json":
+        import json
+
+        try:
+            record = json.loads(path.read_text()).get("frame_reference")
+        except (ValueError, AttributeError):
+            raise DataError(f"--against: {path} is not the metadata of an exported model") from None
+    elif path.suffix == ".onnx":
+        from ..stream import read_metadata
+
+        record = read_metadata(path).get("frame_reference")
+    else:
+        from ..model.checkpoint import read_checkpoint
+        from .recordings import frame_reference, recordings_from_desc
+
+        meta = read_checkpoint(path)["exotask"]
+        record = meta.get("frame_reference") or frame_reference(recordings_from_desc(meta["data"]))
+    if record is None:
+        raise DataError(f"--against: {path} does not record the frame it was trained in (its training data held no"
+                        " walking, or it was exported before exotask recorded it; export it again)")
+    return FrameSignature.of_record(record)
 
 
 #: how much of a recording ``exotask data inspect --plot`` draws (the stretch with the most labelled cycles)

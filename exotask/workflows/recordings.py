@@ -8,6 +8,7 @@ from typing import Any
 from ..config import DataSettings
 from ..contracts.reader import read_data
 from ..errors import DataError
+from ..recordings.alignment import signature
 from ..recordings.recording import Recording
 from ..recordings.synth import generate
 
@@ -32,6 +33,15 @@ def load_recordings(data: DataSettings, source: str = "data options") -> tuple[l
     desc["recordings"] = len(recs)
     desc["rates"] = sorted({float(r.rate) for r in recs})
     return recs, desc
+
+
+def frame_reference(recordings: list[Recording]) -> dict[str, Any] | None:
+    """The training data's :class:`~exotask.recordings.alignment.FrameSignature` as plain data (None when the
+    recordings hold no walking to read it from)."""
+    try:
+        return signature(recordings).record()
+    except DataError:
+        return None
 
 
 def settings_from_desc(desc: dict[str, Any]) -> DataSettings:

@@ -101,6 +101,20 @@ def _unknown_terrain(s: Setup) -> list[str]:
     return s.fit("--data", str(s.root / "data"), task="terrain")
 
 
+def _utf16(s: Setup) -> list[str]:
+    path = s.csv()
+    path.write_bytes(path.read_text().encode("utf-16"))
+    return _fit_data(s)
+
+
+def _acc_in_g(s: Setup) -> list[str]:
+    rows = [",".join([r.split(",")[0]] + [f"{float(v) / 9.80665:.5f}" for v in r.split(",")[1:4]] + r.split(",")[4:])
+            for r in s.body()]
+    still = [",".join([f"{12 + i / 50:.4f}", "0", "0", "1.0", "0", "0", "0", "0", "0", ""]) for i in range(100)]
+    s.csv(rows=rows + still)  # a walk, then 2 s standing still: the accelerometer reads 1 (g), not 9.81
+    return _fit_data(s)
+
+
 def _hugadb_truncated(s: Setup) -> list[str]:
     folder = s.root / "data"
     folder.mkdir()
@@ -237,7 +251,7 @@ CASES: list[Case] = [
          lambda s: (s.csv(rows=s.body()[:5] + [",".join(s.body()[5].split(",")[:-1])] + s.body()[6:]), _fit_data(s))[1]),
     Case("time-backwards", "recording", "time going backwards",
          lambda s: (s.csv(meta="", rows=_set_cell(s.body(), 4, 0, "0.02")), _fit_data(s))[1]),
-    Case("rate-varies", "recording", "time steps that vary (not one rate)",
+    Case("rate-varies", "recording", "time steps that vary (a jittery clock: resampled by time, with a note)",
          lambda s: (s.csv(meta="", rows=[",".join([f"{i * 0.02 + (0.007 if i % 2 else 0):.4f}"] + r.split(",")[1:])
                                           for i, r in enumerate(s.body())]), _fit_data(s))[1]),
     Case("rate-mismatch", "recording", "`# rate_hz: 100` over a time column at 50 Hz",
@@ -252,6 +266,10 @@ CASES: list[Case] = [
     Case("no-folder", "recording", "a data folder that does not exist",
          lambda s: s.fit("--data", str(s.root / "nowhere"))),
     Case("binary", "recording", "a `.csv` file that is not text", _binary),
+    Case("utf-16", "recording", "a CSV saved as UTF-16 by a spreadsheet", _utf16),
+    Case("acc-in-g", "recording", "an accelerometer in g read as m/s² (a still sensor reads 1)", _acc_in_g),
+    Case("axes-not-rotation", "recording", "an axis map that is neither a rotation nor a mirror (`-o axes=[x,x,y]`)",
+         lambda s: (s.csv(), _fit_data(s, "-o", "axes=[x,x,y]"))[1]),
     Case("xz-truncated", "recording", "a truncated `.txt.xz` HuGaDB file", _hugadb_truncated),
     Case("huge", "recording", "a 3 GiB recording file", _huge),
     # -- configs ----------------------------------------------------------------------------------------------
@@ -320,8 +338,8 @@ EXPECTED: dict[str, tuple[int, str]] = {
     'missing-column-csv': (2, "error: <tmp>/data/a.csv: missing column 'gyro_z'; required: acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z (docs/data-format.md)"),
     'extra-column': (0, ''),
     'short-row': (2, 'error: <tmp>/data/a.csv line 8: expected 10 cells (as in the header), got 9'),
-    'time-backwards': (2, "error: <tmp>/data/a.csv line 6, column 'time': time must increase, got 0.02 after 0.060000"),
-    'rate-varies': (2, "error: <tmp>/data/a.csv line 4, column 'time': sampling is not uniform (interval 0.013 s, median 0.027 s); resample the recording first"),
+    'time-backwards': (2, "error: <tmp>/data/a.csv line 6, column 'time': time goes back, 0.02 after 0.060000 (time must increase)"),
+    'rate-varies': (0, ''),
     'rate-mismatch': (2, "error: <tmp>/data/a.csv: '# rate_hz: 100' disagrees with the time column (50 Hz)"),
     'too-short': (2, 'error: <tmp>/data/a.csv: 40 samples (0.80 s) is shorter than one window (1.7 s)'),
     'no-contact': (2, "error: task 'gait_phase' has no labelled samples in the data: its label function marked every sample invalid"),
@@ -329,7 +347,10 @@ EXPECTED: dict[str, tuple[int, str]] = {
     'labels-unknown': (2, "error: task 'terrain' has no labelled samples in the data: its label function marked every sample invalid (classes: level_walking, stair_ascent, stair_descent; column label_terrain holds only stairs)"),
     'empty-folder': (2, 'error: <tmp>/data: no recordings of a known format; formats: csv (*.csv), hugadb (HuGaDB_v1_*.txt, HuGaDB_v1_*.txt.xz, HuGaDB_v1_*.txt.gz)'),
     'no-folder': (2, 'error: data folder <tmp>/nowhere does not exist'),
-    'binary': (2, "error: <tmp>/data/a.csv: cannot read (UnicodeDecodeError: 'utf-8' codec can't decode byte 0xff in position 0: invalid start byte)"),
+    'binary': (2, 'error: <tmp>/data/a.csv: not a text file (binary data); a recording is CSV text in UTF-8'),
+    'utf-16': (2, "error: <tmp>/data/a.csv: the file is UTF-16 encoded; save it as UTF-8 (e.g. 'CSV UTF-8' in a spreadsheet)"),
+    'acc-in-g': (2, "error: <tmp>/data/a.csv: the thigh IMU's accelerometer reads 1 while still, expected gravity (9.81 m/s²); if it reports g or counts, pass -o acc_unit=g (or acc_unit=counts with acc_scale)"),
+    'axes-not-rotation': (2, "error: <tmp>/small.yaml: data.options.axes: Value error, axes ['x', 'x', 'y'] name a sensor axis twice; each of x, y, z once (e.g. [-x, z, y])"),
     'xz-truncated': (2, 'error: <tmp>/data/HuGaDB_v1_walking_01_00.txt.xz: cannot read (EOFError: Compressed file ended before the end-of-stream marker was reached)'),
     'huge': (2, 'error: <tmp>/data/a.csv: 3.0 GiB; a recording is read into memory whole, and files over 1 GiB (days of samples) are refused: split it into several recordings'),
     'unknown-field': (2, "error: <tmp>/bad.yaml: unknown field 'train.epoch'; allowed: accelerator, augment, balance, batch_size, checkpoint, devices, epochs, loggers, lr, num_nodes, num_workers, optimizer, precision, schedule, strategy, weight_decay, weighting"),

@@ -28,6 +28,8 @@ def test_reader_registry_formats_and_errors(tmp_path, plugin_path):
     plugin_path("reader")
     sub = tmp_path / "npz" / "P1"
     sub.mkdir(parents=True)
-    np.savez(sub / "walk.imu.npz", rate=100.0, imu=np.zeros((300, 6)), contact=np.zeros(300, dtype=np.int8))
+    still = np.zeros((300, 6))
+    still[:, 2] = 9.81  # a still thigh reads gravity
+    np.savez(sub / "walk.imu.npz", rate=100.0, imu=still, contact=np.zeros(300, dtype=np.int8))
     recs, fmt = read_data(tmp_path / "npz")
     assert fmt == "demo_npz" and recs[0].subject == "P1"

@@ -47,10 +47,10 @@ def test_rate_from_header_without_time_column(tmp_path):
      "missing column 'gyro_z'"),
     (lambda L: L[:5] + [L[5].replace("0.1,", "abc,", 1)] + L[6:], "line 6, column 'acc_x': expected a number, got 'abc'"),
     (lambda L: L[:3] + [L[3].replace(",9.8,", ",nan,")] + L[4:], "line 4, column 'acc_z': expected a finite number"),
-    (lambda L: L[:4] + [L[2]] + L[5:], "line 5, column 'time': time must increase"),
+    (lambda L: L[:4] + [L[2]] + L[5:], "line 5, column 'time': time goes back, 0.0200 after 0.0400"),
     (lambda L: L[:7] + [L[7] + ",1"] + L[8:], "line 8: expected 9 cells"),
     (lambda L: L[:1], "no data rows"),
-    (lambda L: L[:21] + rows(20, start=0.41), "line 22, column 'time': sampling is not uniform"),
+    (lambda L: [L[0]] + [r.replace(r.split(",")[0], "0.5", 1) for r in L[1:]], "every sample has the same time"),
 ])
 def test_malformed_csv_gives_one_line_error_naming_file_line_and_column(tmp_path, mutate, message):
     lines = mutate([HEADER] + rows(100))
@@ -100,3 +100,59 @@ def test_lost_samples_are_filled_or_masked_and_reported(tmp_path):
     span = int(ws.spans.max())
     assert ws.ends.size > 0
     assert not ((ws.ends >= 200) & (ws.ends - span + 1 < 230)).any()  # no window touches the masked gap
+
+
+def test_repeated_times_are_retransmissions_dropped_and_counted(tmp_path):
+    lines = [HEADER] + rows(100)
+    lines = lines[:11] + [lines[10]] + lines[11:60] + [lines[59], lines[59]] + lines[60:]  # 3 retransmitted rows
+    rec = read_recording(write(tmp_path, lines))
+    assert rec.n_samples == 100 and rec.rate == pytest.approx(50.0)
+    assert any("3 sample(s) repeating the previous time" in n for n in rec.notes)
+    np.testing.assert_allclose(rec.fsr[:, 0], [(i % 50) * 10 for i in range(100)])
+
+
+def test_a_jittery_host_clock_is_resampled_by_time_with_a_note(tmp_path):
+    rng = np.random.default_rng(0)
+    t = np.arange(200) / 50.0 + rng.uniform(-0.004, 0.004, 200)  # ±20 % of an interval
+    t[0] = 0.0
+    lines = [HEADER] + [f"{ti:.5f},0.1,0.2,9.8,{np.sin(ti):.6f},0.02,0.03,{(i % 50) * 10},{(i % 50) * 5}"
+                        for i, ti in enumerate(t)]
+    rec = read_recording(write(tmp_path, lines))
+    assert rec.rate == pytest.approx(50.0, rel=0.01)
+    assert any("resampled by time" in n for n in rec.notes)
+    grid = np.arange(rec.n_samples) / rec.rate
+    np.testing.assert_allclose(rec.imu[:, 3], np.sin(grid), atol=2e-3)  # the signal at the grid's own times
+
+
+def test_a_spreadsheet_byte_order_mark_is_read_and_utf16_is_named(tmp_path):
+    text = "\n".join([HEADER] + rows(100)) + "\n"
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert read_recording(bom).n_samples == 100
+    wide = tmp_path / "wide.csv"
+    wide.write_bytes(text.encode("utf-16"))
+    with pytest.raises(DataError, match="wide.csv: the file is UTF-16 encoded; save it as UTF-8"):
+        read_recording(wide)
+
+
+def test_foot_imu_columns_round_trip_and_give_the_gait_events(tmp_path, tiny_recordings):
+    import dataclasses
+
+    from exotask.gait.contact import ContactSettings, recording_contact
+
+    rec = tiny_recordings[0]
+    foot = np.concatenate([rec.imu[:, :3] * 0.5, rec.imu[:, 3:] * 2.0], axis=1)
+    with_foot = dataclasses.replace(rec, foot_imu=foot, fsr=None, contact=None)
+    out = write_folder([with_foot], tmp_path / "set")
+    back = read_folder(out)[0]
+    np.testing.assert_allclose(back.foot_imu, foot, rtol=1e-5, atol=1e-4)
+    assert back.fsr is None and back.contact is None and "contact" in back.provides()
+    np.testing.assert_array_equal(recording_contact(back, ContactSettings()),
+                                  recording_contact(with_foot, ContactSettings()))
+    lines = (out / f"{rec.recording_id}.csv").read_text().splitlines()
+    header = lines[3].split(",")
+    cut = header.index("foot_gyro_z")
+    clipped = [",".join(c for k, c in enumerate(line.split(",")) if k != cut) for line in lines[3:]]
+    path = write(tmp_path, lines[:3] + clipped)
+    with pytest.raises(DataError, match="column 'foot_gyro_z' is missing; a foot IMU needs all of foot_acc_x"):
+        read_recording(path)

@@ -1,0 +1,123 @@
+"""`exotask calibrate`: a new wearer in one verb, from the recipe stored beside the head; a sensor frame found
+offline travels with the model into its export and the streaming predictor."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from exotask.model.checkpoint import read_checkpoint
+from exotask.recordings.csvformat import read_folder, write_folder
+from exotask.recordings.frame import axis_matrix
+from exotask.recordings.synth import SynthSettings, generate
+from exotask.testing import run
+from exotask.workflows.calibrate import calibration_settings
+from exotask.config import DataSettings
+
+MAP = ["-x", "z", "y"]  # how the wearer's sensor axes map into the model's
+
+
+def run_ok(*args):
+    done = run(*args)
+    assert done.returncode == 0, done.stderr
+    return done
+
+
+@pytest.fixture(scope="module")
+def wearer(tmp_path_factory):
+    """A new synthetic wearer with a foot IMU (CSV), recorded by a sensor whose axes are turned: read with
+    ``-o axes=[-x,z,y]`` it is in the model's frame."""
+    root = tmp_path_factory.mktemp("wearer")
+    recs = generate(SynthSettings(subjects=1, cadences=[100], seconds=10.0, seed=9, contact="foot_imu"))
+    sensor = axis_matrix(MAP).T
+    turned = [dataclasses.replace(r, imu=np.concatenate([r.imu[:, :3] @ sensor.T, r.imu[:, 3:] @ sensor.T], axis=1)
+                                  .astype(np.float32)) for r in recs]
+    write_folder(turned, root / "csv")
+    return root / "csv", recs
+
+
+@pytest.fixture(scope="module")
+def calibrated(two_task_ckpt, wearer, tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibrated") / "run"
+    done = run_ok("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "-o", "axes=[-x,z,y]", "--cycles", "2",
+                  "--out", out)
+    return out, done
+
+
+def test_calibrate_trains_the_newest_head_with_its_stored_recipe(calibrated, two_task_ckpt):
+    out, done = calibrated
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["protocol"]["per_class"] == 2 and "2 gait cycles per class" in done.stdout
+    meta = read_checkpoint(out / "model.ckpt")["exotask"]
+    before = read_checkpoint(two_task_ckpt)["exotask"]
+    last = meta["history"][-1]
+    assert last["transfer"] == "terrain" and last["calibrated"] is True
+    # the recipe stored by the transfer that made the head (2 epochs there), not a config's defaults
+    assert before["tasks"]["terrain"]["recipe"]["epochs"] == 2 and last["epochs"] == 2
+    assert meta["tasks"]["terrain"]["data"]["options"] == {"axes": MAP}
+    assert 0 <= metrics["test"]["terrain/balanced_accuracy"] <= 1 and metrics["windows"]["test"] > 0
+
+
+def test_a_fit_stores_each_heads_recipe_and_calibrate_finds_the_task(gpr, two_task_ckpt, wearer):
+    record = read_checkpoint(gpr)["exotask"]["tasks"]["gait_phase"]
+    assert record["recipe"]["made_by"] == "fit" and record["recipe"]["attach"] == record["attach"]
+    raw, task = calibration_settings(gpr, None, DataSettings(path=str(wearer[0])))
+    assert task == "gait_phase" and raw["transfer"]["calibrate"] is True
+    assert raw["data"]["format"] is None and raw["data"]["options"] == {}  # CSV: its own reader's defaults
+    assert calibration_settings(two_task_ckpt, None, DataSettings(path=str(wearer[0])))[1] == "terrain"
+    done = run("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "--task", "activity")
+    assert done.returncode == 2 and "has no task 'activity' to calibrate" in done.stderr
+
+
+def test_the_frame_travels_into_the_export_and_the_stream(calibrated, exported, wearer, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from exotask.deploy.export import export_model
+    from exotask.stream import StreamPredictor
+
+    out, _ = calibrated
+    meta = export_model(out / "model.ckpt", tmp_path / "model.onnx")
+    frame = meta["input"]["frame"]
+    assert frame["options"] == {"axes": MAP}
+    np.testing.assert_allclose(frame["acc_matrix"], axis_matrix(MAP))
+    np.testing.assert_allclose(frame["gyro_matrix"], axis_matrix(MAP))  # a rotation: the rate turns alike
+    assert meta["frame_reference"] is not None
+    # the sensor's own samples, streamed into the calibrated model, give the gait phase the original model gives on
+    # samples in its frame (the gait-phase head and its blocks stayed frozen)
+    raw = read_folder(wearer[0])[0].imu
+    model_frame = {r.recording_id: r for r in wearer[1]}[read_folder(wearer[0])[0].recording_id].imu
+    n = meta["input"]["window_samples"]
+    raw_windows = np.stack([raw[i : i + n] for i in range(0, 200, 20)])
+    ref_windows = np.stack([model_frame[i : i + n] for i in range(0, 200, 20)])
+    mine = StreamPredictor(tmp_path / "model.onnx").predict_windows(raw_windows)[0]
+    theirs = StreamPredictor(exported[1]).predict_windows(ref_windows)[0]
+    np.testing.assert_allclose(mine, theirs, atol=2e-3)
+    stream = StreamPredictor(tmp_path / "model.onnx")
+    for row in raw[:n]:
+        last = stream.update(row)
+    np.testing.assert_allclose(last["gait_phase"], mine[0], atol=1e-4)
+
+
+def test_a_configs_reader_options_never_reach_another_formats_reader(tmp_path, wearer):
+    from exotask.cli.overrides import TRANSFER, Overrides, raw_settings
+
+    cfg = tmp_path / "hugadb.yaml"
+    hugadb = tmp_path / "hugadb"
+    hugadb.mkdir()
+    (hugadb / "HuGaDB_v1_walking_01_00.txt").write_text("")
+    cfg.write_text(f"data: {{path: {hugadb}, options: {{side: both, rate_hz: 58.8}}}}\n")
+    raw, _ = raw_settings(cfg, Overrides(TRANSFER, {"data": str(wearer[0])}, options=["axes=[-x,z,y]"]))
+    assert raw["data"]["path"] == str(wearer[0]) and raw["data"]["options"] == {"axes": MAP}
+    same, _ = raw_settings(cfg, Overrides(TRANSFER, {"data": str(hugadb)}))
+    assert same["data"]["options"] == {"side": "both", "rate_hz": 58.8}
+
+
+def test_transfer_balanced_trains_on_every_labelled_window(gpr, tmp_path):
+    out = tmp_path / "run"
+    done = run_ok("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--epochs", "1", "--out", out,
+                  "--set", "data.synth={subjects: 2, cadences: [100], seconds: 10.0, seed: 5}")
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["protocol"]["by"] == "balanced" and metrics["windows"]["train"] > 0
+    assert run("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--train-cycles", "2").returncode == 2
