@@ -156,3 +156,16 @@ def test_foot_imu_columns_round_trip_and_give_the_gait_events(tmp_path, tiny_rec
     path = write(tmp_path, lines[:3] + clipped)
     with pytest.raises(DataError, match="column 'foot_gyro_z' is missing; a foot IMU needs all of foot_acc_x"):
         read_recording(path)
+
+
+def test_a_repeated_packet_counter_is_a_retransmission_dropped_and_counted():
+    from exotask.recordings.gaps import regrid
+
+    counter = np.array([10, 11, 12, 12, 13, 15, 16, 16, 16, 17])
+    values = np.arange(counter.size, dtype=float)[:, None]
+    out, report = regrid(counter, values, max_fill=5, source="walk")
+    assert report.repeated == 3 and report.lost == 1 and out.shape == (8, 1)
+    np.testing.assert_allclose(out[:, 0], [0, 1, 2, 4, 4.5, 5, 6, 9])  # the first of each repeat is kept
+    assert "3 repeated sample(s)" in report.note(100.0)
+    with pytest.raises(DataError, match="walk: packet counter goes back at row 3"):
+        regrid(np.array([1, 2, 1]), np.zeros((3, 1)), 5, "walk")
