@@ -55,11 +55,11 @@ class SplitSettings(_Strict):
     kind: Literal["random", "recording", "subject"] = Field(
         default="random", description="random: over window ends (the paper's 9:1); recording/subject: by group"
     )
-    test_fraction: float = Field(default=0.1, gt=0, lt=1)
+    test_fraction: float = Field(default=0.1, gt=0, lt=1, description="the fraction of windows (random) or groups (recording, subject) that test")
     val_fraction: float = Field(default=0.1, ge=0, lt=1, description="of what remains after the test part")
     folds: int | None = Field(default=None, ge=2, description="recording/subject splits: partition the groups into"
                               " this many folds and test on fold `fold` (leave-groups-out cross-validation)")
-    fold: int = Field(default=0, ge=0)
+    fold: int = Field(default=0, ge=0, description="with folds: which fold tests (0 … folds-1)")
     test_subjects: list[str] | None = Field(default=None, description="subject split: exactly these people test"
                                             " (instead of test_fraction), so fits of different tasks share them")
     val_subjects: list[str] | None = Field(default=None, description="with test_subjects: these people validate")
@@ -89,8 +89,8 @@ class SplitSettings(_Strict):
 class TrainSettings(OptimSettings):
     """How a fit trains (the optimiser's settings, :class:`~exotask.model.specs.OptimSettings`, first)."""
 
-    batch_size: int = Field(default=128, ge=1)
-    epochs: int = Field(default=20, ge=1)
+    batch_size: int = Field(default=128, ge=1, description="windows per training batch")
+    epochs: int = Field(default=20, ge=1, description="training epochs of a fit")
     checkpoint: Literal["best", "last"] = Field(default="best", description="keep the best-val-loss or the last epoch")
     accelerator: Literal["cpu", "gpu", "cuda", "mps", "auto"] = Field(
         default="cpu", description="Lightning accelerator: cpu, gpu (cuda), mps, auto")
@@ -242,16 +242,16 @@ class ReportSettings(_Strict):
 class ExotaskConfig(_Strict):
     """A run's settings, one section per layer (the presets in ``configs/`` say which to change for what)."""
 
-    seed: int = 0
+    seed: int = Field(default=0, description="the seed of splits, initial weights, shuffling and few-shot draws")
     tasks: dict[str, TaskSettings] = Field(default_factory=dict, description="per task name: its attach block,"
                                            " loss weight and plugin options (a task not named: the plugin's defaults)")
-    data: DataSettings = Field(default_factory=DataSettings)
-    pipeline: PipelineSettings = Field(default_factory=PipelineSettings)
-    backbone: BackboneSpec = Field(default_factory=BackboneSpec)
-    split: SplitSettings = Field(default_factory=SplitSettings)
-    train: TrainSettings = Field(default_factory=TrainSettings)
-    transfer: TransferSettings = Field(default_factory=TransferSettings)
-    report: ReportSettings = Field(default_factory=ReportSettings)
+    data: DataSettings = Field(default_factory=DataSettings, description="the recordings: a folder and its reader, or the built-in synthetic set")
+    pipeline: PipelineSettings = Field(default_factory=PipelineSettings, description="windows: their lengths, resampling, stride and normalisation")
+    backbone: BackboneSpec = Field(default_factory=BackboneSpec, description="the shared 1-D CNN: its input and blocks (the paper's Table 1 by default)")
+    split: SplitSettings = Field(default_factory=SplitSettings, description="how windows are split into train, validation and test")
+    train: TrainSettings = Field(default_factory=TrainSettings, description="how a fit trains: optimiser, epochs, batches, hardware, trackers")
+    transfer: TransferSettings = Field(default_factory=TransferSettings, description="how `exotask transfer` trains a head on a trained model")
+    report: ReportSettings = Field(default_factory=ReportSettings, description="what reports break the test metrics down by")
     experiment: dict[str, Any] = Field(default_factory=dict, description="the settings of a study (`exotask"
                                        " experiment ...`), read and validated by the experiments layer")
 

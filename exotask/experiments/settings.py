@@ -10,7 +10,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..config import ExotaskConfig
 from ..errors import ConfigError, format_validation_error
-from .models import MODELS, known_model
 
 
 class _Strict(BaseModel):
@@ -36,7 +35,7 @@ class ExperimentSettings(_Strict):
     pretrain_dir: str | None = Field(default=None, description="where pretrained backbones are written and reused"
                                      " (several experiments can share them); null = <out>/pretrain")
 
-    seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1)
+    seeds: list[int] = Field(default=[0, 1, 2, 3, 4], min_length=1, description="one few-shot draw (and head initialisation) per seed")
     cycles: list[int] = Field(default=[5], min_length=1, description="training cycles per class to sweep")
     pretrain_epochs: int = Field(default=20, ge=1, description="GPR pretraining epochs (one model per seed)")
     pretrain_stride: int = Field(default=3, ge=1, description="window-end stride of GPR pretraining")
@@ -66,6 +65,8 @@ class ExperimentSettings(_Strict):
     @field_validator("models")
     @classmethod
     def _registered(cls, models: list[str]) -> list[str]:
+        from .models import known_model  # the model registry loads lightning: only when a study names models
+
         for name in models:
             try:
                 known_model(name)
@@ -84,6 +85,8 @@ class ExperimentSettings(_Strict):
 
     @model_validator(mode="after")
     def _models_at_known(self):
+        from .models import MODELS
+
         population = [m for m in self.models if MODELS[m].per_subject]
         if population and self.protocol != "per_subject":
             raise ValueError(f"models {', '.join(population)}: population heads need protocol: per_subject")

@@ -58,8 +58,8 @@ class FootEventSettings(BaseModel):
     min_peak: float = Field(default=1.0, ge=0, description="rad/s: mid-swing peaks are at least this (walking: 4-8)")
     min_stride_s: float = Field(default=0.5, gt=0, description="mid-swing peaks at least this far apart")
     search_s: float = Field(default=0.5, gt=0, description="how far from mid-swing to look for the troughs")
-    fo_fraction: float = Field(default=0.7, gt=0, lt=1)
-    fs_fraction: float = Field(default=0.7, gt=0, lt=1)
+    fo_fraction: float = Field(default=0.7, gt=0, lt=1, description="foot-off: where the rate has recovered to this × the push-off trough")
+    fs_fraction: float = Field(default=0.7, gt=0, lt=1, description="foot-strike: where the rate crosses this × the loading trough")
     fs_min_trough: float = Field(default=0.5, ge=0, description="rad/s: a shallower loading trough means a flat landing")
     fs_end_fraction: float = Field(default=0.1, gt=0, lt=1, description="flat landing: foot-strike at this × the peak")
     toe_prominence: float = Field(default=1.0, ge=0, description="rad/s: toe-first landing, the prominence of the"

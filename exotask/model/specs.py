@@ -46,9 +46,9 @@ class BackboneSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    in_channels: int = Field(default=6, ge=1)
-    in_length: int = Field(default=200, ge=1)
-    blocks: list[BlockSpec] = Field(default_factory=lambda: list(TABLE1), min_length=1)
+    in_channels: int = Field(default=6, ge=1, description="input channels (the thigh IMU's acc and gyro)")
+    in_length: int = Field(default=200, ge=1, description="samples of a window after the pipeline's resampling")
+    blocks: list[BlockSpec] = Field(default_factory=lambda: list(TABLE1), min_length=1, description="the convolution blocks, block1 first (default: the paper's Table 1)")
 
     def shapes(self) -> dict[str, tuple[int, int]]:
         """Output (channels, length) of every block, by attach-point name; raises if a block would be empty."""
@@ -78,9 +78,9 @@ class OptimSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    optimizer: Literal["adam", "adamw", "sgd"] = "adam"
-    lr: float = Field(default=1e-4, gt=0)
-    weight_decay: float = Field(default=0.0, ge=0)
+    optimizer: Literal["adam", "adamw", "sgd"] = Field(default="adam", description="the optimiser")
+    lr: float = Field(default=1e-4, gt=0, description="learning rate")
+    weight_decay: float = Field(default=0.0, ge=0, description="weight decay (L2; decoupled for adamw)")
     schedule: Literal["constant", "cosine"] = Field(
         default="constant", description="learning rate: constant (the paper), or cosine decay to 0 over the run")
 

@@ -30,14 +30,14 @@ from .recording import IMU_CHANNELS, Recording
 class FaultSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    enabled: bool = True
+    enabled: bool = Field(default=True, description="check the channels for faults at all")
     rail: int = Field(default=32767, description="|raw| at or above this is at the int16 rail")
-    flat_s: float = Field(default=1.0, gt=0)
-    acc_low_g: float = Field(default=0.3, ge=0)
-    acc_counts_per_g: float = Field(default=16384.0, gt=0)
-    margin_s: float = Field(default=0.25, ge=0)
-    rail_fraction_exclude: float = Field(default=0.05, gt=0, le=1)
-    exclude_fraction: float = Field(default=0.5, gt=0, le=1)
+    flat_s: float = Field(default=1.0, gt=0, description="seconds of one repeated raw value that make a channel stuck")
+    acc_low_g: float = Field(default=0.3, ge=0, description="g: an accelerometer norm below this for flat_s is implausible")
+    acc_counts_per_g: float = Field(default=16384.0, gt=0, description="raw accelerometer counts per g")
+    margin_s: float = Field(default=0.25, ge=0, description="faulty stretches are widened by this many seconds")
+    rail_fraction_exclude: float = Field(default=0.05, gt=0, le=1, description="a gyroscope at its rails in more than this fraction of samples excludes the recording")
+    exclude_fraction: float = Field(default=0.5, gt=0, le=1, description="a recording with more than this fraction of its samples masked is excluded")
 
 
 @dataclass(frozen=True)

@@ -53,12 +53,12 @@ class SynthSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    subjects: int = Field(default=5, ge=1, le=100)
-    terrains: list[str] = Field(default=list(TERRAINS), min_length=1)
+    subjects: int = Field(default=5, ge=1, le=100, description="simulated people")
+    terrains: list[str] = Field(default=list(TERRAINS), min_length=1, description="level_walking, stair_ascent, stair_descent: one recording each per cadence")
     cadences: list[float] = Field(default=[70, 90, 110, 130], min_length=1, description="steps per minute")
     seconds: float = Field(default=20.0, gt=2, description="duration of each recording")
     rate: float = Field(default=50.0, ge=20, le=1000, description="sampling rate in Hz")
-    seed: int = 0
+    seed: int = Field(default=0, description="same seed, same data")
     contact: Literal["fsr", "foot_imu"] = Field(
         default="fsr", description="the foot sensor simulated: heel/toe FSR, or an IMU on the foot of the same leg"
         " (gait events then come from the foot-IMU event detector)")

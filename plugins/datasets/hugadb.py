@@ -68,8 +68,8 @@ class HugadbOptions(BaseModel):
         default=True, description="reflect right-side IMUs into the left side's frame (acc y, gyro x, gyro z negated)")
     rate_hz: float = Field(default=58.8, gt=0, description="sampling rate (HuGaDB stores no time)")
     corrupted_list: str | None = Field(default=None, description="corrupted_gyro.csv path; default: next to the data")
-    use_corrupted_list: bool = True
-    faults: FaultSettings = Field(default_factory=FaultSettings)
+    use_corrupted_list: bool = Field(default=True, description="exclude recordings whose sensors corrupted_gyro.csv lists")
+    faults: FaultSettings = Field(default_factory=FaultSettings, description="the check of every thigh and foot channel for faults")
     activities: list[str] | None = Field(default=None, description="only files of these activities (file-name part)")
     no_gait_activities: list[str] = Field(
         default=["sitting", "sitting_down", "standing_up", "bicycling", "sitting_in_car"],

@@ -41,8 +41,6 @@ def test_every_option_and_argument_of_every_command_has_a_help_text():
     assert not missing, "without a help text (typer.Option(..., help=...), a docstring):\n" + "\n".join(missing)
 
 
-@pytest.mark.xfail(strict=True, reason="settings without a Field(description=...) remain (33 when this test was"
-                   " written, listed for the lead); remove this mark once they all have one")
 def test_every_key_of_every_settings_model_has_a_description():
     missing = reference.missing_descriptions()
     assert not missing, f"{len(missing)} settings without a Field(description=...):\n" + "\n".join(missing)
