@@ -1,5 +1,5 @@
 """Terrain for a new user, first look: per-user calibration of the terrain head on one person the backbone never
-saw, against the head's training settings and attach block (issue 10, hypotheses 1 and 3).
+saw, against the head's training settings (learning rate, epochs, stride) and attach block.
 
     python bench/bench_calibration.py --ckpt runs/hugadb_gpr_holdout07/model.ckpt --subject 07 [--write FILE]
 

@@ -1,6 +1,6 @@
 """How exotask's signal-based gyroscope fault detector agrees with HuGaDB's published corrupted_gyro.csv.
 
-    python bench/bench_faults.py [--data ../shared/data/hugadb] [--write docs/faults-bench.md]
+    python bench/bench_faults.py [--data ../shared/data/hugadb] [--write results/faults-bench.md]
 
 Per sensor (RF RS RT LF LS LT) and file: listed Corrupted/OK vs detected (any gyroscope sample of that sensor at
 the int16 rails, exotask.recordings.faults). Also counts what the detector finds in files the list does not cover.

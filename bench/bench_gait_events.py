@@ -1,6 +1,6 @@
 """Accuracy of exotask's foot-IMU gait-event detector against hand-annotated foot-off / foot-strike times.
 
-    python bench/bench_gait_events.py [--data ../shared/data/gait-events] [--write docs/gait-events-bench.md]
+    python bench/bench_gait_events.py [--data ../shared/data/gait-events] [--write results/gait-events-bench.md]
         [--set toe_prominence=0 ...]
 
 ``--set NAME=VALUE`` scores the detector with one of its settings (``FootEventSettings``) changed.

@@ -1,4 +1,4 @@
-"""Three tasks on one backbone (issue 12): gait phase, terrain and activity each trained alone, and jointly under
+"""Three tasks on one backbone: gait phase, terrain and activity each trained alone, and jointly under
 each loss weighting, on the same data; then activity by transfer from the gait-phase backbone.
 
     python bench/bench_joint.py [--splits subject,random] [--weightings sum,uncertainty,dwa] [--epochs 6]

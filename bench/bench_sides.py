@@ -1,6 +1,6 @@
 """Do HuGaDB's left and right IMUs share axes? The evidence behind the reader's ``mirror_right``.
 
-    python bench/bench_sides.py [--data ../shared/data/hugadb] [--write docs/hugadb-sides.md]
+    python bench/bench_sides.py [--data ../shared/data/hugadb] [--write results/hugadb-sides.md]
 
 In walking the two legs make the same movement half a cycle apart. For each walking or various file whose left and right
 thigh and foot sensors are both usable, each left channel is correlated with the same right channel at the lag

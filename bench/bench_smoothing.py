@@ -1,4 +1,4 @@
-"""Terrain decisions over time (issue 10, hypothesis 5): what a causal exponential average of the terrain
+"""Terrain decisions over time: what a causal exponential average of the terrain
 probabilities gains in accuracy and costs in delay at terrain changes, on one person the model never saw.
 
     python bench/bench_smoothing.py --ckpt runs/hugadb_tc_user07/model.ckpt --subject 07 [--write FILE]

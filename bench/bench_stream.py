@@ -2,7 +2,7 @@
 and against two single-task models, plus import cost, predict throughput and a HuGaDB deployment check.
 
     python bench/bench_stream.py [--updates 20000] [--ckpt MODEL] [--hugadb ../shared/data/hugadb
-        --hugadb-ckpt runs/hugadb_tc_holdout07/model.ckpt --hugadb-subject 07] [--write docs/bench-stream.md]
+        --hugadb-ckpt runs/hugadb_tc_holdout07/model.ckpt --hugadb-subject 07] [--write docs/results/bench-stream.md]
 
 Every path answers gait phase and terrain for the newest sample from the last window of raw samples held in
 a ring buffer, one thread each (onnxruntime intra-op 1, torch.set_num_threads(1)):

@@ -1,4 +1,4 @@
-"""Terrain for a new user (issue 10): what limits per-user calibration, one change at a time, over every person.
+"""Terrain for a new user: what limits per-user calibration, one change at a time, over every person.
 
     python bench/bench_terrain_calibration.py [--variants paper,lr,...] [--seeds 0,1,2,3,4] [--write FILE]
 
@@ -36,39 +36,39 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "paper": ("paper's head training: lr 1e-4, 10 epochs, a window every 4th sample, block 2",
               {"transfer": {"head": {"lr": 1e-4, "epochs": 10}}, "pipeline": {"stride": 4},
                "tasks": {"terrain": {"attach": "block2"}}}),
-    "lr": ("H1: lr 1e-3 (10 epochs, every 4th sample, block 2)",
+    "lr": ("lr 1e-3 (10 epochs, every 4th sample, block 2)",
            {"transfer": {"head": {"lr": 1e-3, "epochs": 10}}, "pipeline": {"stride": 4},
             "tasks": {"terrain": {"attach": "block2"}}}),
-    "epochs": ("H1: lr 1e-3, 40 epochs (every 4th sample, block 2)",
+    "epochs": ("lr 1e-3, 40 epochs (every 4th sample, block 2)",
                {"transfer": {"head": {"lr": 1e-3, "epochs": 40}}, "pipeline": {"stride": 4},
                 "tasks": {"terrain": {"attach": "block2"}}}),
-    **{f"block{b}": (f"H1 + H3: lr 1e-3, 40 epochs, a window at every sample, block {b}",
+    **{f"block{b}": (f"lr 1e-3, 40 epochs, a window at every sample, block {b}",
                      merge_settings(BEST, {"tasks": {"terrain": {"attach": f"block{b}"}}})) for b in range(1, 10)},
-    "scale": ("H2: block 9 + the window's per-channel min and max at the head (window_scale)",
+    "scale": ("block 9 + the window's per-channel min and max at the head (window_scale)",
               merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}}})),
-    "one_class": ("H4: block 9, training windows only those lying wholly in one terrain",
+    "one_class": ("block 9, training windows only those lying wholly in one terrain",
                   merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"shots": {"windows": "one_class"}}})),
-    "population": ("H7: head from the other people's windows, block 9",
+    "population": ("head from the other people's windows, block 9",
                    merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}},
                                          "experiment": {"models": ["population", "population_calibrated"]}})),
-    **{f"population_block{b}": (f"H7 + H3: head from the other people's windows, block {b}",
+    **{f"population_block{b}": (f"head from the other people's windows, block {b}",
                                 merge_settings(BEST, {"tasks": {"terrain": {"attach": f"block{b}"}},
                                                       "experiment": {"models": ["population", "population_calibrated"]}}))
        for b in range(1, 9)},  # block 9: the variant "population"
-    "population_gentle": ("H7: head from the other people's windows, block 9, lr 1e-4 when calibrating",
+    "population_gentle": ("head from the other people's windows, block 9, lr 1e-4 when calibrating",
                           merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9"}}, "transfer": {"head": {"lr": 1e-4}},
                                                 "experiment": {"models": ["population_calibrated"]}})),
-    "population_scale": ("H7 + H2: head from the other people's windows, block 9, window_scale",
+    "population_scale": ("head from the other people's windows, block 9, window_scale",
                          merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
                                                "experiment": {"models": ["population", "population_calibrated"]}})),
-    "held_back": ("H1: block 4, epochs chosen on one held-back calibration cycle per terrain (up to 40), then all 5 train",
+    "held_back": ("block 4, epochs chosen on one held-back calibration cycle per terrain (up to 40), then all 5 train",
                   merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}}, "transfer": {"shots": {"held_back": 1}}})),
-    "population_held_back": ("H7 + H1: head from the other people's windows, block 4, epochs chosen on one held-back"
+    "population_held_back": ("head from the other people's windows, block 4, epochs chosen on one held-back"
                              " calibration cycle per terrain (up to 40)",
                              merge_settings(BEST, {"tasks": {"terrain": {"attach": "block4"}},
                                                    "transfer": {"shots": {"held_back": 1}},
                                                    "experiment": {"models": ["population_calibrated"]}})),
-    "scale_one_class": ("H2 + H4: block 9, window_scale, one-terrain training windows",
+    "scale_one_class": ("block 9, window_scale, one-terrain training windows",
                         merge_settings(BEST, {"tasks": {"terrain": {"attach": "block9", "window_scale": True}},
                                               "transfer": {"shots": {"windows": "one_class"}}})),
 }

@@ -1,4 +1,4 @@
-"""Terrain for a new user (issue 10): the same-person ceiling beside per-user calibration, per person.
+"""Terrain for a new user: the same-person ceiling beside per-user calibration, per person.
 
     python bench/bench_terrain_ceilings.py [--config results/hugadb-tc-calibration/config.yaml] [--pretrain-dir DIR] [--write FILE]
 

@@ -1,6 +1,6 @@
 """Window-pipeline and training throughput of exotask, against a plain PyTorch loop over the same model and data.
 
-    python bench/bench_throughput.py [--epochs 2] [--write docs/benchmarks.md] [--profile]
+    python bench/bench_throughput.py [--epochs 2] [--write docs/results/benchmarks.md] [--profile]
 
 ``--profile`` adds where a training step's time goes (window building, forward, loss, backward, optimiser, and
 what Lightning adds: logging and hooks) and the windows per second of ways to make a step cheaper (larger

@@ -5,7 +5,7 @@
 # a cosine-decayed learning rate from 1e-3 (the paper: constant 1e-4), which reaches a lower error in the budget.
 # Training windows are seen through a randomly turned sensor (up to 25°): lower error on people never seen. No
 # validation part: the 10 % it held train too and the last epoch is kept (the cosine schedule ends there). Figures:
-# docs/results-hugadb.md.
+# docs/results/hugadb.md.
 seed: 0
 tasks:
   gait_phase:

@@ -1,5 +1,5 @@
 # Terrain for a new wearer: the backbone their terrain head is calibrated on (the settings measured best in
-# docs/results-hugadb.md, "Terrain for a new user"): gait phase and terrain trained jointly on everyone's
+# docs/results/hugadb.md, "Terrain for a new user"): gait phase and terrain trained jointly on everyone's
 # recordings, every training window seen through a randomly turned sensor (up to 25°); the transfer settings below
 # are those of the per-user calibration. This is what configs/hugadb_tc_calibration.yaml pretrains for each fold of
 # people (there without the fold's people).

@@ -5,7 +5,7 @@
 # thigh-only tasks (16 people instead of 15, 882 k samples instead of 555 k).
 # Training windows are drawn balanced over the activities (train.balance), so walking does not drown standing-up.
 # Run: pip install -e contrib/exotask-har && exotask fit --tasks gait_phase,terrain,activity --config configs/hugadb_joint.yaml --out runs/hugadb_joint
-# The table of docs/results-hugadb.md ("Activity, and three tasks on one backbone"): python bench/bench_joint.py
+# The table of docs/results/hugadb.md ("Activity, and three tasks on one backbone"): python bench/bench_joint.py
 seed: 0
 tasks:
   gait_phase: {attach: block9}

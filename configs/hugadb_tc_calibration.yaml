@@ -1,5 +1,5 @@
 # Terrain for a new user, measured on people it never saw: per-user calibration with the settings measured best
-# (docs/results-hugadb.md, "Terrain for a new user"). For each person below, a backbone is pretrained on the other
+# (docs/results/hugadb.md, "Terrain for a new user"). For each person below, a backbone is pretrained on the other
 # people only (one per fold of two): gait phase and terrain jointly, every training window seen through a randomly
 # turned sensor (up to 25°). Then K gait cycles per terrain of that person calibrate the backbone's own terrain head
 # (joint_head_calibrated: the best model), beside Models 1/2/3 on the same cycles per seed; every other

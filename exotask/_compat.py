@@ -1,7 +1,7 @@
 """Import paths of exotask 0.1 that plugins may use, kept for one release (until exotask 0.3).
 
 exotask 0.2 moved its flat modules into layered folders (docs/architecture.md). ``import exotask.task`` and
-the other paths ``docs/plugins.md`` cited still work: a finder serves the module's new home under the old name
+the other paths ``docs/how-to/write-a-task-plugin.md`` cited still work: a finder serves the module's new home under the old name
 and warns once (:class:`ExotaskDeprecationWarning`) naming the new path. Plugins should import from
 :mod:`exotask.api`.
 """

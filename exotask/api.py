@@ -1,7 +1,7 @@
 """exotask's public plugin API: everything a task plugin or a dataset reader imports, in one place.
 
 ``from exotask.api import Task, TaskLabels, mlp_head, Recording, CONTACT`` is all a plugin needs
-(docs/plugins.md). The names here are stable across releases; the modules behind them may move. Names are
+(docs/how-to/write-a-task-plugin.md). The names here are stable across releases; the modules behind them may move. Names are
 loaded on first use, so a dataset reader that imports ``DatasetReader`` does not pull in torch.
 """
 

@@ -115,7 +115,7 @@ class StreamPredictor:
             class probabilities (:class:`ProbabilitySmoother`), e.g. ``{"terrain": 0.5}``; the task's decision and
             ``<task>_p`` are then the smoothed ones. It steps once per :meth:`update` (feed single samples for
             the per-sample average ``exotask predict --smooth`` computes). Measured on HuGaDB it costs more in
-            delay than it gains (docs/results-hugadb.md), so it is off by default.
+            delay than it gains (docs/results/hugadb.md), so it is off by default.
     """
 
     def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None):

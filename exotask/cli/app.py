@@ -57,7 +57,7 @@ ACCELERATOR_OPTION = typer.Option(None, "--accelerator", help="override train.ac
 DEVICES_OPTION = typer.Option(None, "--devices", help="override train.devices: how many devices (GPUs, or CPU"
                               " processes with --strategy ddp) to train on, or auto; the batch size is per device")
 STRATEGY_OPTION = typer.Option(None, "--strategy", help="override train.strategy: auto, ddp (one process per"
-                               " device) or ddp_spawn (see docs/scaling.md)")
+                               " device) or ddp_spawn (see docs/how-to/scaling.md)")
 LOGGER_OPTION = typer.Option(None, "--logger", help="an experiment tracker beside the CSV log (repeatable):"
                              " tensorboard, mlflow or wandb (its package must be installed)")
 PRECISION_OPTION = typer.Option(None, "--precision", help="override train.precision: 32-true, bf16-mixed, 16-mixed"

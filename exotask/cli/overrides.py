@@ -85,7 +85,8 @@ class Flag:
 
 
 #: flags every command that reads recordings shares
-DATA = {"data": Flag("data.path"), "data_format": Flag("data.format")}
+#: (``--data`` of another folder: its format is found from its files, not taken from the config's own folder)
+DATA = {"data": Flag("data.path", also={"data.format": None}), "data_format": Flag("data.format")}
 #: flags of the commands that train
 HARDWARE = {"accelerator": Flag("train.accelerator"), "devices": Flag("train.devices", _devices),
             "strategy": Flag("train.strategy"), "precision": Flag("train.precision"),

@@ -3,7 +3,7 @@
 A reader turns a path (a folder or one file) into :class:`~exotask.recordings.recording.Recording` objects. It declares
 its ``name`` (``--format NAME``), the file-name ``patterns`` it recognises (so ``--data DIR`` without
 ``--format`` picks the reader from the files), and its ``Options`` (a pydantic model; ``data.options`` in a
-config). Built-ins: ``csv`` (docs/data-format.md) and ``hugadb`` (HuGaDB v1); see docs/plugins.md.
+config). Built-ins: ``csv`` (docs/reference/data-format.md) and ``hugadb`` (HuGaDB v1); see docs/how-to/write-a-reader.md.
 """
 
 from __future__ import annotations

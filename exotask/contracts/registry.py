@@ -75,7 +75,7 @@ class PluginRegistry:
         listing = ", ".join(known) if known else "none (is exotask installed with its plugins?)"
         raise PluginError(
             f"unknown {self.kind} '{name}' in entry-point group '{self.group}'; known: {listing}{hint}"
-            " (see docs/plugins.md)"
+            " (see docs/how-to/write-a-task-plugin.md)"
         )
 
     def plugin_class(self, name: str) -> Any:

@@ -2,7 +2,7 @@
 
 A task plugin is a subclass of :class:`Task`, published under the entry-point group ``exotask.tasks``
 (name = :attr:`Task.name`). The core never imports a plugin; it finds them through package metadata
-(:mod:`exotask.contracts.registry`). See ``docs/plugins.md`` for a complete, runnable example.
+(:mod:`exotask.contracts.registry`). See ``docs/how-to/write-a-task-plugin.md`` for a complete, runnable example.
 """
 
 from __future__ import annotations

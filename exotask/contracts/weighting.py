@@ -5,7 +5,7 @@ group ``exotask.weightings`` (name = :attr:`LossWeighting.name`), chosen with ``
 Its learnable parameters are module parameters (the optimiser trains them with the model's), and its state
 (parameters and buffers) is in the model's ``state_dict``, hence in every checkpoint. exotask's own
 strategies (``sum``, ``fixed``, ``uncertainty``, ``dwa``) are registered exactly like a third party's.
-See ``docs/plugins.md`` ("Writing a loss weighting").
+See ``docs/how-to/write-a-loss-weighting.md``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The generic CSV recording format (docs/data-format.md): one file per recording.
+"""The generic CSV recording format (docs/reference/data-format.md): one file per recording.
 
 Optional ``# key: value`` lines first (``rate_hz``, ``subject``, ``recording``), then a header row and one row
 per sample. Columns: ``time`` (s, optional when ``rate_hz`` is given), ``acc_x acc_y acc_z`` (m/s²),
@@ -116,7 +116,7 @@ def read_recording(path: str | os.PathLike, root: Path | None = None) -> Recordi
         raise DataError(f"{path}: column '{dupes[0]}' appears more than once")
     missing = [c for c in IMU_CHANNELS if c not in header]
     if missing:
-        raise DataError(f"{path}: missing column '{missing[0]}'; required: {', '.join(IMU_CHANNELS)} (docs/data-format.md)")
+        raise DataError(f"{path}: missing column '{missing[0]}'; required: {', '.join(IMU_CHANNELS)} (docs/reference/data-format.md)")
     first = n_meta + 2  # file line number of the first data row (1-based)
     width = len(header)
     for j, r in enumerate(data):
@@ -272,7 +272,7 @@ def read_folder(path: str | os.PathLike, files: list[Path] | None = None) -> lis
     if files is None:
         files = [root] if root.is_file() else sorted(root.rglob("*.csv"))
     if not files:
-        raise DataError(f"{root}: no *.csv recordings found (format: docs/data-format.md)")
+        raise DataError(f"{root}: no *.csv recordings found (format: docs/reference/data-format.md)")
     recs = [read_recording(f, root if root.is_dir() else None) for f in files]
     seen: dict[str, str] = {}
     for r in recs:

@@ -1,5 +1,5 @@
 """A sensor's frame and units, mapped into the frame and units the model works in (every reader's ``axes``,
-``mirror``, ``acc_unit``/``gyro_unit`` options; docs/data-format.md, "Sensor frames").
+``mirror``, ``acc_unit``/``gyro_unit`` options; docs/reference/data-format.md, "Sensor frames and units").
 
 The model's frame is the frame of its training data. Another lab's IMU sits turned, on the other leg, or reports
 g, deg/s or raw counts. :class:`SensorFrame` says how to bring its samples into the model's frame:
@@ -7,8 +7,9 @@ g, deg/s or raw counts. :class:`SensorFrame` says how to bring its samples into 
 - ``axes``: an axis map, the model's x, y and z as signed axes of the sensor (``[-x, z, y]``: the model's x is the
   sensor's −x, its y the sensor's z, its z the sensor's y) or a 3×3 matrix ``M`` (model = ``M`` · sensor) whose
   rows are orthonormal (a rotation, or a rotation and a reflection);
-- ``mirror``: a sensor on the other leg, reflected across the sagittal plane, i.e. the model's medio-lateral axis
-  (y in exotask's frame, as in HuGaDB's): acc by ``D = diag(1, -1, 1)``, the angular rate (a pseudo-vector) by ``-D``;
+- ``mirror``: a sensor on the other leg, reflected across the sagittal plane: the model's medio-lateral axis
+  (``true``: y, as in HuGaDB's frame; or ``x``, ``y``, ``z`` by name: z in the synthetic set's) is negated in the
+  acceleration, ``D = diag(1, -1, 1)`` for y, and the angular rate (a pseudo-vector) turns by ``-D``;
 - units: ``acc_unit`` m/s2, g or counts (× ``acc_scale`` m/s² per count), ``gyro_unit`` rad/s, deg/s or counts (×
   ``gyro_scale`` rad/s per count).
 
@@ -40,7 +41,8 @@ MAX_RATE = 50.0
 STILL_RATE = 0.3  # rad/s
 STILL_S = 0.5  # a still stretch lasts this long
 MIN_STILL = 25  # samples
-MIRROR = np.diag([1.0, -1.0, 1.0])
+#: the reflection across the plane normal to each medio-lateral axis a mirror may name
+MIRRORS = {axis: np.diag([-1.0 if a == axis else 1.0 for a in "xyz"]) for axis in "xyz"}
 _AXIS = re.compile(r"^\s*([+-]?)\s*([xyz])\s*$")
 
 
@@ -95,8 +97,10 @@ class SensorFrame(BaseModel):
 
     axes: list[Any] | None = Field(default=None, description="the model's x, y, z as signed sensor axes (e.g."
                                    " [-x, z, y]) or a 3×3 matrix (model = M · sensor); default: the same axes")
-    mirror: bool = Field(default=False, description="the sensor is on the other leg: reflect it across the sagittal"
-                         " plane (acc y, gyro x and gyro z negated, after the axis map)")
+    mirror: bool | Literal["x", "y", "z"] = Field(
+        default=False, description="the sensor is on the other leg: reflect it across the sagittal plane, after the axis"
+        " map; true: the model's medio-lateral axis is y (HuGaDB's frame: acc y, gyro x and gyro z negated), or name"
+        " it (x, y, z; the synthetic set's is z)")
     acc_unit: Literal["m/s2", "g", "counts"] = Field(default="m/s2", description="unit of the accelerometer")
     gyro_unit: Literal["rad/s", "deg/s", "counts"] = Field(default="rad/s", description="unit of the gyroscope")
     acc_scale: float | None = Field(default=None, gt=0, description="m/s² per count (acc_unit: counts)")
@@ -128,7 +132,7 @@ class SensorFrame(BaseModel):
         """``(acc, gyro)`` 3×3 matrices taking sensor samples (in their units) to the model's frame in m/s², rad/s."""
         a = axis_matrix(self.axes) if self.axes is not None else np.eye(3)
         if self.mirror:
-            a = MIRROR @ a
+            a = MIRRORS["y" if self.mirror is True else self.mirror] @ a
         acc = {"m/s2": 1.0, "g": GRAVITY, "counts": self.acc_scale}[self.acc_unit]
         gyro = {"rad/s": 1.0, "deg/s": np.pi / 180.0, "counts": self.gyro_scale}[self.gyro_unit]
         return a * acc, np.sign(np.linalg.det(a)) * a * gyro

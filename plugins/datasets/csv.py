@@ -1,4 +1,4 @@
-"""The generic CSV recording format (docs/data-format.md) as a dataset reader."""
+"""The generic CSV recording format (docs/reference/data-format.md) as a dataset reader."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from exotask.api import IMU_CHANNELS, DatasetReader, Recording, read_csv_folder
 
 class CsvReader(DatasetReader):
     name = "csv"
-    description = "exotask's generic CSV format: one file per recording (docs/data-format.md)"
+    description = "exotask's generic CSV format: one file per recording (docs/reference/data-format.md)"
     patterns = ("*.csv",)
 
     @classmethod

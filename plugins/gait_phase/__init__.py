@@ -52,7 +52,8 @@ class GaitPhaseTask(Task):
     name = "gait_phase"
     description = "continuous gait phase (0-100 %) from foot-contact events, regressed as (cos, sin)"
     requires = frozenset({CONTACT})
-    requires_hint = "give fsr_heel and fsr_toe columns, or a 0/1 contact column (docs/data-format.md)"
+    requires_hint = ("give fsr_heel and fsr_toe columns, a 0/1 contact column or the foot-IMU columns foot_acc_x …"
+                     " foot_gyro_z (docs/reference/data-format.md)")
     attach = "block9"
     outputs = "gait phase in % [0, 100)"
     Options = GaitPhaseOptions

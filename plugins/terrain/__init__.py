@@ -34,9 +34,9 @@ class TerrainTask(ClassificationTask):
     name = "terrain"
     description = "terrain class (level walking / stair ascent / stair descent by default) from per-sample labels"
     requires = frozenset({label_capability("terrain")})
-    requires_hint = "give a label_terrain column (docs/data-format.md)"
+    requires_hint = "give a label_terrain column (docs/reference/data-format.md)"
     # block 4, not the paper's block 2: on HuGaDB, per-user calibration over six unseen people measured best with a
-    # head on block 3-4 (docs/results-hugadb.md, "Terrain for a new user"); configs/paper_tc.yaml keeps block 2
+    # head on block 3-4 (docs/results/hugadb.md, "Terrain for a new user"); configs/paper_tc.yaml keeps block 2
     attach = "block4"
     outputs = "terrain class name"
     Options = TerrainOptions

@@ -1,5 +1,5 @@
 """exotask's built-in loss-weighting strategies, registered under the entry-point group ``exotask.weightings``
-exactly as a third party registers its own (docs/plugins.md, "Writing a loss weighting").
+exactly as a third party registers its own (docs/how-to/write-a-loss-weighting.md).
 
 Every strategy receives, per training batch, the masked mean loss of each task that has labelled samples in the
 batch, already multiplied by that task's ``tasks.<name>.loss_weight``:

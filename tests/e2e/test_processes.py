@@ -47,7 +47,7 @@ def test_ddp_on_two_cpu_processes_writes_one_run_folder_close_to_one_process(tmp
     # every test window scored once across the two processes (the unpadded shards), metrics synced
     assert metrics["windows"] == single["windows"]
     one, two = single["test"]["gait_phase/rmse"], metrics["test"]["gait_phase/rmse"]
-    # the stated tolerance (docs/scaling.md): within 1 point of phase RMSE (two processes take half the optimiser
+    # the stated tolerance (docs/how-to/scaling.md): within 1 point of phase RMSE (two processes take half the optimiser
     # steps at twice the global batch; broken sharding or syncing gives tens of points)
     assert abs(two - one) <= 1.0, (one, two)
     saved = load_config(out / "config.yaml").train

@@ -3,7 +3,7 @@
 Targets come from the recording's per-sample ``activity`` label (HuGaDB's reader fills it from the files'
 ``act`` column; the generic CSV format reads it from a ``label_activity`` column). Samples whose activity is
 empty or not one of the classes (after merging) are masked. Written against ``exotask.api`` only
-(docs/plugins.md of exotask): the head (an MLP at the attach block), cross-entropy, the metrics and the decoding
+(docs/how-to/write-a-task-plugin.md of exotask): the head (an MLP at the attach block), cross-entropy, the metrics and the decoding
 are those of ``exotask.api.ClassificationTask``; this plugin adds the labels, the class list and merging.
 """
 

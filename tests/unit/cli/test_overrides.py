@@ -61,5 +61,6 @@ def test_transfer_data_is_read_with_the_configs_reader_options_but_not_its_forma
     assert (other.path, other.format, other.subjects, other.exclude_subjects) == ("wearer", None, None, [])
     assert other.options == {"side": "left"}
     assert settings(path, flags={"data": "wearer", "data_format": "csv"}).data.format == "csv"
-    fit = settings(path, table=FIT, flags={"data": "more"}).data  # a fit's --data keeps the config's filters
-    assert (fit.path, fit.format, fit.subjects) == ("more", "hugadb", ["07"])
+    # a fit's --data keeps the config's filters; its format, like transfer's, is found from the folder's files
+    fit = settings(path, table=FIT, flags={"data": "more"}).data
+    assert (fit.path, fit.format, fit.subjects) == ("more", None, ["07"])

@@ -48,7 +48,7 @@ def test_the_readmes_own_config_over_a_preset_loads_and_names_no_reader_option(t
 
 #: the repository's config files the documented commands name: `--config configs/...` or `--config results/...` in
 #: the docs, the READMEs and the results
-DOCUMENTED = sorted({m for doc in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "configs").glob("*.md"),
+DOCUMENTED = sorted({m for doc in [ROOT / "README.md", *(ROOT / "docs").rglob("*.md"), *(ROOT / "configs").glob("*.md"),
                                    *(ROOT / "results").rglob("*.md"),
                                    *(p for p in (ROOT / "results").rglob("*.yaml") if "\nbase: " in p.read_text())]
                      for m in re.findall(r"--config[ =]((?:configs|results)/[\w./+-]+\.yaml)", doc.read_text())})

@@ -43,6 +43,8 @@ def test_acc_turns_as_a_vector_and_the_rate_as_a_pseudo_vector():
     sample = np.array([[1.0, 2.0, 3.0, 0.1, 0.2, 0.3]])
     # the other leg: the HuGaDB reader's right-leg reflection (acc y, gyro x and z negated)
     np.testing.assert_allclose(SensorFrame(mirror=True).apply(sample), [[1, -2, 3, -0.1, 0.2, -0.3]], rtol=1e-6)
+    # the synthetic set's medio-lateral axis is z
+    np.testing.assert_allclose(SensorFrame(mirror="z").apply(sample), [[1, 2, -3, -0.1, -0.2, 0.3]], rtol=1e-6)
     # a rotation turns both alike; units scale them
     frame = SensorFrame(axes=["y", "-x", "z"], acc_unit="g", gyro_unit="deg/s")
     np.testing.assert_allclose(frame.apply(sample), [[2 * GRAVITY, -GRAVITY, 3 * GRAVITY,
