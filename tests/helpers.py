@@ -66,6 +66,15 @@ def small_config(**over):
     return parse_config(small_settings(**over))
 
 
+def run_ok(*args):
+    """``exotask ARGS`` in this process (:func:`exotask.testing.run`), which must succeed."""
+    from exotask.testing import run
+
+    done = run(*args)
+    assert done.returncode == 0, done.stderr
+    return done
+
+
 def one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> str:
     """The error line of a failed command: a non-zero exit, one line on stderr starting ``error:``, no traceback,
     holding every needle."""

@@ -9,21 +9,16 @@ import json
 import numpy as np
 import pytest
 
+from exotask.config import DataSettings
 from exotask.model.checkpoint import read_checkpoint
 from exotask.recordings.csvformat import read_folder, write_folder
 from exotask.recordings.frame import axis_matrix
 from exotask.recordings.synth import SynthSettings, generate
 from exotask.testing import run
 from exotask.workflows.calibrate import calibration_settings
-from exotask.config import DataSettings
+from tests.helpers import run_ok
 
 MAP = ["-x", "z", "y"]  # how the wearer's sensor axes map into the model's
-
-
-def run_ok(*args):
-    done = run(*args)
-    assert done.returncode == 0, done.stderr
-    return done
 
 
 @pytest.fixture(scope="module")
@@ -118,6 +113,7 @@ def test_transfer_balanced_trains_on_every_labelled_window(gpr, tmp_path):
     out = tmp_path / "run"
     done = run_ok("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--epochs", "1", "--out", out,
                   "--set", "data.synth={subjects: 2, cadences: [100], seconds: 10.0, seed: 5}")
+    assert "every labelled window" in done.stdout
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["protocol"]["by"] == "balanced" and metrics["windows"]["train"] > 0
     assert run("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--train-cycles", "2").returncode == 2

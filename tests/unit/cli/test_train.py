@@ -9,13 +9,7 @@ import torch
 import yaml
 
 from exotask.testing import run
-from tests.helpers import tiny_config
-
-
-def run_ok(*args):
-    done = run(*args)
-    assert done.returncode == 0, done.stderr
-    return done
+from tests.helpers import run_ok, tiny_config
 
 
 @pytest.fixture(scope="module")
