@@ -15,6 +15,15 @@ The window is kept in a ring buffer allocated once (each sample is written twice
 always one contiguous slice: no copy, no allocation per sample). ``update`` also takes a block ``(k, 6)`` of
 samples and answers for the newest one (one model run per call).
 
+Time: ``update(sample, t)`` takes the sample's time stamp (seconds, any origin). Lost samples are then put back on
+the model's grid as the offline reader does (``exotask predict`` on the recorded file): a gap up to ``MAX_FILL_S``
+(0.2 s) is filled by linear interpolation; a longer one is filled too, but no output is ``window_ok`` until a
+full clean window has passed. A time stamp that repeats or goes back is dropped and counted, never an exception
+inside a control loop. A stream whose rate differs from the model's by more than ``RATE_TOLERANCE`` (5 %) is
+refused at its first window, unless the predictor was made with ``resample=True``: then samples are resampled
+by time onto the model's grid. ``predictor.counts`` says how many samples were received, lost, filled, masked
+(in long gaps) and dropped.
+
 Non-finite input: a NaN or infinite value never reaches the model. The channel's last finite value is held
 in its place (0 before any finite value), and ``out["window_ok"]`` is False for as long as a held value lies
 inside the window (the next ``window_samples`` updates), so a controller can fall back to a safe behaviour;
@@ -36,6 +45,96 @@ from .errors import ExotaskError
 
 class StreamError(ExotaskError):
     """A model file or a sample that a stream predictor cannot use."""
+
+
+#: gaps up to this long are filled by interpolation (as the offline CSV reader does); longer ones are masked
+MAX_FILL_S = 0.2
+#: a stream's rate (from its time stamps) may differ from the model's by this fraction
+RATE_TOLERANCE = 0.05
+
+
+class _Clock:
+    """Time stamps → the samples to push on the model's grid (a rate of ``rate`` Hz from the first stamp), with
+    the counters of what was received, lost, filled, masked and dropped."""
+
+    def __init__(self, rate: float, check_after: int, resample: bool):
+        self.rate, self.check_after, self.resample = rate, check_after, resample
+        self.max_fill = int(round(MAX_FILL_S * rate))
+        self.counts = {"received": 0, "lost": 0, "filled": 0, "masked": 0, "dropped": 0}
+        self.reset()
+
+    def reset(self) -> None:
+        self.t0: float | None = None
+        self.t_last: float | None = None
+        self.k_last = -1
+        self.x_last: np.ndarray | None = None
+        self.stamps: list[float] = []
+        self.checked = False
+        for k in self.counts:
+            self.counts[k] = 0
+
+    def step(self, x: np.ndarray, t: float) -> tuple[list[np.ndarray], int | None]:
+        """The samples to push for sample ``x`` at time ``t`` (oldest first) and, when they close a gap too long to
+        fill, how many of them come after it (None: no such gap)."""
+        if not np.isfinite(t) or (self.t_last is not None and t <= self.t_last):
+            self.counts["dropped"] += 1
+            return [], None
+        self.counts["received"] += 1
+        if not self.checked:
+            self.stamps.append(float(t))
+        if self.t0 is None:
+            self.t0, self.t_last, self.k_last, self.x_last = float(t), float(t), 0, x.copy()
+            return [x], None
+        if self.resample:
+            return self._resampled(x, float(t))
+        k = int(round((t - self.t0) * self.rate))
+        if k <= self.k_last:  # a second sample for one grid slot
+            self.counts["dropped"] += 1
+            return [], None
+        gap = k - self.k_last - 1
+        out = self._between(x, gap)
+        masked = gap > self.max_fill
+        self.counts["lost"] += gap
+        self.counts["masked" if masked else "filled"] += gap
+        self.t_last, self.k_last, self.x_last = float(t), k, x.copy()
+        return out, (1 if masked else None)  # the sample itself is real, the gap before it is not
+
+    def _between(self, x: np.ndarray, gap: int) -> list[np.ndarray]:
+        """``gap`` samples interpolated between the last sample and ``x``, then ``x`` (at most a window's worth of
+        a long gap: older ones would leave the ring anyway)."""
+        if gap <= 0:
+            return [x]
+        first = max(1, gap + 1 - self.check_after)
+        w = np.arange(first, gap + 1, dtype=np.float64) / (gap + 1)
+        filled = (self.x_last[None, :] * (1 - w[:, None]) + x[None, :] * w[:, None]).astype(np.float32)
+        return [*filled, x]
+
+    def _resampled(self, x: np.ndarray, t: float) -> tuple[list[np.ndarray], int | None]:
+        k_new = int(np.floor((t - self.t0) * self.rate + 1e-9))
+        out = []
+        for k in range(max(self.k_last + 1, k_new - self.check_after), k_new + 1):
+            g = self.t0 + k / self.rate
+            w = (g - self.t_last) / (t - self.t_last)
+            out.append((self.x_last * (1 - w) + x * w).astype(np.float32))
+        masked = t - self.t_last > MAX_FILL_S
+        if masked:
+            self.counts["masked"] += len(out)
+        if out:
+            self.k_last = k_new
+        self.t_last, self.x_last = t, x.copy()
+        return out, (0 if masked and out else None)  # every grid sample lies in the gap
+
+    def check_rate(self) -> None:
+        """At the first window: the stream's rate (its median interval) against the model's."""
+        if self.checked or self.resample or len(self.stamps) < 3:
+            return
+        self.checked = True
+        dt = np.diff(np.array(self.stamps))
+        measured = 1.0 / float(np.median(dt[dt > 0]))
+        if abs(measured / self.rate - 1) > RATE_TOLERANCE:
+            raise StreamError(f"the stream's time stamps come at {measured:.4g} Hz, the model runs at {self.rate:g} Hz;"
+                              " export it at the stream's rate (exotask export --rate HZ) or make the predictor with"
+                              " resample=True")
 
 
 def _onnxruntime():
@@ -118,7 +217,8 @@ class StreamPredictor:
             delay than it gains (docs/results/hugadb.md), so it is off by default.
     """
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None):
+    def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None,
+                 resample: bool = False):
         ort = _onnxruntime()
         p = Path(path)
         opts = ort.SessionOptions()
@@ -157,6 +257,10 @@ class StreamPredictor:
                 raise StreamError(f"smoothing: '{task}' is not a classification task of {p}; those are"
                                   f" {', '.join(known) or 'none'}")
             self.smoothers[task] = ProbabilitySmoother(tau, self.rate, len(self.tasks[task]["class_names"]))
+        self._clock = _Clock(self.rate, self.window, resample)
+        #: samples received, lost (missing time stamps), filled (short gaps), masked (long gaps), dropped
+        self.counts = self._clock.counts
+        self._last_out: dict[str, Any] | None = None
         self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
         # outputs of one window are written into arrays allocated once (onnxruntime's I/O binding)
@@ -182,6 +286,9 @@ class StreamPredictor:
         self._pos = 0  # where the next sample goes (0 … window-1)
         self.seen = 0  # samples since the start (or reset)
         self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
+        if hasattr(self, "_clock"):
+            self._clock.reset()
+            self._last_out = None
 
     def _push(self, sample: np.ndarray, finite: bool) -> None:
         if finite:
@@ -199,12 +306,15 @@ class StreamPredictor:
         self._pos = (self._pos + 1) % self.window
         self.seen += 1
 
-    def update(self, sample) -> dict[str, Any] | None:
-        """Push one sample ``(6,)`` or a block ``(k, 6)``; the decoded outputs for the newest sample, or None
-        until the buffer holds a full window."""
+    def update(self, sample, t=None) -> dict[str, Any] | None:
+        """Push one sample ``(6,)`` or a block ``(k, 6)``, with its time stamp ``t`` in seconds (a block: ``k``
+        of them) or none (then each sample is the next one of the model's grid); the decoded outputs for the
+        newest sample, or None until the buffer holds a full window."""
         x = np.asarray(sample, dtype=np.float32)
         if self._frame is not None and x.shape[-1:] == (6,):
             x = x @ self._frame
+        if t is not None:
+            return self._timed(x, t, sample)
         if x.shape == (self.channels,):
             self._push(x, bool(np.isfinite(x).all()))
         elif x.ndim == 2 and x.shape[1] == self.channels:
@@ -214,12 +324,36 @@ class StreamPredictor:
         else:
             raise StreamError(f"a sample must have {self.channels} values ({', '.join(self.meta['input']['channels'])}),"
                               f" got shape {tuple(np.shape(sample))}")
+        return self._run()
+
+    def _run(self) -> dict[str, Any] | None:
         if self.seen < self.window:
             return None
         # the window starting at _pos, oldest first: a contiguous view of the buffer, bound without a copy
         self._binding.bind_ortvalue_input("imu", self._inputs[self._pos])
         self.session.run_with_iobinding(self._binding)
-        return self._decode([v.numpy() for v in self._outputs], 0)
+        self._last_out = self._decode([v.numpy() for v in self._outputs], 0)
+        return self._last_out
+
+    def _timed(self, x: np.ndarray, t, sample) -> dict[str, Any] | None:
+        times = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        rows = x[None] if x.shape == (self.channels,) else x
+        if rows.ndim != 2 or rows.shape[1] != self.channels or times.shape != (rows.shape[0],):
+            raise StreamError(f"a sample must have {self.channels} values and one time stamp (a block: one per row),"
+                              f" got shape {tuple(np.shape(sample))} with {times.size} time stamp(s)")
+        pushed = False
+        for row, ti in zip(rows, times):
+            samples, after_gap = self._clock.step(row, float(ti))
+            for s in samples:
+                self._push(s, bool(np.isfinite(s).all()))
+            if after_gap is not None:  # no window holding the unfillable gap is window_ok
+                self._since_bad = min(self._since_bad, after_gap)
+            pushed |= bool(samples)
+            if self.seen >= self.window:
+                self._clock.check_rate()
+        if not pushed:
+            return self._last_out
+        return self._run()
 
     def _decode(self, results: list[np.ndarray], i: int) -> dict[str, Any]:
         out: dict[str, Any] = {}
