@@ -310,7 +310,11 @@ class StreamPredictor:
         """Push one sample ``(6,)`` or a block ``(k, 6)``, with its time stamp ``t`` in seconds (a block: ``k``
         of them) or none (then each sample is the next one of the model's grid); the decoded outputs for the
         newest sample, or None until the buffer holds a full window."""
-        x = np.asarray(sample, dtype=np.float32)
+        try:
+            x = np.asarray(sample, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise StreamError(f"a sample must be {self.channels} numbers, got {type(sample).__name__}"
+                              f" {str(sample)[:40]}") from None
         if self._frame is not None and x.shape[-1:] == (6,):
             x = x @ self._frame
         if t is not None:
