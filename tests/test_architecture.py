@@ -28,6 +28,7 @@ ALLOWED = {
     "config": LOWER | {"_compat", "recordings", "gait", "data", "model"},  # model: its torch-free specs only
     "deploy": LOWER | {"recordings", "gait", "contracts", "data", "model", "deploy"},
     "stream": {"errors", "deploy"},  # deploy.format always; deploy.export only when handed a checkpoint
+    "live": {"errors", "stream"},  # the robot's side too: numpy, pylsl and the streaming predictor
     "workflows": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "stream"},
     "experiments": LOWER | {"recordings", "gait", "contracts", "data", "model", "config", "workflows", "experiments"},
     "api": {"recordings", "gait", "contracts", "model", "errors"},

@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from .app import FORMAT_OPTION, READER_OPTION, app, out_console, user_errors
+from .app import FORMAT_OPTION, READER_OPTION, app, fail, out_console, say, user_errors
 from .evaluation import SMOOTH_OPTION, smoothing
 from .overrides import pairs
 from .training import task_names
@@ -34,7 +34,13 @@ def export_cmd(
 @user_errors("interrupted")
 def stream_cmd(
     model: Path = typer.Option(..., "--model", help="an ONNX file written by `exotask export`"),
-    data: str = typer.Option(..., "--data", help="a recording (file or folder; the first recording is played)"),
+    data: Optional[str] = typer.Option(None, "--data", help="a recording (file or folder; the first recording is"
+                                       " played)"),
+    source: Optional[str] = typer.Option(None, "--source", help="instead of --data, a live sensor: lsl:NAME, an LSL"
+                                         " stream of 6 IMU channels (needs pylsl: exotask[live])"),
+    publish: Optional[str] = typer.Option(None, "--publish", help="with --source: publish every prediction as an LSL"
+                                          " outlet of this name (a channel per output, and window_ok)"),
+    seconds: float = typer.Option(10.0, "--seconds", min=0.1, help="with --source: how long to run"),
     data_format: Optional[str] = FORMAT_OPTION,
     option: Optional[List[str]] = READER_OPTION,
     realtime: bool = typer.Option(False, "--realtime", help="play at the recording's rate (default: as fast as possible)"),
@@ -44,9 +50,41 @@ def stream_cmd(
     smooth: Optional[List[str]] = SMOOTH_OPTION,
 ) -> None:
     """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
-    print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`."""
+    print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`.
+    With --source lsl:NAME, read a live LSL stream instead (its time stamps: lost packets are filled, another
+    rate is refused) and, with --publish, send the predictions out as an LSL stream."""
     from ..config import DataSettings
     from ..workflows.streaming import Playback, play
 
+    if (data is None) == (source is None):
+        fail("give --data RECORDING or --source lsl:NAME (one of them)")
+    if source is not None:
+        live_cmd(model, source, publish, seconds, smoothing(smooth))
+        return
+    if publish is not None:
+        fail("--publish needs --source (a live stream)")
+
     play(model, DataSettings(path=data, format=data_format, options=pairs(option)),
          Playback(realtime=realtime, recording=recording, ckpt=ckpt, smoothing=smoothing(smooth)), console=out_console)
+
+
+def live_cmd(model: Path, source: str, publish: str | None, seconds: float, smooth: dict[str, float]) -> None:
+    """``exotask stream --source lsl:NAME``: a live LSL stream through the predictor for ``seconds``."""
+    from ..live import LslPublisher, LslSource, run_live
+    from ..stream import StreamPredictor
+
+    kind, _, name = source.partition(":")
+    if kind != "lsl" or not name:
+        fail(f"--source must be lsl:NAME (an LSL stream's name), got {source!r}")
+    predictor = StreamPredictor(model, smoothing=smooth or None)
+    inlet = LslSource(name)
+    outlet = LslPublisher(publish, predictor) if publish else None
+    say(f"Streaming LSL stream '{name}' ({inlet.rate:g} Hz nominal) through {model} for {seconds:g} s"
+        + (f", publishing predictions as '{publish}'" if publish else ""))
+    report = run_live(predictor, inlet, seconds, outlet)
+    inlet.close()
+    counts = ", ".join(f"{k} {v}" for k, v in report.counts.items())
+    say(f"{report.samples} samples, {report.outputs} outputs, {report.published} published in {report.seconds:.1f} s;"
+        f" {counts}")
+    if report.latency_ms:
+        say("Update latency (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in report.latency_ms.items()))

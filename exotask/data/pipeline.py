@@ -54,10 +54,21 @@ class PipelineSettings(BaseModel):
         return max(int(round(seconds * rate)), 2)
 
 
+def antialias_width(span: int, length: int) -> int:
+    """The odd width of the box filter that keeps a window of ``span`` raw samples from aliasing when it is
+    resampled to ``length`` records: 1 (none) unless the window is decimated by 2 or more (a sensor read at more
+    than twice the pipeline's own rate, e.g. 500 Hz into 200 records of 1.6 s)."""
+    ratio = (span - 1) / max(length - 1, 1)
+    return 2 * int(ratio // 2) + 1 if ratio >= 2 else 1
+
+
 def resample_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, length: int) -> np.ndarray:
     """Cut ``signal[end - span + 1 : end + 1]`` for each window and resample it linearly to ``length`` records.
 
-    The last record of every window is exactly ``signal[end]`` (causal alignment). Returns ``(B, length, C)``.
+    The last record of every window is ``signal[end]`` (causal alignment). A window decimated by 2 or more is first
+    low-passed by a centred box of :func:`antialias_width` samples inside the window (clipped at its edges, so
+    nothing outside the window is read): anti-aliasing, so that the records do not fold the sensor's noise and
+    vibration above the records' rate into the band the model reads. Returns ``(B, length, C)``.
     """
     ends = np.asarray(ends, dtype=np.int64)[:, None]
     spans = np.asarray(spans, dtype=np.int64)[:, None]
@@ -66,8 +77,23 @@ def resample_windows(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, le
     np.minimum(lo, ends, out=lo)
     hi = np.minimum(lo + 1, ends)
     frac = (pos - lo).astype(signal.dtype)[..., None]
-    a = signal[lo]
-    return a + (signal[hi] - a) * frac
+    widths = {antialias_width(int(s), length) for s in np.unique(spans)}
+    if widths == {1}:
+        a = signal[lo]
+        return a + (signal[hi] - a) * frac
+    half = (np.array([antialias_width(int(s), length) for s in spans[:, 0]], dtype=np.int64) // 2)[:, None, None]
+    starts = (ends - (spans - 1))[..., None]
+
+    def boxed(idx: np.ndarray) -> np.ndarray:
+        offsets = np.arange(-int(half.max()), int(half.max()) + 1)[None, None, :]
+        taps = idx[..., None] + offsets
+        inside = (np.abs(offsets) <= half) & (taps >= starts) & (taps <= ends[..., None])
+        taps = np.clip(taps, starts, ends[..., None])
+        weights = inside / inside.sum(axis=2, keepdims=True)
+        return np.einsum("blk,blkc->blc", weights.astype(signal.dtype), signal[taps])
+
+    a = boxed(lo)
+    return a + (boxed(hi) - a) * frac
 
 
 def smooth(windows: np.ndarray, width: int) -> np.ndarray:

@@ -81,3 +81,20 @@ def test_window_scale_is_each_channels_min_and_max_before_scaling(recordings):
     x2, scale2 = build_inputs(shifted, ends, spans, settings)
     np.testing.assert_allclose(x2, x, atol=1e-5)
     np.testing.assert_allclose(scale2[:, 0], 3.0 * scale[:, 0] + 5.0, rtol=1e-5)
+
+
+def test_a_window_decimated_4_fold_is_low_passed_first_and_the_export_matrix_does_the_same():
+    from exotask.data.pipeline import PipelineSettings, antialias_width, linear_map, resample_windows, smooth
+
+    settings = PipelineSettings()
+    assert antialias_width(80, 200) == antialias_width(320, 200) == 1 and antialias_width(800, 200) == 5
+    n = 800
+    t = np.arange(2000)
+    tone = np.cos(np.pi * t * 0.5)[:, None].repeat(6, axis=1)  # at a quarter of the sensor's rate: aliases at 4:1
+    plain = resample_windows(tone, np.array([1500]), np.array([80]), 200)  # no decimation: untouched
+    np.testing.assert_allclose(plain[0, -1], tone[1500])
+    decimated = resample_windows(tone, np.array([1500]), np.array([n]), 200)
+    # without the box the records would hold the tone at full amplitude; the edges average fewer samples
+    assert np.abs(decimated[0, 3:-3]).max() < 0.25 and np.abs(decimated).max() < 0.34
+    window = tone[1500 - n + 1 : 1501]
+    np.testing.assert_allclose(linear_map(n, settings) @ window, smooth(decimated, settings.smoothing)[0], atol=1e-9)

@@ -62,7 +62,7 @@ def test_a_non_finite_sample_is_held_and_flagged_not_propagated(exported, synthe
 
 def test_streaming_needs_neither_torch_nor_lightning(exported):
     _, onnx_path, _ = exported
-    code = ("import sys, numpy as np; from exotask.stream import StreamPredictor;"
+    code = ("import sys, numpy as np; from exotask.stream import StreamPredictor; import exotask.live;"
             f" p = StreamPredictor({str(onnx_path)!r}); [p.update(np.ones(6)) for _ in range(200)];"
             " bad = [m for m in ('torch', 'lightning', 'torchmetrics', 'pydantic') if m in sys.modules];"
             " assert not bad, bad")
