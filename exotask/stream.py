@@ -263,15 +263,19 @@ class StreamPredictor:
         self._last_out: dict[str, Any] | None = None
         self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
-        # outputs of one window are written into arrays allocated once (onnxruntime's I/O binding)
+        # outputs of one window are written into numpy arrays allocated once, bound to the session (onnxruntime's
+        # I/O binding): read in place after each run, no copy out of the runtime
         self._binding = self.session.io_binding()
         self._outputs = []
+        self._values = []
         shapes = {o.name: o.shape for o in self.session.get_outputs()}
         for name in self._names:
             shape = [1] + [d if isinstance(d, int) else 1 for d in shapes[name][1:]]
-            value = ort.OrtValue.ortvalue_from_shape_and_type(shape, np.float32)
+            array = np.zeros(shape, dtype=np.float32)
+            value = ort.OrtValue.ortvalue_from_numpy(array)
             self._binding.bind_ortvalue_output(name, value)
-            self._outputs.append(value)
+            self._outputs.append(value)  # keeps the binding's values alive
+            self._values.append(array)
         # one input value per ring position, each a view of the buffer (no copy): binding is then a pointer swap
         self._inputs = [ort.OrtValue.ortvalue_from_numpy(self._buffer[p : p + self.window][None])
                         for p in range(self.window)]
@@ -336,7 +340,7 @@ class StreamPredictor:
         # the window starting at _pos, oldest first: a contiguous view of the buffer, bound without a copy
         self._binding.bind_ortvalue_input("imu", self._inputs[self._pos])
         self.session.run_with_iobinding(self._binding)
-        self._last_out = self._decode([v.numpy() for v in self._outputs], 0)
+        self._last_out = self._decode(self._values, 0)
         return self._last_out
 
     def _timed(self, x: np.ndarray, t, sample) -> dict[str, Any] | None:
