@@ -45,6 +45,31 @@ def true_phase(truth, n: int, rate: float, fsp_percent: float = 40.0) -> np.ndar
     return out
 
 
+def resampled(rec, truth_phase: np.ndarray, rate: float):
+    """A recording resampled to ``rate`` (polyphase, anti-aliased by scipy), with its gait phase (unwrapped, then
+    interpolated) and terrain labels (nearest earlier sample) carried onto the new grid."""
+    from fractions import Fraction
+
+    from scipy.signal import resample_poly
+
+    from exotask.recordings.recording import Recording
+
+    ratio = Fraction(rate / rec.rate).limit_denominator(1000)
+    imu = resample_poly(rec.imu.astype(np.float64), ratio.numerator, ratio.denominator, axis=0)
+    n = imu.shape[0]
+    t_new, t_old = np.arange(n) / rate, np.arange(rec.n_samples) / rec.rate
+    ok = np.isfinite(truth_phase)
+    phase = np.full(n, np.nan)
+    if ok.any():
+        unwrapped = np.degrees(np.unwrap(np.radians(truth_phase[ok] * 3.6))) / 3.6
+        phase = np.interp(t_new, t_old[ok], unwrapped) % 100
+        phase[~(np.interp(t_new, t_old, ok.astype(float)) > 0.999)] = np.nan
+    nearest = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, rec.n_samples - 1)
+    out = Recording(rate=rate, imu=imu.astype(np.float32), labels={k: v[nearest] for k, v in rec.labels.items()},
+                    subject=rec.subject, recording_id=rec.recording_id, source=rec.source)
+    return out, phase
+
+
 def scores(onnx: Path, loaded, recs) -> dict[str, float]:
     from exotask.stream import StreamPredictor
     from exotask.workflows.predict import true_columns
@@ -55,11 +80,13 @@ def scores(onnx: Path, loaded, recs) -> dict[str, float]:
     errors, right, seen = [], [], []
     for rec, truth in recs:
         true = true_columns(loaded, rec, tasks)
+        if isinstance(truth, np.ndarray):  # a resampled recording's own phase truth
+            true["gait_phase_true"] = truth
         step = max(int(round(0.1 * rec.rate)), 1)
         ends = np.arange(n - 1, rec.n_samples, step)
         windows = np.stack([rec.imu[e - n + 1 : e + 1] for e in ends])
         outs = dict(zip(tasks, predictor.predict_windows(windows)))
-        phase_true = true_phase(truth, rec.n_samples, rec.rate)[ends]
+        phase_true = (truth if isinstance(truth, np.ndarray) else true_phase(truth, rec.n_samples, rec.rate))[ends]
         ok = np.isfinite(phase_true)
         d = np.abs(outs["gait_phase"].reshape(-1)[ok] - phase_true[ok])
         errors.append(np.minimum(d, 100 - d))
@@ -88,6 +115,9 @@ def main() -> None:
     ap.add_argument("--rates", default="50,100,200,500")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "robot-rate")
     ap.add_argument("--reuse", action="store_true", help="score the model a previous run fitted (in --out/work)")
+    ap.add_argument("--hugadb-ckpt", type=Path, help="also: this HuGaDB model on --hugadb-subject's recordings, resampled")
+    ap.add_argument("--hugadb", type=Path, default=ROOT.parent / "shared" / "data" / "hugadb")
+    ap.add_argument("--hugadb-subject", default="09")
     a = ap.parse_args()
     rates = [float(r) for r in a.rates.split(",")]
     work = a.out / "work"
@@ -113,6 +143,42 @@ def main() -> None:
         export_model(ckpt, onnx, rate=rate)
         rows[rate] = scores(onnx, loaded, recs)
         print(f"{rate:g} Hz: {rows[rate]}", flush=True)
+    hugadb_table = ""
+    if a.hugadb_ckpt is not None:
+        from exotask.workflows.evaluate import trained_reader
+        from exotask.config import DataSettings
+        from exotask.contracts.reader import open_data
+        from exotask.workflows.predict import true_columns
+
+        h = load_model(a.hugadb_ckpt)
+        read = trained_reader(h.meta, DataSettings(path=str(a.hugadb)))
+        person = [r for r in open_data(read.path, read.format, read.options)[0] if r.subject == a.hugadb_subject]
+        own = float(person[0].rate)
+        hrows = {}
+        for rate in [own] + [r for r in rates if r > own]:
+            recs = []
+            for rec in person:
+                phase = np.asarray(true_columns(h, rec, ["gait_phase"])["gait_phase_true"], dtype=float)
+                recs.append((rec, phase) if rate == own else resampled(rec, phase, rate))
+            onnx = work / f"hugadb_{rate:g}hz.onnx"
+            export_model(a.hugadb_ckpt, onnx, rate=rate)
+            hrows[rate] = scores(onnx, h, recs)
+            print(f"HuGaDB {rate:g} Hz: {hrows[rate]}", flush=True)
+        hb = hrows[own]
+        hugadb_table = "\n".join(
+            f"| {r:g} | {v['window']} | {v['rmse']:.3f} | {v['rmse'] - hb['rmse']:+.3f} | {100 * v['balanced']:.2f} |"
+            f" {100 * (v['balanced'] - hb['balanced']):+.2f} | {v['windows']} |" for r, v in hrows.items())
+        hugadb_table = f"""
+
+**HuGaDB.** `python bench/bench_rates.py --hugadb-ckpt {a.hugadb_ckpt} --hugadb-subject {a.hugadb_subject}`: that
+model on person {a.hugadb_subject}'s recordings (read as its training data was, {own:g} Hz), resampled to each rate
+with scipy's polyphase filter (anti-aliased), the gait-phase labels of the original recordings carried onto the new
+grid (unwrapped and interpolated), terrain labels of the nearest earlier sample:
+
+| rate (Hz) | window (samples) | gait-phase RMSE (%) | Δ | terrain balanced accuracy (%) | Δ | windows |
+|---|---|---|---|---|---|---|
+{hugadb_table}
+"""
     base = rows[rates[0]]
     table = "\n".join(
         f"| {r:g} | {v['window']} | {v['rmse']:.3f} | {v['rmse'] - base['rmse']:+.3f} | {100 * v['balanced']:.2f} |"
@@ -147,8 +213,7 @@ grow by 0.25 points from 50 to 500 Hz when the detected events were the truth), 
 and {worst_terrain:.2f} points of terrain balanced accuracy: {verdict}. The deployed graph resamples each window
 to the pipeline's fixed length with one constant matrix (low-passed by a box of 5 samples inside the window before
 the 500 Hz window's 4-fold decimation, anti-aliasing), so the latency grows only a little with the window's
-samples.
-""")
+samples.{hugadb_table}""")
     print(f"Wrote {a.out / 'README.md'}")
 
 
