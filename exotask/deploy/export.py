@@ -22,6 +22,7 @@ from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
 from .format import FORMAT, METADATA_KEY
+from .costs import describe_costs, measured_costs
 from .graph import DeployGraph
 
 FORMAT_VERSION = 1
@@ -131,6 +132,28 @@ def _quiet_exporter():
             lg.setLevel(level)
 
 
+def _save(model, meta: dict[str, Any], path: Path) -> None:
+    import onnx
+
+    del model.metadata_props[:]
+    for key, value in ((METADATA_KEY, json.dumps(meta)), ("exotask_format", FORMAT), ("exotask_version", __version__)):
+        model.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(model)
+    onnx.save_model(model, str(path))
+
+
+def cost_line(costs: dict[str, Any]) -> str:
+    """One line of what the exported model costs."""
+    macs, params = costs["macs_per_update"], costs["parameters"]
+    parts = [f"{params['total']:,} parameters", f"{macs['total']:,} MACs per update (resampling {macs['resampling']:,},"
+             f" backbone {macs.get('backbone', 0):,})", f"file {costs.get('file_bytes', 0) / 1024:.0f} KiB"]
+    if costs.get("peak_memory_kib") is not None:
+        parts.append(f"runtime peak memory {costs['peak_memory_kib'] / 1024:.1f} MiB")
+    if costs.get("latency_ms"):
+        parts.append(f"update p50 {costs['latency_ms']['p50']:.3f} ms, p99 {costs['latency_ms']['p99']:.3f} ms")
+    return "Costs: " + "; ".join(parts)
+
+
 def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | None = None,
                  window_seconds: float | None = None, tasks: Sequence[str] | None = None) -> dict[str, Any]:
     """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it."""
@@ -150,6 +173,7 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     n = loaded.pipeline.window_samples(rate, seconds)
     graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
     meta = describe_export(loaded, names, float(rate), float(seconds), n)
+    meta["costs"] = describe_costs(graph)
     example = torch.zeros(2, n, len(IMU_CHANNELS))
     with _quiet_exporter(), torch.no_grad():
         program = torch.onnx.export(graph, (example,), input_names=["imu"], output_names=output_names(names),
@@ -160,14 +184,16 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     with atomic_path(out, suffix=".onnx") as tmp:
         program.save(str(tmp), external_data=False)
         model = onnx.load(str(tmp))
-        del model.metadata_props[:]
-        for key, value in ((METADATA_KEY, json.dumps(meta)), ("exotask_format", FORMAT),
-                           ("exotask_version", __version__)):
-            model.metadata_props.add(key=key, value=value)
         model.doc_string = f"exotask {__version__}: tasks {', '.join(names)}; input imu (batch, {n}, 6) at {rate:g} Hz"
-        onnx.checker.check_model(model)
-        onnx.save_model(model, str(tmp))
+        _save(model, meta, tmp)
+        meta["costs"].update(measured_costs(tmp))
+        for _ in range(4):  # the file's size, its own metadata included: a fixed point within a pass or two
+            meta["costs"]["file_bytes"] = tmp.stat().st_size
+            _save(model, meta, tmp)
+            if tmp.stat().st_size == meta["costs"]["file_bytes"]:
+                break
     atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+    log.info(cost_line(meta["costs"]))
     note = f" (trained at {trained_at:g} Hz)" if trained_at and abs(trained_at - rate) > 1e-9 else ""
     log.info(f"Exported {', '.join(names)} to {out}: input imu (batch, {n}, 6) = {seconds:g} s at {rate:g} Hz{note};"
              f" outputs {', '.join(output_names(names))}; metadata also in {out.with_suffix('.json')}")

@@ -129,3 +129,29 @@ def test_a_checkpoint_streams_directly_and_a_regression_plugin_exports(exported,
     assert meta["tasks"]["cadence"]["kind"] == "regression" and meta["plugins"] == ["exotask-cadence 0.1.0"]
     out = StreamPredictor(tmp_path / "cad.onnx").update(synthetic_set[0].imu[:100])
     assert isinstance(out["cadence"], float) and np.isfinite(out["cadence"])
+
+
+def test_the_export_states_what_the_model_costs(exported):
+    from exotask.model.checkpoint import load_model
+
+    ckpt, onnx_path, meta = exported
+    costs = meta["costs"]
+    module = load_model(ckpt).module
+    n = meta["input"]["window_samples"]
+    assert costs["file_bytes"] == onnx_path.stat().st_size  # its own metadata included
+    # gait phase reads block 9: every block of the backbone runs
+    assert costs["parameters"]["backbone"] == sum(p.numel() for p in module.backbone.parameters())
+    for task in ("gait_phase", "terrain"):
+        assert costs["parameters"][task] == sum(p.numel() for p in module.heads[task].parameters())
+    assert costs["parameters"]["total"] == sum(v for k, v in costs["parameters"].items() if k != "total")
+    macs = costs["macs_per_update"]
+    assert macs["resampling"] == meta["pipeline"]["length"] * n * 6
+    expected, channels, length = 0, 6, module.backbone.spec.in_length  # no padding, stride 1, then max-pooling
+    for block in module.backbone.spec.blocks:
+        length -= block.kernel - 1
+        expected += block.channels * channels * block.kernel * length
+        channels, length = block.channels, length // block.pool
+    assert macs["backbone"] == expected
+    assert macs["total"] == sum(v for k, v in macs.items() if k != "total")
+    assert costs["peak_memory_kib"] is None or costs["peak_memory_kib"] > 0
+    assert 0 < costs["latency_ms"]["p50"] <= costs["latency_ms"]["p99"]
