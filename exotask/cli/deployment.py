@@ -22,12 +22,16 @@ def export_cmd(
     window_seconds: Optional[float] = typer.Option(None, "--window-seconds", help="window length T in seconds"
                                                    " (default: the middle of the training window lengths)"),
     tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
+    quantize: Optional[str] = typer.Option(None, "--quantize", help="int8 (onnxruntime static quantization,"
+                                           " calibrated on the checkpoint's training data; QDQ or QOperator, whichever"
+                                           " is more accurate) or fp16; the accuracy change on the checkpoint's test"
+                                           " split is measured and stored in the metadata"),
 ) -> None:
     """Export a model as one self-contained ONNX file: input `imu` (batch, N, 6) raw samples, oldest first;
     the input pipeline, one backbone pass and every head with its decoding inside the graph."""
     from ..deploy.export import export_model
 
-    export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None)
+    export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)
 
 
 @app.command("stream")

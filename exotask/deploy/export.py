@@ -96,6 +96,7 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
                   # the sensor's samples, in its own axes and units, are mapped into the model's frame by these
                   # (acc' = acc_matrix · acc, gyro' = gyro_matrix · gyro; the streaming predictor applies them)
                   "frame": {"options": frame.options(), "acc_matrix": acc.tolist(), "gyro_matrix": gyro.tolist()}},
+        "precision": {"precision": "fp32"},
         "training_rate_hz": training_rate(meta),
         "frame_reference": meta.get("frame_reference"),
         "pipeline": meta["pipeline"],
@@ -155,7 +156,8 @@ def cost_line(costs: dict[str, Any]) -> str:
 
 
 def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | None = None,
-                 window_seconds: float | None = None, tasks: Sequence[str] | None = None) -> dict[str, Any]:
+                 window_seconds: float | None = None, tasks: Sequence[str] | None = None,
+                 quantize: str | None = None) -> dict[str, Any]:
     """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it."""
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"--rate must be a positive number of Hz, got {rate:g}")
@@ -169,6 +171,11 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     rate = rate or trained_at
     if rate is None:
         raise CheckpointError(f"{ckpt}: the checkpoint does not say its sampling rate; pass --rate HZ")
+    if quantize is not None and quantize not in ("int8", "fp16"):
+        raise ConfigError(f"--quantize must be int8 or fp16, got {quantize!r}")
+    if quantize is not None and trained_at is not None and abs(rate - trained_at) > 1e-9:
+        raise ConfigError(f"--quantize calibrates and measures on the checkpoint's own data, at its rate"
+                          f" ({trained_at:g} Hz): export at that rate, not {rate:g} Hz")
     seconds = window_seconds or loaded.pipeline.deployed_seconds()
     n = loaded.pipeline.window_samples(rate, seconds)
     graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
@@ -186,6 +193,23 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
         model = onnx.load(str(tmp))
         model.doc_string = f"exotask {__version__}: tasks {', '.join(names)}; input imu (batch, {n}, 6) at {rate:g} Hz"
         _save(model, meta, tmp)
+        if quantize is not None:
+            import shutil
+            import tempfile
+
+            from .quantize import quantize as quantized
+
+            with tempfile.TemporaryDirectory() as work:
+                fp32 = Path(work) / "fp32.onnx"
+                shutil.copyfile(tmp, fp32)
+                record = quantized(fp32, tmp, loaded, quantize, n)
+                fp32_costs = measured_costs(fp32)
+                record["fp32_costs"] = {"file_bytes": fp32.stat().st_size, **fp32_costs}
+            meta["precision"] = record
+            model = onnx.load(str(tmp))
+            model.doc_string = f"exotask {__version__}: tasks {', '.join(names)}; input imu (batch, {n}, 6) at" \
+                               f" {rate:g} Hz; {quantize}"
+            _save(model, meta, tmp)
         meta["costs"].update(measured_costs(tmp))
         for _ in range(4):  # the file's size, its own metadata included: a fixed point within a pass or two
             meta["costs"]["file_bytes"] = tmp.stat().st_size
