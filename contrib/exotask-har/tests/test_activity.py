@@ -164,6 +164,12 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
     header = next(line for line in first if not line.startswith("#"))
     assert "activity" in header and "gait_phase" in header
 
+    # the third-party head exports and quantizes like the built-in ones
+    done = _exotask("export", "--ckpt", "har/model.ckpt", "--out", "har_int8.onnx", "--quantize", "int8", cwd=root)
+    assert done.returncode == 0, done.stderr
+    precision = json.loads((root / "har_int8.json").read_text())["precision"]
+    assert precision["precision"] == "int8" and "activity/balanced_accuracy" in precision["change"]
+
     # without the plugin, the checkpoint names the distribution to install, in one line, without a traceback
     env = {"EXOTASK_DISABLE_TASKS": "activity"}
     for command in (["evaluate", "--ckpt", "har/model.ckpt"],

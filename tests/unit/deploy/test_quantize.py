@@ -49,3 +49,21 @@ def test_bad_quantize_requests_are_one_line(exported, tmp_path):
     with pytest.raises(ConfigError, match="at its rate \\(50 Hz\\): export at that rate, not 100 Hz"):
         export_model(ckpt, tmp_path / "b.onnx", rate=100.0, quantize="int8")
     assert not list(tmp_path.iterdir())
+
+
+def test_missing_calibration_data_is_one_line_and_nothing_is_written(exported, tmp_path):
+    import shutil
+
+    from exotask.errors import CheckpointError
+    from exotask.model.checkpoint import annotate_checkpoint
+
+    ckpt = tmp_path / "moved.ckpt"
+    shutil.copyfile(exported[0], ckpt)
+    annotate_checkpoint(ckpt, data={"kind": "path", "path": str(tmp_path / "gone"), "format": "csv", "options": {},
+                                    "recordings": 3, "rates": [50.0]})
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(CheckpointError, match="quantizing needs the checkpoint's training data to calibrate on, and it"
+                                              " cannot be read \\(data folder .*gone does not exist\\)"):
+        export_model(ckpt, out / "model.onnx", quantize="int8")
+    assert not list(out.iterdir())
