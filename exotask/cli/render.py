@@ -14,7 +14,11 @@ def run_report(result, protocol: str) -> None:
     """The last lines of a training command: test metrics with the split named, and the run folder (from the
     process that wrote it: the command returns before this on the other ranks of data-parallel training)."""
     test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
-    say(f"Test ({protocol}): {test}")
+    if test:
+        say(f"Test ({protocol}): {test}")
+    else:  # every labelled window trained (transfer --balanced): the test is on other recordings
+        say(f"Trained on {protocol}; no test windows left: test it on other recordings (exotask evaluate --ckpt"
+            f" {result.out}/model.ckpt --data DIR, or exotask calibrate for a new wearer)")
     for key, groups in result.metrics.items():
         if key.startswith("test_by_") and groups:
             cells = ["  ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "windows") for row in groups.values()]

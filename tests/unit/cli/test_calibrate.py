@@ -113,7 +113,7 @@ def test_transfer_balanced_trains_on_every_labelled_window(gpr, tmp_path):
     out = tmp_path / "run"
     done = run_ok("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--epochs", "1", "--out", out,
                   "--set", "data.synth={subjects: 2, cadences: [100], seconds: 10.0, seed: 5}")
-    assert "every labelled window" in done.stdout
+    assert "every labelled window" in done.stdout and "no test windows left: test it on other recordings" in done.stdout
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["protocol"]["by"] == "balanced" and metrics["windows"]["train"] > 0
     assert run("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--train-cycles", "2").returncode == 2
