@@ -80,7 +80,7 @@ class _Clock:
             self.counts["dropped"] += 1
             return [], None
         self.counts["received"] += 1
-        if not self.checked:
+        if not (self.checked or self.resample):  # kept only until the first window's rate check
             self.stamps.append(float(t))
         if self.t0 is None:
             self.t0, self.t_last, self.k_last, self.x_last = float(t), float(t), 0, x.copy()
@@ -290,9 +290,8 @@ class StreamPredictor:
         self._pos = 0  # where the next sample goes (0 … window-1)
         self.seen = 0  # samples since the start (or reset)
         self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
-        if hasattr(self, "_clock"):
-            self._clock.reset()
-            self._last_out = None
+        self._clock.reset()
+        self._last_out = None
 
     def _push(self, sample: np.ndarray, finite: bool) -> None:
         if finite:

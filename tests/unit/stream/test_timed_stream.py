@@ -96,3 +96,11 @@ def test_another_rate_is_refused_at_the_first_window_unless_resampled(exported, 
     resampling = StreamPredictor(exported[1], resample=True)
     outs = [resampling.update(walk.imu[i // 2], i / 100.0) for i in range(3 * window)]
     assert outs[-1] is not None and outs[-1]["window_ok"] and resampling.seen == int(np.floor((3 * window - 1) / 2)) + 1
+
+
+def test_the_stream_fills_gaps_up_to_the_same_length_as_the_offline_reader():
+    from exotask import stream
+    from exotask.recordings import csvformat
+
+    assert stream.MAX_FILL_S == csvformat.MAX_FILL_S  # parity with `exotask predict` rests on it
+
