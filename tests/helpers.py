@@ -66,6 +66,16 @@ def small_config(**over):
     return parse_config(small_settings(**over))
 
 
+def turned(recordings, m):
+    """Recordings as a sensor turned by the rotation ``m`` would record them (sensor = m · model), acc and gyro alike."""
+    import dataclasses
+
+    import numpy as np
+
+    return [dataclasses.replace(r, imu=np.concatenate([r.imu[:, :3] @ m.T, r.imu[:, 3:] @ m.T], axis=1)
+                                .astype(np.float32)) for r in recordings]
+
+
 def run_ok(*args):
     """``exotask ARGS`` in this process (:func:`exotask.testing.run`), which must succeed."""
     from exotask.testing import run

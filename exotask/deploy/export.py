@@ -21,9 +21,10 @@ from ..fileio import atomic_path, atomic_write_text
 from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
-from .format import FORMAT, METADATA_KEY
 from .costs import describe_costs, measured_costs
+from .format import FORMAT, METADATA_KEY
 from .graph import DeployGraph
+from .quantize import check_precision
 
 FORMAT_VERSION = 1
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
@@ -171,8 +172,8 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     rate = rate or trained_at
     if rate is None:
         raise CheckpointError(f"{ckpt}: the checkpoint does not say its sampling rate; pass --rate HZ")
-    if quantize is not None and quantize not in ("int8", "fp16"):
-        raise ConfigError(f"--quantize must be int8 or fp16, got {quantize!r}")
+    if quantize is not None:
+        check_precision(quantize)
     if quantize is not None and trained_at is not None and abs(rate - trained_at) > 1e-9:
         raise ConfigError(f"--quantize calibrates and measures on the checkpoint's own data, at its rate"
                           f" ({trained_at:g} Hz): export at that rate, not {rate:g} Hz")

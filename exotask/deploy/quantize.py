@@ -33,35 +33,32 @@ from ..model.checkpoint import LoadedModel
 log = logging.getLogger(__name__)
 
 CALIBRATION_WINDOWS = 256
+#: the precisions ``exotask export --quantize`` makes
+PRECISIONS = ("int8", "fp16")
 #: test windows scored per model (every one of the split when it has fewer)
 TEST_WINDOWS = 4000
 
 
-def _onnx_inputs(loaded: LoadedModel) -> tuple[Any, Any]:
-    """The checkpoint's recordings and window set of its fit (its own data, its tasks)."""
+def _window_set(loaded: LoadedModel):
+    """The window set of the checkpoint's fit: its own recordings (its data description: synthetic settings, or its
+    folder read with its reader and options, then its subject filters) and tasks."""
+    from ..contracts.reader import read_data
     from ..data.windowset import WindowSet
+    from ..recordings.recording import of_subjects
+    from ..recordings.synth import SynthSettings, generate
 
+    desc = loaded.meta["data"]
     try:
-        recordings = _recordings(loaded.meta["data"])
+        if desc["kind"] == "synthetic":
+            recordings = generate(SynthSettings(**desc["synth"]))
+        else:
+            recordings, _ = read_data(desc["path"], desc.get("format"), desc.get("options") or {},
+                                      source="checkpoint data options")
     except Exception as exc:  # noqa: BLE001 - the data may be gone: one line saying so
         raise CheckpointError(f"{loaded.path}: quantizing needs the checkpoint's training data to calibrate on, and it"
                               f" cannot be read ({str(exc).splitlines()[0]})") from None
-    tasks = dict(loaded.module.tasks)
-    return recordings, WindowSet(recordings, tasks, loaded.pipeline)
-
-
-def _recordings(desc: dict[str, Any]) -> list:
-    """The recordings a checkpoint's data description names (its synthetic settings, or its folder read with its
-    reader and options, then its subject filters)."""
-    from ..contracts.reader import read_data
-    from ..recordings.synth import SynthSettings, generate
-
-    if desc["kind"] == "synthetic":
-        recs = generate(SynthSettings(**desc["synth"]))
-    else:
-        recs, _ = read_data(desc["path"], desc.get("format"), desc.get("options") or {}, source="checkpoint data options")
-    keep, drop = desc.get("subjects"), set(desc.get("exclude_subjects") or [])
-    return [r for r in recs if (keep is None or r.subject in keep) and r.subject not in drop]
+    recordings = of_subjects(recordings, desc.get("subjects"), desc.get("exclude_subjects"))
+    return WindowSet(recordings, dict(loaded.module.tasks), loaded.pipeline)
 
 
 def raw_windows(windows, ends: np.ndarray, n: int) -> np.ndarray:
@@ -70,10 +67,11 @@ def raw_windows(windows, ends: np.ndarray, n: int) -> np.ndarray:
     return windows.signal[idx]
 
 
-def _data(loaded: LoadedModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], Any]:
+def _data(loaded: LoadedModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Calibration windows (from the fit's training ends), test windows (its test ends) and their labels."""
     from ..data.specs import parse_split
 
-    recordings, windows = _onnx_inputs(loaded)
+    windows = _window_set(loaded)
     first = windows.offsets[windows.end_recording]
     usable = np.flatnonzero(windows.ends - first >= n - 1)  # ends with n raw samples of their recording behind
     split, _ = parse_split(loaded.meta["split"], str(loaded.path)).make(windows)
@@ -94,7 +92,7 @@ def _data(loaded: LoadedModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarra
             truth[name] = np.where(valid, [index.get(str(c), -1) for c in decoded], -1)
         else:
             truth[name] = np.where(valid, decoded.reshape(len(ends), -1)[:, 0].astype(float), np.nan)
-    return calibration.astype(np.float32), raw_windows(windows, test, n).astype(np.float32), truth, windows
+    return calibration.astype(np.float32), raw_windows(windows, test, n).astype(np.float32), truth
 
 
 def score(path: Path, windows: np.ndarray, truth: dict[str, np.ndarray], tasks: dict[str, Any]) -> dict[str, float]:
@@ -188,12 +186,16 @@ def _sort_nodes(graph) -> None:
     graph.node.extend(ordered)
 
 
+def check_precision(precision: str) -> None:
+    if precision not in PRECISIONS:
+        raise ConfigError(f"--quantize must be {' or '.join(PRECISIONS)}, got {precision!r}")
+
+
 def quantize(fp32: Path, out: Path, loaded: LoadedModel, precision: str, n: int) -> dict[str, Any]:
     """Write ``out``, the ``precision`` (int8 or fp16) form of the fp32 model ``fp32``; returns what the metadata
     records: the precision, the int8 format chosen, the test split's metrics for fp32 and for it, their change."""
-    if precision not in ("int8", "fp16"):
-        raise ConfigError(f"--quantize must be int8 or fp16, got {precision!r}")
-    calibration, test, truth, _ = _data(loaded, n, seed=0)
+    check_precision(precision)
+    calibration, test, truth = _data(loaded, n, seed=0)
     if test.shape[0] == 0:
         raise CheckpointError(f"{loaded.path}: its test split holds no window of {n} samples to measure the change on")
     tasks = dict(loaded.module.tasks)

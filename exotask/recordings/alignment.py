@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import DataError
-from .frame import still_samples
+from .frame import axes_text, rotation_angle, still_samples
 from .recording import Recording
 
 MOVING_RATE = 1.0  # rad/s
@@ -120,14 +120,10 @@ class FrameMatch:
 
     @property
     def angle_deg(self) -> float:
-        from .frame import rotation_angle
-
         return rotation_angle(self.rotation)
 
     @property
     def residual_deg(self) -> float:
-        from .frame import rotation_angle
-
         return rotation_angle(self.turn.T @ self.rotation)
 
     @property
@@ -135,8 +131,6 @@ class FrameMatch:
         return bool(np.allclose(self.turn, np.eye(3)))
 
     def record(self) -> dict[str, Any]:
-        from .frame import axes_text
-
         return {"agree": self.agree, "angle_deg": round(self.angle_deg, 1), "axes": axes_text(self.turn),
                 "residual_deg": round(self.residual_deg, 1), "matrix": axes_text(self.rotation, tol_deg=0.0)}
 

@@ -114,6 +114,13 @@ class Recording:
         return frozenset(caps)
 
 
+def of_subjects(recordings: list[Recording], subjects: list[str] | None, exclude: list[str] | None = None
+                ) -> list[Recording]:
+    """The recordings of ``subjects`` (None: every subject) but not of ``exclude``: a data setting's subject filters."""
+    drop = set(exclude or [])
+    return [r for r in recordings if (subjects is None or r.subject in subjects) and r.subject not in drop]
+
+
 def _check_finite(values: np.ndarray, names: tuple[str, ...], where: str) -> None:
     bad = ~np.isfinite(values)
     if bad.any():

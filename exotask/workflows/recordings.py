@@ -9,7 +9,7 @@ from ..config import DataSettings
 from ..contracts.reader import read_data
 from ..errors import DataError
 from ..recordings.alignment import signature
-from ..recordings.recording import Recording
+from ..recordings.recording import Recording, of_subjects
 from ..recordings.synth import generate
 
 
@@ -23,8 +23,7 @@ def load_recordings(data: DataSettings, source: str = "data options") -> tuple[l
         recs, fmt = read_data(path, data.format, data.options, source=source)
         desc = {"kind": "path", "path": str(path.resolve()), "format": fmt, "options": dict(data.options)}
     if data.subjects is not None or data.exclude_subjects:
-        keep = [r for r in recs if (data.subjects is None or r.subject in data.subjects)
-                and r.subject not in data.exclude_subjects]
+        keep = of_subjects(recs, data.subjects, data.exclude_subjects)
         if not keep:
             have = sorted({r.subject for r in recs})
             raise DataError(f"no recordings left after the subject filter; subjects in the data: {', '.join(have)}")

@@ -3,7 +3,6 @@ offline travels with the model into its export and the streaming predictor."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -16,7 +15,7 @@ from exotask.recordings.frame import axis_matrix
 from exotask.recordings.synth import SynthSettings, generate
 from exotask.testing import run
 from exotask.workflows.calibrate import calibration_settings
-from tests.helpers import run_ok
+from tests.helpers import run_ok, turned
 
 MAP = ["-x", "z", "y"]  # how the wearer's sensor axes map into the model's
 
@@ -28,9 +27,7 @@ def wearer(tmp_path_factory):
     root = tmp_path_factory.mktemp("wearer")
     recs = generate(SynthSettings(subjects=1, cadences=[100], seconds=10.0, seed=9, contact="foot_imu"))
     sensor = axis_matrix(MAP).T
-    turned = [dataclasses.replace(r, imu=np.concatenate([r.imu[:, :3] @ sensor.T, r.imu[:, 3:] @ sensor.T], axis=1)
-                                  .astype(np.float32)) for r in recs]
-    write_folder(turned, root / "csv")
+    write_folder(turned(recs, sensor), root / "csv")
     return root / "csv", recs
 
 

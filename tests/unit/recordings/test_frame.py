@@ -14,12 +14,7 @@ from exotask.recordings.csvformat import write_folder
 from exotask.recordings.frame import SensorFrame, axes_text, axis_matrix, rotation_angle
 from exotask.recordings.recording import GRAVITY
 from exotask.recordings.synth import SynthSettings, generate
-
-
-def turned(recs, m):
-    """Recordings as a sensor turned by ``m`` would record them (sensor = m · model)."""
-    return [dataclasses.replace(r, imu=np.concatenate([r.imu[:, :3] @ m.T, r.imu[:, 3:] @ m.T], axis=1)
-                                .astype(np.float32)) for r in recs]
+from tests.helpers import turned
 
 
 @pytest.fixture(scope="module")
