@@ -93,6 +93,13 @@ HARDWARE = {"accelerator": Flag("train.accelerator"), "devices": Flag("train.dev
             "logger": Flag("train.loggers"), "seed": Flag("seed")}
 
 FIT = {**DATA, **HARDWARE, "epochs": Flag("train.epochs"), "split": Flag("split.kind")}
+#: which windows train a head: the flags ``transfer`` and ``calibrate`` share (``calibrate`` names them shorter)
+SHOTS = {
+    "cycles": Flag("transfer.shots.cycles", also={"transfer.shots.by": "cycles", "transfer.shots.seconds": None}),
+    "seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
+    "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
+    "keep_overlap": Flag("transfer.shots.keep_overlap"),
+}
 TRANSFER = {
     **DATA, **HARDWARE,
     # another folder than the config's: read with the config's reader options, not its format or subject filters
@@ -100,22 +107,15 @@ TRANSFER = {
     "epochs": Flag("transfer.head.epochs"),
     "freeze": Flag("transfer.head.freeze"),
     "update_bn_stats": Flag("transfer.head.bn_fixed", lambda on: not on),
-    "train_cycles": Flag("transfer.shots.cycles", also={"transfer.shots.by": "cycles", "transfer.shots.seconds": None}),
-    "train_seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
+    "train_cycles": SHOTS["cycles"],
+    "train_seconds": SHOTS["seconds"],
     "held_back": Flag("transfer.shots.held_back"),
-    "keep_overlap": Flag("transfer.shots.keep_overlap"),
-    "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
+    "keep_overlap": SHOTS["keep_overlap"],
+    "balanced": SHOTS["balanced"],
     "calibrate": Flag("transfer.calibrate"),
 }
 #: ``exotask calibrate``: the checkpoint's settings come first (workflows/calibrate.py), its data already chosen
-CALIBRATE = {
-    **HARDWARE,
-    "epochs": Flag("transfer.head.epochs"),
-    "cycles": Flag("transfer.shots.cycles", also={"transfer.shots.by": "cycles", "transfer.shots.seconds": None}),
-    "seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
-    "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
-    "keep_overlap": Flag("transfer.shots.keep_overlap"),
-}
+CALIBRATE = {**HARDWARE, "epochs": TRANSFER["epochs"], **SHOTS}
 DATA_EFFICIENCY = {
     **DATA,
     "epochs": Flag("transfer.head.epochs"),
