@@ -74,3 +74,4 @@ nav:
       - HuGaDB: results/hugadb.md
       - Benchmarks: results/benchmarks.md
       - Streaming benchmark: results/bench-stream.md
+      - Graph latency: results/bench-graph.md

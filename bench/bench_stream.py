@@ -16,7 +16,8 @@ a ring buffer, one thread each (onnxruntime intra-op 1, torch.set_num_threads(1)
   yardstick for comparing machines.
 
 Without ``--ckpt`` the model is trained here on the synthetic default (1 epoch; latency does not depend on the
-weights) with the shipped heads' sizes. Paths are timed in alternation, in one process, on a quiet machine.
+weights) with the shipped heads' sizes. Paths are timed in alternation, in one process, on a quiet machine: the two
+onnxruntime paths in one block (their order swapped every update), then the torch paths in another.
 """
 
 from __future__ import annotations
@@ -118,13 +119,24 @@ def latency_paths(ckpt: Path, onnx: Path, updates: int, warmup: int = 500) -> di
                                           "eager torch, module only")}
     ready = torch.from_numpy(build_windows(stream[:n], end, span, pipeline))  # a prepared input: the module alone
     clock = time.perf_counter
+
+    def streamed(s):
+        predictor.update(s)
+
+    def bare(s):
+        session.run(feeds_name, {"imu": rings["bare"].push(s)[None]})
+
+    # the two onnxruntime paths in a block of their own, in alternation, their order swapped every update (the
+    # torch paths between them would leave them a cold cache, first-called more than second)
+    pair = [("onnxruntime", streamed), ("bare onnxruntime", bare)]
+    for i in range(total):
+        s = stream[n + i]
+        for name, run in pair if i % 2 else pair[::-1]:
+            t0 = clock(); run(s); t1 = clock()  # noqa: E702
+            times[name][i] = t1 - t0
     with torch.inference_mode():
         for i in range(total):
             s = stream[n + i]
-            t0 = clock(); predictor.update(s); t1 = clock()  # noqa: E702
-            times["onnxruntime"][i] = t1 - t0
-            t0 = clock(); w = rings["bare"].push(s); session.run(feeds_name, {"imu": w[None]}); t1 = clock()  # noqa: E702
-            times["bare onnxruntime"][i] = t1 - t0
             t0 = clock(); eager(rings["eager"].push(s)); t1 = clock()  # noqa: E702
             times["eager torch"][i] = t1 - t0
             t0 = clock(); two_models(rings["two"].push(s)); t1 = clock()  # noqa: E702
@@ -251,13 +263,18 @@ def main() -> None:
                  f"{__import__('onnxruntime').__version__}; one thread per path.  ",
                  f"Model: gait phase + terrain on the Table 1 backbone (heads as shipped), input "
                  f"{meta['input']['window_samples']} samples × 6 at {meta['input']['rate_hz']:g} Hz; "
-                 f"{args.updates} updates per path, timed in alternation after 500 warm-up updates.", "",
+                 f"{args.updates} updates per path after 500 warm-up updates, timed in alternation: the two onnxruntime"
+                 " paths in one block (their order swapped every update), the torch paths in another.", "",
                  "| path | p50 ms | p90 ms | p99 ms | mean ms | vs StreamPredictor (p50) |", "|---|---|---|---|---|---|"]
         base = np.percentile(times["onnxruntime"], 50)
         for name, t in times.items():
             q = np.percentile(t, [50, 90, 99]) * 1e3
             lines.append(f"| {name} | {q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {t.mean() * 1e3:.3f} |"
                          f" {np.percentile(t, 50) / base:.2f}× |")
+        bare = times["bare onnxruntime"]
+        lines += ["", "StreamPredictor.update against the bare call on the same graph:"
+                  f" p50 {base / np.percentile(bare, 50):.3f}×,"
+                  f" p99 {np.percentile(times['onnxruntime'], 99) / np.percentile(bare, 99):.3f}×."]
         lines += ["", "| what runs | import + load s | peak resident MiB |", "|---|---|---|"]
         lines += [f"| {k} | {s:.2f} | {m:.0f} |" for k, (s, m) in cost.items()]
         if args.hugadb is not None and args.hugadb_ckpt is not None:

@@ -244,9 +244,9 @@ class StreamPredictor:
         self._frame = None
         if frame is not None and not (np.allclose(frame["acc_matrix"], np.eye(3))
                                       and np.allclose(frame["gyro_matrix"], np.eye(3))):
-            block = np.zeros((6, 6), dtype=np.float32)
-            block[:3, :3], block[3:, 3:] = frame["acc_matrix"], frame["gyro_matrix"]
-            self._frame = block.T  # row samples: x @ block.T
+            # row samples: acc @ A.T, gyro @ G.T (apart: a NaN of the accelerometer must not reach the gyro's values)
+            self._frame = (np.asarray(frame["acc_matrix"], dtype=np.float32).T,
+                           np.asarray(frame["gyro_matrix"], dtype=np.float32).T)
         self.tasks = dict(self.meta["tasks"])
         self._names = [self.tasks[t]["outputs"]["decoded"] for t in self.tasks]
         self._decoders = [(t, spec["class_names"]) for t, spec in self.tasks.items()]
@@ -319,7 +319,7 @@ class StreamPredictor:
             raise StreamError(f"a sample must be {self.channels} numbers, got {type(sample).__name__}"
                               f" {str(sample)[:40]}") from None
         if self._frame is not None and x.shape[-1:] == (6,):
-            x = x @ self._frame
+            x = self._turned(x)
         if t is not None:
             return self._timed(x, t, sample)
         if x.shape == (self.channels,):
@@ -332,6 +332,12 @@ class StreamPredictor:
             raise StreamError(f"a sample must have {self.channels} values ({', '.join(self.meta['input']['channels'])}),"
                               f" got shape {tuple(np.shape(sample))}")
         return self._run()
+
+    def _turned(self, x: np.ndarray) -> np.ndarray:
+        """Samples ``(..., 6)`` in the sensor's frame → the model's."""
+        acc, gyro = self._frame
+        with np.errstate(invalid="ignore"):  # a NaN stays a NaN (held and flagged by _push), no warning
+            return np.concatenate([x[..., :3] @ acc, x[..., 3:] @ gyro], axis=-1)
 
     def _run(self) -> dict[str, Any] | None:
         if self.seen < self.window:
@@ -381,7 +387,7 @@ class StreamPredictor:
         ``(batch, window_samples, 6)``: offline use of the same graph."""
         windows = np.asarray(windows, dtype=np.float32)
         if self._frame is not None:
-            windows = windows @ self._frame
+            windows = self._turned(windows)
         return self.session.run(self._names, {"imu": np.ascontiguousarray(windows, dtype=np.float32)})
 
 

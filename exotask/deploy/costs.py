@@ -64,7 +64,7 @@ def macs(graph: DeployGraph) -> dict[str, int]:
     finally:
         for h in handles:
             h.remove()
-    length, n = graph.window_map.shape
+    n, length = graph.window_map_t.shape
     out = {"resampling": int(length * n * 6), **counts}
     out["total"] = int(sum(out.values()))
     return out

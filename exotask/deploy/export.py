@@ -22,7 +22,7 @@ from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
 from .costs import describe_costs, measured_costs
-from .format import FORMAT, METADATA_KEY
+from .format import FORMAT, METADATA_KEY, flat_metadata
 from .graph import DeployGraph
 from .quantize import check_precision
 
@@ -134,11 +134,26 @@ def _quiet_exporter():
             lg.setLevel(level)
 
 
+def to_onnx(module: torch.nn.Module, example: torch.Tensor, path: Path,
+            outputs: Sequence[str] | None = None) -> Path:
+    """``module`` written to ``path`` as ``exotask export`` writes its graph: torch's dynamo exporter, the input
+    named ``imu`` with a dynamic batch axis, weights inside the file (no metadata: :func:`export_model` adds it)."""
+    with _quiet_exporter(), torch.no_grad():
+        program = torch.onnx.export(module, (example,), input_names=["imu"],
+                                    output_names=list(outputs) if outputs is not None else None,
+                                    dynamic_shapes=({0: torch.export.Dim("batch")},), dynamo=True,
+                                    verbose=False)
+    program.save(str(path), external_data=False)
+    return path
+
+
 def _save(model, meta: dict[str, Any], path: Path) -> None:
     import onnx
 
     del model.metadata_props[:]
-    for key, value in ((METADATA_KEY, json.dumps(meta)), ("exotask_format", FORMAT), ("exotask_version", __version__)):
+    props = {METADATA_KEY: json.dumps(meta), "exotask_format": FORMAT, "exotask_version": __version__,
+             **flat_metadata(meta)}
+    for key, value in props.items():
         model.metadata_props.add(key=key, value=value)
     onnx.checker.check_model(model)
     onnx.save_model(model, str(path))
@@ -182,15 +197,10 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
     meta = describe_export(loaded, names, float(rate), float(seconds), n)
     meta["costs"] = describe_costs(graph)
-    example = torch.zeros(2, n, len(IMU_CHANNELS))
-    with _quiet_exporter(), torch.no_grad():
-        program = torch.onnx.export(graph, (example,), input_names=["imu"], output_names=output_names(names),
-                                    dynamic_shapes={"imu": {0: torch.export.Dim("batch")}}, dynamo=True,
-                                    verbose=False)
     import onnx
 
     with atomic_path(out, suffix=".onnx") as tmp:
-        program.save(str(tmp), external_data=False)
+        to_onnx(graph, torch.zeros(2, n, len(IMU_CHANNELS)), tmp, output_names(names))
         model = onnx.load(str(tmp))
         model.doc_string = f"exotask {__version__}: tasks {', '.join(names)}; input imu (batch, {n}, 6) at {rate:g} Hz"
         _save(model, meta, tmp)

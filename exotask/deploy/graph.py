@@ -26,15 +26,17 @@ class DeployGraph(nn.Module):
         self.module = module.eval()
         self.tasks = list(tasks)
         self.attach = {t: module.attach[t] for t in self.tasks}
-        self.register_buffer("window_map", torch.from_numpy(linear_map(n_samples, pipeline)).float())
+        # transposed, (n_samples, length): samples (batch, 6, n) @ it gives channels-first records directly, so the
+        # reductions run along contiguous memory and no transpose follows (7 % of the graph's time, measured)
+        self.register_buffer("window_map_t", torch.from_numpy(linear_map(n_samples, pipeline).T.copy()).float())
         self.n_samples = n_samples
 
     @staticmethod
-    def minmax(w: torch.Tensor, eps: float = MINMAX_EPS) -> torch.Tensor:
-        """:func:`exotask.data.pipeline.minmax` in torch operations (records on axis 1): a constant channel
-        (range ≤ eps · max(1, |min|)) gives zeros, never NaN."""
-        lo = w.amin(dim=1, keepdim=True)
-        rng = w.amax(dim=1, keepdim=True) - lo
+    def minmax(w: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, eps: float = MINMAX_EPS) -> torch.Tensor:
+        """:func:`exotask.data.pipeline.minmax` in torch operations, given each record's minimum ``lo`` and
+        maximum ``hi`` over the last axis: a constant channel (range ≤ eps · max(1, |min|)) gives zeros, never
+        NaN."""
+        rng = hi - lo
         flat = rng <= eps * torch.clamp(lo.abs(), min=1.0)
         scale = torch.where(flat, 0.0, 1.0 / rng)
         return (w - lo) * scale
@@ -44,10 +46,12 @@ class DeployGraph(nn.Module):
         return self.inputs(imu)[0]
 
     def inputs(self, imu: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The backbone's input and each window's scale ``(batch, 12)`` (:func:`exotask.data.pipeline.build_inputs`)."""
-        w = torch.matmul(self.window_map, imu)
-        scale = torch.cat([w.amin(dim=1), w.amax(dim=1)], dim=1)
-        return self.minmax(w).transpose(1, 2), scale
+        """The backbone's input and each window's scale ``(batch, 12)``: every channel's minimum, then every
+        channel's maximum (:func:`exotask.data.pipeline.build_inputs`). The minima and maxima are computed once
+        and serve both."""
+        w = torch.matmul(imu.transpose(1, 2), self.window_map_t)  # (batch, 6, length)
+        lo, hi = w.amin(dim=2, keepdim=True), w.amax(dim=2, keepdim=True)
+        return self.minmax(w, lo, hi), torch.cat([lo, hi], dim=1).squeeze(2)
 
     def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
         x, scale = self.inputs(imu)

@@ -81,6 +81,15 @@ def test_metadata_in_the_model_and_beside_it(exported):
     m = onnx.load(str(onnx_path))
     assert not any(t.data_location == onnx.TensorProto.EXTERNAL for t in m.graph.initializer)  # weights inside
     assert m.graph.input[0].type.tensor_type.shape.dim[0].dim_param  # dynamic batch axis
+    # the facts a C program reads, as plain strings (no JSON parser on the board), agree with the JSON
+    props = {p.key: p.value for p in m.metadata_props}
+    assert props["exotask.input"] == "imu" and float(props["exotask.rate_hz"]) == meta["input"]["rate_hz"]
+    assert int(props["exotask.window_samples"]) == meta["input"]["window_samples"] and props["exotask.channels"] == "6"
+    assert props["exotask.tasks"].split() == list(meta["tasks"])
+    assert props["exotask.classes.terrain"].split(",") == meta["tasks"]["terrain"]["class_names"]
+    assert "exotask.classes.gait_phase" not in props
+    frame = [float(v) for v in props["exotask.frame"].split()]
+    assert frame == [v for key in ("acc_matrix", "gyro_matrix") for row in meta["input"]["frame"][key] for v in row]
 
 
 def test_export_at_another_rate_and_of_chosen_tasks(exported, tmp_path):
