@@ -75,3 +75,4 @@ nav:
       - Benchmarks: results/benchmarks.md
       - Streaming benchmark: results/bench-stream.md
       - Graph latency: results/bench-graph.md
+      - LiteRT and microcontrollers: results/bench-litert.md

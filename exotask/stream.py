@@ -39,7 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from .deploy.format import FORMAT, METADATA_KEY
+from .deploy import window as lite_window
+from .deploy.format import FORMAT, LITERT_FORMAT, LITERT_METADATA, METADATA_KEY
 from .errors import ExotaskError
 
 
@@ -146,16 +147,84 @@ def _onnxruntime():
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
-    """The description ``exotask export`` stored in an ONNX file (one-line error for any other file)."""
-    ort = _onnxruntime()
+    """The description ``exotask export`` stored in an ONNX or LiteRT file (one-line error for any other file)."""
     p = Path(path)
     if not p.is_file():
         raise StreamError(f"model file {p} does not exist")
+    if p.suffix == ".tflite":
+        return _litert_metadata(p.read_bytes(), p)
+    ort = _onnxruntime()
     try:
         props = ort.InferenceSession(str(p), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
     except Exception as exc:  # not ONNX at all
         raise StreamError(f"{p}: not an ONNX model ({type(exc).__name__})") from None
     return _metadata(props, p)
+
+
+def _litert_metadata(data: bytes, p: Path) -> dict[str, Any]:
+    """The ``exotask`` metadata entry of a LiteRT flatbuffer (read with LiteRT's own schema)."""
+    try:
+        from ai_edge_litert import schema_py_generated as fb
+    except ImportError:
+        raise StreamError("a .tflite model needs LiteRT: pip install ai-edge-litert") from None
+    try:
+        if data[4:8] != b"TFL3":
+            raise ValueError("no TFL3 identifier")
+        model = fb.Model.GetRootAs(data, 0)
+        entries = {model.Metadata(i).Name(): model.Metadata(i).Buffer() for i in range(model.MetadataLength())}
+        buffer = entries.get(LITERT_METADATA.encode())
+        if buffer is None:
+            raise StreamError(f"{p}: a LiteRT model that exotask did not write (no '{LITERT_METADATA}' metadata);"
+                              " export one with `exotask export --out model.tflite`")
+        meta = json.loads(model.Buffers(buffer).DataAsNumpy().tobytes())
+    except StreamError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - not a flatbuffer, or a truncated one
+        raise StreamError(f"{p}: not a LiteRT model ({type(exc).__name__})") from None
+    if meta.get("format") != LITERT_FORMAT:
+        raise StreamError(f"{p}: metadata format {meta.get('format')!r} is not {LITERT_FORMAT!r}")
+    return meta
+
+
+class _LiteModel:
+    """A ``.tflite`` written by ``exotask export``, run by LiteRT's interpreter with the input pipeline and the
+    decodings of :mod:`exotask.deploy.window` around it (the flatbuffer holds the backbone and heads)."""
+
+    def __init__(self, p: Path, threads: int):
+        data = p.read_bytes()
+        self.meta = _litert_metadata(data, p)
+        from ai_edge_litert.interpreter import Interpreter
+
+        try:
+            self.interpreter = Interpreter(model_content=data, num_threads=threads)
+            self.interpreter.allocate_tensors()
+        except Exception as exc:  # noqa: BLE001
+            raise StreamError(f"{p}: not a LiteRT model LiteRT can run ({type(exc).__name__})") from None
+        lite = self.meta["litert"]
+        band = lite["pipeline_band"]
+        self.starts = np.asarray(band["starts"], dtype=np.int32)
+        self.weights = np.asarray(band["weights"], dtype=np.float32)
+        self.eps = float(lite["minmax_eps"])
+        self.inputs = [(d["index"], spec) for d, spec in zip(self.interpreter.get_input_details(), lite["inputs"])]
+        self.outputs = [(d["index"], spec) for d, spec in zip(self.interpreter.get_output_details(), lite["outputs"])]
+        self.decodings = [lite["tasks"][t]["decoding"] for t in self.meta["tasks"]]
+
+    def run(self, window: np.ndarray) -> list[np.ndarray]:
+        """Each task's decoded output ``(1, ...)`` for one raw window ``(n, 6)``, in the model's frame."""
+        x, scale = lite_window.prepare(window, self.starts, self.weights, self.eps)
+        for (index, spec), value in zip(self.inputs, (x, scale)):
+            value = value[None]
+            if spec["dtype"] == "int8":
+                value = lite_window.quantize(value, spec["scale"], spec["zero_point"])
+            self.interpreter.set_tensor(index, value)
+        self.interpreter.invoke()
+        out = []
+        for (index, spec), kind in zip(self.outputs, self.decodings):
+            raw = self.interpreter.get_tensor(index)
+            if spec["dtype"] == "int8":
+                raw = lite_window.dequantize(raw, spec["scale"], spec["zero_point"])
+            out.append(lite_window.decode(kind, raw.reshape(1, -1)))
+        return out
 
 
 def _metadata(props: dict[str, str], p: Path) -> dict[str, Any]:
@@ -219,22 +288,27 @@ class StreamPredictor:
 
     def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None,
                  resample: bool = False):
-        ort = _onnxruntime()
         p = Path(path)
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         model: Any = str(p)
-        if p.suffix != ".onnx" and p.is_file() and _is_checkpoint(p):
-            model = _export_in_memory(p)
-        elif not p.is_file():
+        self._lite: _LiteModel | None = None
+        if not p.is_file():
             raise StreamError(f"model file {p} does not exist")
-        try:
-            self.session = ort.InferenceSession(model, sess_options=opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:
-            raise StreamError(f"{p}: not an ONNX model ({type(exc).__name__})") from None
-        self.meta = _metadata(self.session.get_modelmeta().custom_metadata_map, p)
+        if p.suffix == ".tflite":  # LiteRT's interpreter, no onnxruntime
+            self._lite = _LiteModel(p, threads)
+            self.meta = self._lite.meta
+        else:
+            if p.suffix != ".onnx" and _is_checkpoint(p):
+                model = _export_in_memory(p)
+            ort = _onnxruntime()
+            opts = ort.SessionOptions()
+            opts.intra_op_num_threads = threads
+            opts.inter_op_num_threads = 1
+            opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+            try:
+                self.session = ort.InferenceSession(model, sess_options=opts, providers=["CPUExecutionProvider"])
+            except Exception as exc:
+                raise StreamError(f"{p}: not an ONNX model ({type(exc).__name__})") from None
+            self.meta = _metadata(self.session.get_modelmeta().custom_metadata_map, p)
         inp = self.meta["input"]
         self.rate = float(inp["rate_hz"])
         self.window = int(inp["window_samples"])
@@ -261,8 +335,11 @@ class StreamPredictor:
         #: samples received, lost (missing time stamps), filled (short gaps), masked (long gaps), dropped
         self.counts = self._clock.counts
         self._last_out: dict[str, Any] | None = None
-        self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
         self._last = np.zeros(self.channels, dtype=np.float32)
+        self._buffer = np.zeros((2 * self.window, self.channels), dtype=np.float32)
+        if self._lite is not None:
+            self.reset()
+            return
         # outputs of one window are written into numpy arrays allocated once, bound to the session (onnxruntime's
         # I/O binding): read in place after each run, no copy out of the runtime
         self._binding = self.session.io_binding()
@@ -342,6 +419,9 @@ class StreamPredictor:
     def _run(self) -> dict[str, Any] | None:
         if self.seen < self.window:
             return None
+        if self._lite is not None:
+            self._last_out = self._decode(self._lite.run(self._buffer[self._pos : self._pos + self.window]), 0)
+            return self._last_out
         # the window starting at _pos, oldest first: a contiguous view of the buffer, bound without a copy
         self._binding.bind_ortvalue_input("imu", self._inputs[self._pos])
         self.session.run_with_iobinding(self._binding)
@@ -388,6 +468,9 @@ class StreamPredictor:
         windows = np.asarray(windows, dtype=np.float32)
         if self._frame is not None:
             windows = self._turned(windows)
+        if self._lite is not None:
+            runs = [self._lite.run(w) for w in windows]
+            return [np.concatenate([r[k] for r in runs]) for k in range(len(self._names))]
         return self.session.run(self._names, {"imu": np.ascontiguousarray(windows, dtype=np.float32)})
 
 

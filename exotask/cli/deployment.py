@@ -17,18 +17,24 @@ from .training import task_names
 @user_errors("interrupted; nothing was written")
 def export_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
-    out: Path = typer.Option(..., "--out", help="the ONNX file to write (its metadata also goes to <out>.json)"),
+    out: Path = typer.Option(..., "--out", help="the file to write, its format from the suffix: .onnx (the whole"
+                             " graph) or .tflite (LiteRT: backbone and heads, for TFLite Micro too; needs"
+                             " exotask[litert]; a C header <out>.h beside); its metadata also goes to <out>.json"),
     rate: Optional[float] = typer.Option(None, "--rate", help="input sampling rate in Hz (default: the training rate)"),
     window_seconds: Optional[float] = typer.Option(None, "--window-seconds", help="window length T in seconds"
                                                    " (default: the middle of the training window lengths)"),
     tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
     quantize: Optional[str] = typer.Option(None, "--quantize", help="int8 (onnxruntime static quantization,"
                                            " calibrated on the checkpoint's training data; QDQ or QOperator, whichever"
-                                           " is more accurate) or fp16; the accuracy change on the checkpoint's test"
-                                           " split is measured and stored in the metadata"),
+                                           " is more accurate) or fp16; for .tflite, int8 is full-integer (PT2E,"
+                                           " int8 input and outputs) and the model is run by TensorFlow Lite Micro;"
+                                           " the accuracy change on the checkpoint's test split is measured and"
+                                           " stored in the metadata"),
 ) -> None:
     """Export a model as one self-contained ONNX file: input `imu` (batch, N, 6) raw samples, oldest first;
-    the input pipeline, one backbone pass and every head with its decoding inside the graph."""
+    the input pipeline, one backbone pass and every head with its decoding inside the graph. With
+    `--out model.tflite`: a LiteRT flatbuffer of the backbone and heads for a small board or a microcontroller,
+    the pipeline and decodings described in its metadata (run by StreamPredictor or examples/mcu)."""
     from ..deploy.export import export_model
 
     export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)

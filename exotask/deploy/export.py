@@ -197,6 +197,17 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
     graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
     meta = describe_export(loaded, names, float(rate), float(seconds), n)
     meta["costs"] = describe_costs(graph)
+    if out.suffix == ".tflite":  # the backbone and heads as a LiteRT flatbuffer (the litert extra)
+        from .litert import export_litert
+
+        meta = export_litert(loaded, graph, meta, out, n, quantize)
+        atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+        log.info(cost_line(meta["costs"]))
+        log.info(f"Exported {', '.join(names)} to {out} ({meta['precision']['precision']}, LiteRT): input"
+                 f" (1, 6, {meta['litert']['pipeline_band']['length']}) after the pipeline of"
+                 f" {n} raw samples at {rate:g} Hz; TFLM arena {meta['litert']['arena_bytes']} bytes; C header"
+                 f" {out.with_suffix('.h')}; metadata also in {out.with_suffix('.json')}")
+        return meta
     import onnx
 
     with atomic_path(out, suffix=".onnx") as tmp:

@@ -33,3 +33,8 @@ def flat_metadata(meta: dict) -> dict[str, str]:
         if spec.get("class_names") is not None:
             flat[f"classes.{spec['outputs']['decoded']}"] = ",".join(spec["class_names"])
     return {FLAT_PREFIX + k: v for k, v in flat.items()}
+
+#: what ``exotask export --out model.tflite`` writes: the format name, and the flatbuffer's metadata entry holding
+#: its JSON description (the same as the ``.json`` beside it)
+LITERT_FORMAT = "exotask-litert"
+LITERT_METADATA = "exotask"

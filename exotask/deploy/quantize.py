@@ -67,7 +67,7 @@ def raw_windows(windows, ends: np.ndarray, n: int) -> np.ndarray:
     return windows.signal[idx]
 
 
-def _data(loaded: LoadedModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+def calibration_and_test(loaded: LoadedModel, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Calibration windows (from the fit's training ends), test windows (its test ends) and their labels."""
     from ..data.specs import parse_split
 
@@ -96,13 +96,17 @@ def _data(loaded: LoadedModel, n: int, seed: int) -> tuple[np.ndarray, np.ndarra
 
 
 def score(path: Path, windows: np.ndarray, truth: dict[str, np.ndarray], tasks: dict[str, Any]) -> dict[str, float]:
-    """Gait-phase-like regression RMSE (circular, % of the cycle) and balanced accuracy of each classification task
-    of the model at ``path`` on ``windows`` against ``truth``."""
+    """:func:`metrics` of the ONNX model at ``path`` on ``windows``."""
     import onnxruntime as ort
 
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     names = list(tasks)
-    outs = dict(zip(names, session.run(names, {"imu": windows})))
+    return metrics(dict(zip(names, session.run(names, {"imu": windows}))), truth, tasks)
+
+
+def metrics(outs: dict[str, np.ndarray], truth: dict[str, np.ndarray], tasks: dict[str, Any]) -> dict[str, float]:
+    """Gait-phase-like regression RMSE (circular, % of the cycle) and balanced accuracy of each classification task
+    of decoded outputs ``outs`` (one array per task, a row per window) against ``truth``."""
     result = {}
     for name, task in tasks.items():
         classes = task.class_names()
@@ -195,7 +199,7 @@ def quantize(fp32: Path, out: Path, loaded: LoadedModel, precision: str, n: int)
     """Write ``out``, the ``precision`` (int8 or fp16) form of the fp32 model ``fp32``; returns what the metadata
     records: the precision, the int8 format chosen, the test split's metrics for fp32 and for it, their change."""
     check_precision(precision)
-    calibration, test, truth = _data(loaded, n, seed=0)
+    calibration, test, truth = calibration_and_test(loaded, n)
     if test.shape[0] == 0:
         raise CheckpointError(f"{loaded.path}: its test split holds no window of {n} samples to measure the change on")
     tasks = dict(loaded.module.tasks)

@@ -169,6 +169,15 @@ def test_joint_fit_evaluate_and_transfer_end_to_end(activity_data):
     assert done.returncode == 0, done.stderr
     precision = json.loads((root / "har_int8.json").read_text())["precision"]
     assert precision["precision"] == "int8" and "activity/balanced_accuracy" in precision["change"]
+    # and converts to a full-integer LiteRT model that TensorFlow Lite Micro runs (with exotask[litert])
+    import importlib.util
+
+    if importlib.util.find_spec("litert_torch") and importlib.util.find_spec("tflite_micro"):
+        done = _exotask("export", "--ckpt", "har/model.ckpt", "--out", "har.tflite", "--quantize", "int8", cwd=root)
+        assert done.returncode == 0, done.stderr
+        lite = json.loads((root / "har.json").read_text())
+        assert lite["litert"]["tasks"]["activity"]["decoding"] == "softmax"
+        assert "activity/same_class" in lite["precision"]["parity"] and (root / "har.h").is_file()
 
     # without the plugin, the checkpoint names the distribution to install, in one line, without a traceback
     env = {"EXOTASK_DISABLE_TASKS": "activity"}
