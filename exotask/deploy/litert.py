@@ -282,7 +282,13 @@ def _export(loaded: LoadedModel, graph: DeployGraph, meta: dict[str, Any], out: 
             for w in cal:
                 xi, si = graph.inputs(torch.from_numpy(w[None]))
                 calibration.append((xi, si) if core.scaled else (xi,))
-    flatbuffer = convert(core, example, calibration, precision == "int8")
+    try:
+        flatbuffer = convert(core, example, calibration, precision == "int8")
+    except ConfigError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the converter's own failure: one line, nothing written
+        raise ConfigError(f"litert-torch could not convert {loaded.path} to .tflite ({type(exc).__name__}:"
+                          f" {str(exc).strip().splitlines()[0][:200] if str(exc).strip() else 'no message'})") from None
     lite = describe(graph, loaded, n, flatbuffer)
     probe = [_as_input(v[0].numpy(), spec) for v, spec in zip(example, lite["inputs"])]
     lite["arena_bytes"] = arena_bytes(flatbuffer, probe)

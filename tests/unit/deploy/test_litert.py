@@ -115,8 +115,19 @@ def test_what_a_tflite_cannot_be_is_one_line_and_nothing_written(two_task_ckpt, 
             raise ImportError(name)
         return real(name, *args, **kwargs)
 
-    monkeypatch.setattr(builtins, "__import__", no_converter)
-    with pytest.raises(ConfigError, match=r"pip install 'exotask\[litert\]'"):
+    with monkeypatch.context() as patch:
+        patch.setattr(builtins, "__import__", no_converter)
+        with pytest.raises(ConfigError, match=r"pip install 'exotask\[litert\]'"):
+            export_model(two_task_ckpt, tmp_path / "m.tflite")
+    assert not any(tmp_path.iterdir())
+    import litert_torch
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("an operator it cannot lower\nand a long trace")
+
+    monkeypatch.setattr(litert_torch, "convert", fails)
+    with pytest.raises(ConfigError, match=r"litert-torch could not convert .* \(RuntimeError: an operator it cannot"
+                                          r" lower\)$"):
         export_model(two_task_ckpt, tmp_path / "m.tflite")
     assert not any(tmp_path.iterdir())
 

@@ -3,6 +3,8 @@ measured and stored, run by the streaming predictor unchanged; bad requests are 
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -67,3 +69,7 @@ def test_missing_calibration_data_is_one_line_and_nothing_is_written(exported, t
                                               " cannot be read \\(data folder .*gone does not exist\\)"):
         export_model(ckpt, out / "model.onnx", quantize="int8")
     assert not list(out.iterdir())
+    if importlib.util.find_spec("litert_torch") is not None:  # a full-integer LiteRT model calibrates the same way
+        with pytest.raises(CheckpointError, match="quantizing needs the checkpoint's training data"):
+            export_model(ckpt, out / "model.tflite", quantize="int8")
+        assert not list(out.iterdir())
