@@ -22,6 +22,9 @@ _HOME = {
     # the loss-weighting contract
     "LossWeighting": "exotask.contracts.weighting",
     "weighting_violations": "exotask.contracts.weighting",
+    # the phase-estimator contract (gait-phase methods exotask does not train)
+    "PhaseEstimator": "exotask.contracts.estimator",
+    "estimator_violations": "exotask.contracts.estimator",
     # the dataset-reader contract
     "DatasetReader": "exotask.contracts.reader",
     "reader_violations": "exotask.contracts.reader",
@@ -80,6 +83,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
+    from .contracts.estimator import PhaseEstimator, estimator_violations
     from .contracts.options import NoOptions
     from .contracts.reader import DatasetReader, reader_violations
     from .contracts.task import Task, TaskLabels, contract_violations, mlp_head

@@ -161,13 +161,15 @@ def test_every_package_folder_is_shipped_in_the_wheel():
 
 
 def test_the_core_knows_no_third_party_task():
-    """contrib/exotask-har is found through its entry point only: no core module imports it or names its task."""
+    """contrib/exotask-har and contrib/exotask-baselines are found through their entry points only: no core module
+    imports them or names the activity task."""
     for path in MODULES:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
-                assert not any(n.startswith("exotask_har") for n in names), f"{path.name}:{node.lineno} imports exotask_har"
+                assert not any(n.startswith(("exotask_har", "exotask_baselines")) for n in names), \
+                    f"{path.name}:{node.lineno} imports a contrib package"
             if isinstance(node, ast.Constant) and node.value == "activity":
                 raise AssertionError(f"{path.relative_to(ROOT)}:{node.lineno}: the core special-cases 'activity'")
 

@@ -23,11 +23,14 @@ TASKS_GROUP = "exotask.tasks"
 DATASETS_GROUP = "exotask.datasets"
 #: entry-point group of loss-weighting strategies (the contract is :class:`exotask.contracts.weighting.LossWeighting`)
 WEIGHTINGS_GROUP = "exotask.weightings"
+#: entry-point group of gait-phase estimators exotask does not train (the contract is
+#: :class:`exotask.contracts.estimator.PhaseEstimator`)
+ESTIMATORS_GROUP = "exotask.estimators"
 
 #: Per group: the environment variable listing plugin names to ignore (comma-separated, like
 #: ``pytest -p no:NAME``), e.g. a broken third-party plugin that cannot be uninstalled.
 DISABLE_ENV = {TASKS_GROUP: "EXOTASK_DISABLE_TASKS", DATASETS_GROUP: "EXOTASK_DISABLE_READERS",
-               WEIGHTINGS_GROUP: "EXOTASK_DISABLE_WEIGHTINGS"}
+               WEIGHTINGS_GROUP: "EXOTASK_DISABLE_WEIGHTINGS", ESTIMATORS_GROUP: "EXOTASK_DISABLE_ESTIMATORS"}
 
 
 @dataclass(frozen=True)
@@ -166,3 +169,10 @@ def discover_weightings() -> PluginRegistry:
     from .weighting import weighting_violations
 
     return discover_group(WEIGHTINGS_GROUP, "loss weighting", weighting_violations)
+
+
+def discover_estimators() -> PluginRegistry:
+    """The gait-phase estimators exotask does not train (entry-point group ``exotask.estimators``); no torch."""
+    from .estimator import estimator_violations
+
+    return discover_group(ESTIMATORS_GROUP, "phase estimator", estimator_violations)
