@@ -41,6 +41,7 @@ from report import command, emit  # noqa: E402
 
 from exotask.deploy.export import to_onnx, training_rate  # noqa: E402
 from exotask.deploy.graph import DeployGraph  # noqa: E402
+from exotask.deploy.litert import DeployCore  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
 
 
@@ -52,17 +53,6 @@ class FiledGraph(DeployGraph):
         scale = torch.cat([w.amin(dim=1), w.amax(dim=1)], dim=1)
         lo, hi = w.amin(dim=1, keepdim=True), w.amax(dim=1, keepdim=True)
         return self.minmax(w, lo, hi).transpose(1, 2), scale
-
-
-class BackboneAndHeads(torch.nn.Module):
-    def __init__(self, graph: DeployGraph):
-        super().__init__()
-        self.deployed = graph  # not "graph": torch.fx's own attribute
-
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        g = self.deployed
-        feats = g.module.backbone(x, set(g.attach.values()))
-        return tuple(g.module.heads[t](feats[g.attach[t]]) for t in g.tasks if t not in g.module.window_scale)
 
 
 def as_2d(src: Path, dst: Path) -> Path:
@@ -126,7 +116,10 @@ def main() -> None:
                  "now": to_onnx(now, torch.zeros(2, n, 6), tmp / "now.onnx")}
         paths["now, conv as 2-D"] = as_2d(paths["now"], tmp / "now2d.onnx")
         ready = now.windows(torch.zeros(2, n, 6))
-        paths["backbone + heads only"] = to_onnx(BackboneAndHeads(now), ready, tmp / "floor.onnx")
+        core = DeployCore(now).eval()  # the export's own backbone-and-heads module
+        if core.scaled:
+            raise SystemExit("a head of this checkpoint reads the window's scale: the floor variant takes one input")
+        paths["backbone + heads only"] = to_onnx(core, ready, tmp / "floor.onnx")
         window = np.random.default_rng(0).normal(size=(1, n, 6)).astype(np.float32)
         prepared = now.windows(torch.from_numpy(window)).numpy()
         runs = {name: (session(p), prepared if name == "backbone + heads only" else window)

@@ -200,31 +200,16 @@ class _LiteModel:
             self.interpreter.allocate_tensors()
         except Exception as exc:  # noqa: BLE001
             raise StreamError(f"{p}: not a LiteRT model LiteRT can run ({type(exc).__name__})") from None
-        lite = self.meta["litert"]
-        band = lite["pipeline_band"]
-        self.starts = np.asarray(band["starts"], dtype=np.int32)
-        self.weights = np.asarray(band["weights"], dtype=np.float32)
-        self.eps = float(lite["minmax_eps"])
-        self.inputs = [(d["index"], spec) for d, spec in zip(self.interpreter.get_input_details(), lite["inputs"])]
-        self.outputs = [(d["index"], spec) for d, spec in zip(self.interpreter.get_output_details(), lite["outputs"])]
-        self.decodings = [lite["tasks"][t]["decoding"] for t in self.meta["tasks"]]
+        self.io = lite_window.LiteIO(self.meta["litert"], list(self.meta["tasks"]))
+        self.inputs = [d["index"] for d in self.interpreter.get_input_details()]
+        self.outputs = [d["index"] for d in self.interpreter.get_output_details()]
 
     def run(self, window: np.ndarray) -> list[np.ndarray]:
         """Each task's decoded output ``(1, ...)`` for one raw window ``(n, 6)``, in the model's frame."""
-        x, scale = lite_window.prepare(window, self.starts, self.weights, self.eps)
-        for (index, spec), value in zip(self.inputs, (x, scale)):
-            value = value[None]
-            if spec["dtype"] == "int8":
-                value = lite_window.quantize(value, spec["scale"], spec["zero_point"])
-            self.interpreter.set_tensor(index, value)
+        for index, tensor in zip(self.inputs, self.io.tensors(window)):
+            self.interpreter.set_tensor(index, tensor)
         self.interpreter.invoke()
-        out = []
-        for (index, spec), kind in zip(self.outputs, self.decodings):
-            raw = self.interpreter.get_tensor(index)
-            if spec["dtype"] == "int8":
-                raw = lite_window.dequantize(raw, spec["scale"], spec["zero_point"])
-            out.append(lite_window.decode(kind, raw.reshape(1, -1)))
-        return out
+        return self.io.decoded([self.interpreter.get_tensor(index) for index in self.outputs])
 
 
 def _metadata(props: dict[str, str], p: Path) -> dict[str, Any]:

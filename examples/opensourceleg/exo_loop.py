@@ -75,29 +75,13 @@ class ReplayIMU(IMUBase):
     def timestamp(self) -> float:
         return float(self._times[min(self._i, len(self._times) - 1)])
 
-    @property
-    def acc_x(self) -> float:
-        return float(self.sample[0])
-
-    @property
-    def acc_y(self) -> float:
-        return float(self.sample[1])
-
-    @property
-    def acc_z(self) -> float:
-        return float(self.sample[2])
-
-    @property
-    def gyro_x(self) -> float:
-        return float(self.sample[3])
-
-    @property
-    def gyro_y(self) -> float:
-        return float(self.sample[4])
-
-    @property
-    def gyro_z(self) -> float:
-        return float(self.sample[5])
+    # the six channels the SDK's IMUBase declares, each a column of the newest sample
+    acc_x = property(lambda self: float(self.sample[0]))
+    acc_y = property(lambda self: float(self.sample[1]))
+    acc_z = property(lambda self: float(self.sample[2]))
+    gyro_x = property(lambda self: float(self.sample[3]))
+    gyro_y = property(lambda self: float(self.sample[4]))
+    gyro_z = property(lambda self: float(self.sample[5]))
 
 
 def run(model: Path, walk: Path, seconds: float, loss: float, outputs: Path | None, seed: int = 0) -> dict:

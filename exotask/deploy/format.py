@@ -34,6 +34,7 @@ def flat_metadata(meta: dict) -> dict[str, str]:
             flat[f"classes.{spec['outputs']['decoded']}"] = ",".join(spec["class_names"])
     return {FLAT_PREFIX + k: v for k, v in flat.items()}
 
+
 #: what ``exotask export --out model.tflite`` writes: the format name, and the flatbuffer's metadata entry holding
 #: its JSON description (the same as the ``.json`` beside it)
 LITERT_FORMAT = "exotask-litert"

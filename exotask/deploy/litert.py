@@ -34,7 +34,7 @@ from ..model.checkpoint import LoadedModel
 from .format import LITERT_FORMAT, LITERT_METADATA
 from .graph import DeployGraph
 from .quantize import calibration_and_test, metrics
-from .window import DECODINGS, banded, decode, dequantize, prepare, quantize
+from .window import DECODINGS, LiteIO, as_tensor, banded, decode
 
 log = logging.getLogger(__name__)
 
@@ -197,33 +197,21 @@ def io_details(flatbuffer: bytes) -> tuple[list[dict], list[dict]]:
     return [plain(d) for d in interpreter.get_input_details()], [plain(d) for d in interpreter.get_output_details()]
 
 
-def run_tflm(flatbuffer: bytes, description: dict[str, Any], windows: np.ndarray) -> dict[str, np.ndarray]:
+def run_tflm(flatbuffer: bytes, description: dict[str, Any], tasks: list[str],
+             windows: np.ndarray) -> dict[str, np.ndarray]:
     """Each task's decoded output for raw windows ``(k, n, 6)``, run by the TFLM interpreter with the pipeline and
-    decodings of :mod:`exotask.deploy.window` around it (what a microcontroller runs)."""
-    band, tasks = description["pipeline_band"], description["tasks"]
-    starts, weights = np.asarray(band["starts"], dtype=np.int32), np.asarray(band["weights"], dtype=np.float32)
-    ins, outs = description["inputs"], description["outputs"]
+    decodings of :class:`exotask.deploy.window.LiteIO` around it (what a microcontroller runs)."""
+    io = LiteIO(description, tasks)
     decoded: dict[str, list[np.ndarray]] = {t: [] for t in tasks}
     with _quiet():
         interpreter = _tflm(flatbuffer, description.get("arena_bytes"))
         for w in windows:
-            x, scale = prepare(w, starts, weights, description["minmax_eps"])
-            for i, (value, spec) in enumerate(zip((x, scale), ins)):
-                interpreter.set_input(_as_input(value, spec), i)
+            for i, tensor in enumerate(io.tensors(w)):
+                interpreter.set_input(tensor, i)
             interpreter.invoke()
-            for i, (t, spec) in enumerate(zip(tasks, outs)):
-                raw = _as_output(interpreter.get_output(i), spec)
-                decoded[t].append(decode(tasks[t]["decoding"], raw.reshape(1, -1))[0])
+            for t, value in zip(tasks, io.decoded([interpreter.get_output(i) for i in range(len(tasks))])):
+                decoded[t].append(value[0])
     return {t: np.stack(v) for t, v in decoded.items()}
-
-
-def _as_input(value: np.ndarray, spec: dict) -> np.ndarray:
-    value = value[None].astype(np.float32)
-    return quantize(value, spec["scale"], spec["zero_point"]) if spec["dtype"] == "int8" else value
-
-
-def _as_output(value: np.ndarray, spec: dict) -> np.ndarray:
-    return dequantize(value, spec["scale"], spec["zero_point"]) if spec["dtype"] == "int8" else value
 
 
 def operators(flatbuffer: bytes) -> list[str]:
@@ -290,7 +278,7 @@ def _export(loaded: LoadedModel, graph: DeployGraph, meta: dict[str, Any], out: 
         raise ConfigError(f"litert-torch could not convert {loaded.path} to .tflite ({type(exc).__name__}:"
                           f" {str(exc).strip().splitlines()[0][:200] if str(exc).strip() else 'no message'})") from None
     lite = describe(graph, loaded, n, flatbuffer)
-    probe = [_as_input(v[0].numpy(), spec) for v, spec in zip(example, lite["inputs"])]
+    probe = [as_tensor(v.numpy(), spec) for v, spec in zip(example, lite["inputs"])]
     lite["arena_bytes"] = arena_bytes(flatbuffer, probe)
     meta["format"] = LITERT_FORMAT
     meta["litert"] = lite
@@ -316,7 +304,7 @@ def _accuracy(flatbuffer: bytes, lite: dict, graph: DeployGraph, loaded: LoadedM
     """The TFLM-run model against the fp32 graph on the test windows: its metrics, theirs, and how far apart."""
     if lite["arena_bytes"] is None:
         return {"tflm": None}
-    ours = run_tflm(flatbuffer, lite, test)
+    ours = run_tflm(flatbuffer, lite, graph.tasks, test)
     with torch.no_grad():
         ref_out = graph(torch.from_numpy(test))
     ref = {t: ref_out[2 * i].numpy() for i, t in enumerate(graph.tasks)}

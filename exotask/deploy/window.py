@@ -77,3 +77,38 @@ def decode(kind: str, raw: np.ndarray) -> np.ndarray:
     if kind == "identity":
         return raw.astype(np.float32)
     raise ValueError(f"unknown decoding {kind!r}; known: {', '.join(DECODINGS)}")
+
+
+class LiteIO:
+    """What runs around a LiteRT model written by ``exotask export``, from its metadata's ``litert`` section: a
+    raw window in, its input tensors; its output tensors in, every task's decoded output. LiteRT's interpreter
+    (:class:`exotask.stream.StreamPredictor`) and TFLM's (the export's parity check) both use it."""
+
+    def __init__(self, lite: dict, tasks: list[str]):
+        band = lite["pipeline_band"]
+        self.starts = np.asarray(band["starts"], dtype=np.int32)
+        self.weights = np.asarray(band["weights"], dtype=np.float32)
+        self.eps = float(lite["minmax_eps"])
+        self.inputs, self.outputs = lite["inputs"], lite["outputs"]
+        self.decodings = [lite["tasks"][t]["decoding"] for t in tasks]
+
+    def tensors(self, window: np.ndarray) -> list[np.ndarray]:
+        """The input tensors for one raw window ``(n, 6)`` in the model's frame: the pipeline's output
+        ``(1, 6, length)`` and, when the model takes it, the window's scale ``(1, 12)``, each quantized when int8."""
+        x, scale = prepare(window, self.starts, self.weights, self.eps)
+        return [as_tensor(v[None], spec) for v, spec in zip((x, scale), self.inputs)]
+
+    def decoded(self, raws: list[np.ndarray]) -> list[np.ndarray]:
+        """Each task's decoded output ``(1, ...)`` from the output tensors (dequantized when int8)."""
+        out = []
+        for raw, spec, kind in zip(raws, self.outputs, self.decodings):
+            if spec["dtype"] == "int8":
+                raw = dequantize(raw, spec["scale"], spec["zero_point"])
+            out.append(decode(kind, np.asarray(raw).reshape(1, -1)))
+        return out
+
+
+def as_tensor(value: np.ndarray, spec: dict) -> np.ndarray:
+    """A float32 value as the tensor ``spec`` (an entry of the metadata's ``litert.inputs``) wants it."""
+    value = np.asarray(value, dtype=np.float32)
+    return quantize(value, spec["scale"], spec["zero_point"]) if spec["dtype"] == "int8" else value
