@@ -11,7 +11,7 @@ import pytest
 from exotask.api import (ContactSettings, DataError, PhaseEstimator, Recording, SynthSettings, estimator_violations,
                          generate, phase_labels, recording_cycles)
 from exotask.contracts.registry import discover_estimators
-from exotask_baselines import AdaptiveOscillator, FootStrikeTimer, circular_mean
+from exotask_baselines import AdaptiveOscillator, FootStrikeTimer, circular_mean, stride_seconds
 
 
 def labels(rec) -> np.ndarray:
@@ -53,10 +53,12 @@ def periodic(f: float, seconds: float, rate: float, start: float) -> tuple[Recor
 
 
 def test_the_adaptive_oscillator_locks_on_a_periodic_angle_and_its_frequency():
-    train, train_truth = periodic(1.0, 40, 100.0, 0.0)
+    slow, slow_truth = periodic(0.7, 40, 100.0, 0.0)
+    fast, fast_truth = periodic(1.1, 40, 100.0, 1.0)
     test, test_truth = periodic(0.8, 40, 100.0, 2.0)  # another frequency, another start: only the offset carries
     ao = AdaptiveOscillator()
-    ao.fit([train], [train_truth])
+    ao.fit([slow, fast], [slow_truth, fast_truth])
+    assert ao.fitted.f_lo < 0.7 and ao.fitted.f_hi > 1.1  # the training people's stride frequencies, with a margin
     estimate = ao.run(test)
     assert np.isnan(estimate[: int(ao.options.warmup_s * 100)]).all()  # the warm-up is not scored as a phase
     late = np.arange(test.n_samples) > 20 * 100  # after the oscillator has locked on
@@ -109,3 +111,39 @@ def test_circular_mean_wraps():
     assert circular_mean(np.array([98.0, 2.0])) == pytest.approx(0.0, abs=1e-9) or \
         circular_mean(np.array([98.0, 2.0])) == pytest.approx(100.0, abs=1e-9)
     assert circular_mean(np.array([10.0, 20.0])) == pytest.approx(15.0)
+
+
+def test_the_oscillator_holds_while_the_thigh_is_still_and_picks_up_the_gait_again():
+    train, train_truth = periodic(0.9, 40, 100.0, 0.0)
+    ao = AdaptiveOscillator()
+    ao.fit([train], [train_truth])
+    walk, truth = periodic(0.9, 60, 100.0, 0.5)
+    imu = walk.imu.copy()
+    imu[2000:3500, 3:] = 0.0  # 15 s standing still in the middle of the walk
+    paused = Recording(rate=100.0, imu=imu, subject="P", recording_id="paused")
+    estimate = ao.run(paused)
+    assert np.isnan(estimate[2400:3500]).all()  # no phase while still (once the last second's motion has faded)
+    assert abs(ao.omega / (2 * math.pi) - 0.9) < 0.03  # the frequency was not unlearned over the pause
+    after = np.arange(walk.n_samples) > 3500 + 100 * ao.options.rewarm_s
+    error, covered = rmse(np.where(after, estimate, np.nan), np.where(after, truth, np.nan))
+    assert error < 5.0 and covered > 0.95
+
+
+def test_the_strike_timer_fits_which_sign_of_the_rate_is_the_swing(walks):
+    """The same walks with the foot sensor mounted the other way round (the sagittal rate's sign flipped): the fit
+    finds the swing on the other side of the axis, and the estimate is as good."""
+    recs, truth = walks
+    flipped = [Recording(rate=r.rate, imu=r.imu, subject=r.subject, recording_id=r.recording_id,
+                         foot_imu=r.foot_imu * np.array([1, 1, 1, -1, -1, -1], np.float32)) for r in recs]
+    errors = []
+    for data in (recs, flipped):
+        est = FootStrikeTimer()
+        est.fit(data[1:], truth[1:])
+        errors.append(rmse(est.run(data[0]), truth[0])[0])
+    assert errors[1] == pytest.approx(errors[0], abs=0.5) and errors[0] < 4.0
+
+
+def test_stride_seconds_counts_whole_labelled_cycles_only():
+    phase = np.tile(np.arange(0, 100, 10.0), 4)  # four cycles of 10 samples
+    phase[25] = np.nan  # the third cycle is broken: not a whole cycle
+    assert stride_seconds(phase, 10.0).tolist() == [1.0]
