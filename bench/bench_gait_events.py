@@ -102,9 +102,16 @@ EVENTS = ("foot_off", "foot_strike")
 
 def trial_counts(f, factor: int, tol_s: float, settings: FootEventSettings,
                  margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
-    """(timing errors in ms, missed, false, annotated) per event kind for one foot recording; the U-turn is
-    widened by ``margin_s`` on each side."""
+    """(timing errors in ms, missed, false, annotated) per event kind for one foot recording, with exotask's
+    detector; the U-turn is widened by ``margin_s`` on each side."""
     ev = detect(*resampled(f, factor), settings)
+    return event_counts(f, factor, tol_s, ev.foot_off, ev.foot_strike, margin_s)
+
+
+def event_counts(f, factor: int, tol_s: float, foot_off, foot_strike,
+                 margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
+    """(timing errors in ms, missed, false, annotated) per event kind of detected events (samples of the foot's
+    signal at 1/``factor`` of its rate), whatever detected them; the U-turn is widened by ``margin_s``."""
     lo, hi = f.walk
     u0, u1 = f.uturn
     m = margin_s * f.rate  # annotations are in PacketCounter units, at the recorded rate
@@ -113,12 +120,66 @@ def trial_counts(f, factor: int, tol_s: float, settings: FootEventSettings,
         return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
 
     out = {}
-    for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
+    for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
         true = f.events[:, k].astype(float)
         true = true[inside(true)]
         det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
         errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
         out[col] = ([e * 1000 / f.rate for e in errors], missed, false, int(true.size))
+    return out
+
+
+PLACES = ("first step", "last step", "last before the U-turn", "first after the U-turn", "mid-walk")
+
+
+def place_of(f, t: float, margin_s: float = 0.2) -> str:
+    """Where in its walk the annotated step nearest to ``t`` (PacketCounter units) lies: the walk's first or last
+    step, the last before or the first after the U-turn, or mid-walk."""
+    lo, hi = f.walk
+    u0, u1 = f.uturn
+    m = margin_s * f.rate
+    fo = f.events[:, 0].astype(float)
+    inside = (fo >= lo) & (fo <= hi) & ~((fo >= u0 - m) & (fo <= u1 + m))
+    steps = np.flatnonzero(inside)
+    if steps.size == 0:
+        return "mid-walk"
+    j = steps[np.argmin(np.abs(f.events[steps].mean(axis=1) - t))]
+    before, after = steps[fo[steps] < u0], steps[fo[steps] > u1]
+    if j == steps[0]:
+        return PLACES[0]
+    if j == steps[-1]:
+        return PLACES[1]
+    if before.size and j == before[-1]:
+        return PLACES[2]
+    if after.size and j == after[0]:
+        return PLACES[3]
+    return PLACES[4]
+
+
+def misplaced(f, factor: int, tol_s: float, foot_off, foot_strike, margin_s: float = 0.2) -> list[tuple[str, str, str]]:
+    """(event kind, "missed" or "false", :func:`place_of`) of every scoring error of one foot recording's
+    detections, as :func:`event_counts` counts them."""
+    lo, hi = f.walk
+    u0, u1 = f.uturn
+    m = margin_s * f.rate
+
+    def inside(x):
+        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
+
+    out = []
+    for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
+        true = np.sort(f.events[:, k].astype(float))
+        true = true[inside(true)]
+        det = np.sort(np.asarray(found, dtype=float) * factor + f.first)
+        used = np.zeros(det.size, dtype=bool)
+        for t in true:  # the same greedy matching as match()
+            d = np.abs(det - t)
+            d[used] = np.inf
+            if det.size and d.min() <= tol_s * f.rate:
+                used[int(np.argmin(d))] = True
+            else:
+                out.append((col, "missed", place_of(f, t, margin_s)))
+        out += [(col, "false", place_of(f, x, margin_s)) for x in det[~used & inside(det)]]
     return out
 
 
@@ -164,8 +225,10 @@ def main() -> None:
     settings = detector_settings(args.set)
     t = time.perf_counter()
     feet = list(trials(data_root(args.data)))
+    people = sorted({f.trial.split("-")[0] for f in feet}, key=lambda x: (len(x), x))
     lines = [f"Measured with `{command()}`" + f" on {len(feet)} foot"
-             f" recordings ({len({f.trial for f in feet})} trials, subjects 1–9 of the gait-events set; U-turns excluded;"
+             f" recordings ({len({f.trial for f in feet})} trials of {len(people)} people: {', '.join(people)};"
+             " U-turns excluded;"
              f" match tolerance ±{1000 * args.tolerance:.0f} ms).", "",
              "| rate | event | annotated | found % | false per 100 | median abs error ms | p95 abs error ms | bias ms |",
              "|---|---|---|---|---|---|---|---|"]
@@ -173,6 +236,18 @@ def main() -> None:
         for col, r in score(feet, factor, args.tolerance, settings).items():
             lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
                          f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
+    lines += ["", "Where the missed and false events lie (the annotated step nearest to each, counted at 100 / 50 Hz):",
+              "", "| event | error | " + " | ".join(PLACES) + " |", "|---|---|" + "---|" * len(PLACES)]
+    where = {}
+    for factor, _ in ((1, "100 Hz"), (2, "50 Hz")):
+        for f in feet:
+            ev = detect(*resampled(f, factor), settings)
+            for key in misplaced(f, factor, args.tolerance, ev.foot_off, ev.foot_strike):
+                where.setdefault(key, [0, 0])[factor - 1] += 1
+    for col in EVENTS:
+        for err in ("missed", "false"):
+            lines.append(f"| {col.replace('_', '-')} | {err} | " + " | ".join(
+                "{} / {}".format(*where.get((col, err, pl), [0, 0])) for pl in PLACES) + " |")
     lines += ["", "Gait-phase labels (FLP 0 %, FSP 40 %) from the detected events against labels from the annotated"
               " events, where both label a sample: the label noise a model trained on foot-IMU labels inherits.", "",
               "| rate | RMSE, % of the cycle | median abs error % | samples off by > 10 % | RMSE of the rest % |"

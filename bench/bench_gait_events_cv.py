@@ -1,6 +1,7 @@
 """The gait-event detector's settings chosen by cross-validation over people, and its figures on people it was not tuned on.
 
-    python bench/bench_gait_events_cv.py [--data ../shared/data/gait-events] [--candidates 200] [--write FILE]
+    python bench/bench_gait_events_cv.py [--data ../shared/data/gait-events] [--candidates 200]
+        [--set NAME=VALUE ...] [--write FILE]
 
 The detector's defaults (``exotask.gait.foot_imu.FootEventSettings``) were chosen on all nine people of the
 gait-events set, so the figures of ``bench_gait_events.py`` are in-sample. Here, for each person in turn
@@ -34,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_gait_events import EVENTS, label_agreement, trial_counts  # noqa: E402
+from bench_gait_events import EVENTS, detector_settings, label_agreement, trial_counts  # noqa: E402
 from gait_events_data import data_root, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
@@ -60,12 +61,14 @@ def subject_of(trial: str) -> str:
     return trial.split("-")[0]
 
 
-def candidates(n: int, seed: int) -> list[FootEventSettings]:
-    """The defaults, then ``n - 1`` distinct random draws from ``SPACE``."""
+def candidates(n: int, seed: int, base: FootEventSettings | None = None) -> list[FootEventSettings]:
+    """The defaults (``base``: settings outside ``SPACE`` changed), then ``n - 1`` distinct random draws from
+    ``SPACE`` on top of ``base``."""
     rng = np.random.default_rng(seed)
-    out, seen = [FootEventSettings()], {tuple(FootEventSettings().model_dump().items())}
+    base = base or FootEventSettings()
+    out, seen = [base], {tuple(base.model_dump().items())}
     while len(out) < n:
-        s = FootEventSettings(**{k: v[rng.integers(len(v))] for k, v in SPACE.items()})
+        s = base.model_copy(update={k: v[rng.integers(len(v))] for k, v in SPACE.items()})
         key = tuple(s.model_dump().items())
         if key not in seen:
             seen.add(key)
@@ -114,12 +117,18 @@ def main() -> None:
     ap.add_argument("--uturn-margin", type=float, default=0.2, help="s the U-turn is widened by on each side")
     ap.add_argument("--pooled-timing", action="store_true",
                     help="apply the p95/median limits to both rates and events pooled (the earlier rule)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a detector setting outside the searched space, for every candidate (e.g. edge_fraction=0.1)")
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
+    base = detector_settings(args.set)
+    clash = [k for k in SPACE if k in {p.partition("=")[0] for p in args.set}]
+    if clash:
+        raise SystemExit(f"--set {clash[0]}: that setting is searched; --set takes the others")
     t0 = time.perf_counter()
     feet = list(trials(data_root(args.data)))
     people = sorted({subject_of(f.trial) for f in feet}, key=int)
-    cands = candidates(args.candidates, args.seed)
+    cands = candidates(args.candidates, args.seed, base)
     # table[candidate][person][factor][event] = list of per-foot (errors, missed, false, annotated)
     table = [{p: {r: {e: [] for e in EVENTS} for r, _ in RATES} for p in people} for _ in cands]
     for c, s in enumerate(cands):
@@ -164,7 +173,9 @@ def main() -> None:
         lines.append(f"| {p} | {d['n']} | {d['found']:.2f} / {d['false']:.2f} | {h['found']:.2f} / {h['false']:.2f} |"
                      f" {h['p95']:.1f} | {chosen[p]}{' (defaults)' if chosen[p] == 0 else ''} |")
     lines += ["", "Settings chosen (candidate: the settings that differ from the defaults):", ""]
-    base = FootEventSettings().model_dump()
+    base = cands[0].model_dump()
+    if args.set:
+        lines.append(f"Every candidate with {', '.join(args.set)} (the defaults otherwise).")
     for c in sorted(set(chosen.values()) | {everyone}):
         diff = {k: v for k, v in cands[c].model_dump().items() if v != base[k]}
         who = [p for p in people if chosen[p] == c]

@@ -26,6 +26,13 @@ algorithm evaluation", IEEE TBME):
    bimodal (0.42–0.48 and 0.62–0.68); with it, one mode at 0.62–0.69 (docs/data-hugadb.md). A swing with a
    shallow notch (the dip well above zero) is not a landing and keeps rule 4.
 
+6. walk edges (``edge_fraction`` > 0): the first and the last step of a bout of walking (gait initiation and
+   termination, shuffles at the end) are smaller than the rest. With the recording's own stride statistics, the
+   median mid-swing peak H and median stride T of the steps found by rule 2, a peak down to ``edge_fraction`` × H
+   (and as prominent) is taken as a step when it lies 0.5–1.6 T before a bout's first step or after its last (a
+   bout: steps less than 1.6 T apart), the nearest one on each side. Thresholds relative to the walk adapt to a
+   slow or shuffling walker, where the fixed ones of rule 2 sit at the edge of the tuning people's range.
+
 Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
 initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
 so shuffles while standing rarely make one (measured in docs/data-hugadb.md).
@@ -69,6 +76,9 @@ class FootEventSettings(BaseModel):
     toe_dip_fraction: float = Field(default=0.1, lt=1, description="toe-first landing: the dip between the peaks at"
                                     " most this × the lower peak (the foot stops at contact)")
     toe_gap_s: float = Field(default=0.4, gt=0, description="toe-first landing: the two peaks at most this far apart")
+    edge_fraction: float = Field(default=0.0, ge=0, lt=1, description="walk edges: the first and last step of a"
+                                 " bout of walking may have a mid-swing peak down to this × the recording's median"
+                                 " swing peak, one stride (its median) from the bout (0: rule off)")
 
 
 @dataclass(frozen=True)
@@ -174,6 +184,33 @@ def _toe_landing(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSe
     return float(dip)
 
 
+def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEventSettings) -> np.ndarray:
+    """``peaks`` with the first and last step of every bout of walking added where rule 6 finds them."""
+    if peaks.size < 3:
+        return peaks
+    gaps = np.diff(peaks) / rate
+    strides = gaps[gaps < 2.5]
+    if strides.size < 2:
+        return peaks
+    big, stride = float(np.median(wf[peaks])), float(np.median(strides))
+    low = s.edge_fraction * big
+    cand, _ = find_peaks(wf, height=low, prominence=low, distance=max(int(0.4 * stride * rate), 1))
+    cand = np.setdiff1d(cand, peaks)
+    if cand.size == 0:
+        return peaks
+    breaks = np.flatnonzero(gaps > 1.6 * stride)
+    firsts = peaks[np.concatenate(([0], breaks + 1))]
+    lasts = peaks[np.concatenate((breaks, [peaks.size - 1]))]
+    lo, hi = 0.5 * stride * rate, 1.6 * stride * rate
+    added = []
+    for edge, sign in [(x, -1) for x in firsts] + [(x, 1) for x in lasts]:
+        d = (cand - edge) * sign
+        ok = (d >= lo) & (d <= hi)
+        if ok.any():
+            added.append(int(cand[ok][np.argmin(d[ok])]))
+    return np.unique(np.concatenate([peaks, np.array(added, dtype=peaks.dtype)]))
+
+
 def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSettings | None = None) -> FootEvents:
     """Foot-off and foot-strike times of a foot IMU (acc m/s², gyro rad/s, any orientation)."""
     s = settings or FootEventSettings()
@@ -187,6 +224,8 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
     top = np.percentile(wf, 99) if wf.size else 0.0
     peaks, _ = find_peaks(wf, height=max(s.peak_fraction * top, s.min_peak), distance=max(int(s.min_stride_s * rate), 1),
                           prominence=s.peak_fraction * top)
+    if s.edge_fraction > 0:
+        peaks = _with_edge_steps(wf, peaks, rate, s)
     reach = max(int(round(s.search_s * rate)), 2)
     fo, fs = [], []
     for p in peaks:

@@ -46,3 +46,17 @@ def test_a_notched_swing_is_not_a_toe_landing(rate):
     assert ev.foot_strike.size == fs.size
     np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)  # at the loading trough, as any heel strike
     np.testing.assert_allclose(ev.foot_strike, detect(acc, gyro, rate, FootEventSettings(toe_prominence=0)).foot_strike)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_a_first_step_below_the_fixed_thresholds_is_found_relative_to_the_walk(rate):
+    """A first step whose swing peaks at 0.8 rad/s (under min_peak and the 99th-percentile fraction) is missed by
+    the fixed thresholds; the walk-edge rule finds it from the walk's own median peak and stride, and adds
+    nothing else."""
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=5, first_peak=0.8)
+    fixed = detect(acc, gyro, rate)
+    assert fixed.foot_off.size == fo.size - 1
+    edge = detect(acc, gyro, rate, FootEventSettings(edge_fraction=0.1))
+    assert edge.foot_off.size == fo.size and edge.foot_strike.size == fs.size
+    np.testing.assert_allclose(edge.foot_off, fo, atol=0.03 * rate)
+    np.testing.assert_allclose(edge.foot_strike, fs, atol=0.03 * rate)
