@@ -76,3 +76,4 @@ nav:
       - Streaming benchmark: results/bench-stream.md
       - Graph latency: results/bench-graph.md
       - LiteRT and microcontrollers: results/bench-litert.md
+      - Beside the field's estimators: results/peers.md
