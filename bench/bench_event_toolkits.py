@@ -31,6 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_gait_events import EVENTS, event_counts, resampled  # noqa: E402
 from gait_events_data import data_root, trials  # noqa: E402
+from gait_events_data import people as people_of  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
@@ -82,7 +83,7 @@ def tally(feet, found_events: dict) -> dict:
     for counts every annotated event missed."""
     out: dict = {}
     for i, f in enumerate(feet):
-        person = f.trial.split("-")[0]
+        person = f.person
         for factor, label in RATES:
             fo, fs = found_events.get((i, factor), ([], []))
             for col, (errors, missed, false, n) in event_counts(f, factor, 0.15, fo, fs).items():
@@ -120,7 +121,7 @@ def main() -> None:
         feet, args.toolkit_python)
     methods = {**ours, **theirs}
     tallies = {m: tally(feet, ev) for m, ev in methods.items()}
-    people = sorted({f.trial.split("-")[0] for f in feet}, key=lambda x: (len(x), x))
+    people = people_of(feet)
     lines = [f"Measured with `{command()}` on {len(feet)} foot recordings ({len({f.trial for f in feet})} trials of"
              f" {len(people)} people: {', '.join(people)}); match tolerance ±150 ms; U-turns (widened by 0.2 s)"
              f" excluded; {time.perf_counter() - t0:.0f} s.", "",
@@ -158,10 +159,8 @@ def main() -> None:
     for factor, label in RATES:
         inside = total = 0
         for i, f in enumerate(feet):
-            lo, hi = f.walk
-            u0, u1 = f.uturn
             fo = f.events[:, 0].astype(float)
-            fo = fo[(fo >= lo) & (fo <= hi) & ~((fo >= u0 - 0.2 * f.rate) & (fo <= u1 + 0.2 * f.rate))]
+            fo = fo[f.scored(fo)]
             spans = np.array(strides.get((i, factor), []), dtype=float).reshape(-1, 2) * factor + f.first
             total += fo.size
             inside += int(sum(((spans[:, 0] <= t) & (t <= spans[:, 1])).any() for t in fo))

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.signal import resample_poly
 
 sys.path.insert(0, str(Path(__file__).parent))
-from gait_events_data import data_root, trials  # noqa: E402
+from gait_events_data import data_root, people, trials  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.gait.contact import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
@@ -30,31 +30,41 @@ from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
 from exotask.recordings.recording import Recording  # noqa: E402
 
 
-def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):
-    """Greedy nearest matching; returns errors of matched events, #missed, #false.
-
-    ``scored`` marks the detections that lie in the scored stretch: only those can be false. A detection just
-    outside it (an event at the walk's first or last sample detected a few ms earlier or later) may still match.
-    """
+def pairing(true: np.ndarray, found: np.ndarray, tol: float) -> tuple[list[float], list[float], np.ndarray]:
+    """Greedy nearest matching of the annotations (in time order) to the detections, each detection matched once:
+    the errors (detection − annotation) of the matched ones, the annotations left unmatched, and which
+    detections matched (in ``found``'s order)."""
+    found = np.asarray(found, dtype=float)
     order = np.argsort(found)
-    found = np.asarray(found)[order]
-    scored = np.ones(found.size, dtype=bool) if scored is None else np.asarray(scored)[order]
+    ordered = found[order]
     used = np.zeros(found.size, dtype=bool)
-    errors = []
-    missed = 0
+    errors, missed = [], []
     for t in np.sort(true):
         if found.size == 0:
-            missed += 1
+            missed.append(t)
             continue
-        d = np.abs(found - t)
+        d = np.abs(ordered - t)
         d[used] = np.inf
         k = int(np.argmin(d))
         if d[k] <= tol:
             used[k] = True
-            errors.append(found[k] - t)
+            errors.append(ordered[k] - t)
         else:
-            missed += 1
-    return errors, missed, int((~used & scored).sum())
+            missed.append(t)
+    matched = np.zeros(found.size, dtype=bool)
+    matched[order] = used
+    return errors, missed, matched
+
+
+def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):
+    """Greedy nearest matching (:func:`pairing`); returns errors of matched events, #missed, #false.
+
+    ``scored`` marks the detections that lie in the scored stretch: only those can be false. A detection just
+    outside it (an event at the walk's first or last sample detected a few ms earlier or later) may still match.
+    """
+    errors, missed, matched = pairing(true, found, tol)
+    scored = np.ones(matched.size, dtype=bool) if scored is None else np.asarray(scored, dtype=bool)
+    return errors, len(missed), int((~matched & scored).sum())
 
 
 def resampled(f, factor: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -112,19 +122,12 @@ def event_counts(f, factor: int, tol_s: float, foot_off, foot_strike,
                  margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
     """(timing errors in ms, missed, false, annotated) per event kind of detected events (samples of the foot's
     signal at 1/``factor`` of its rate), whatever detected them; the U-turn is widened by ``margin_s``."""
-    lo, hi = f.walk
-    u0, u1 = f.uturn
-    m = margin_s * f.rate  # annotations are in PacketCounter units, at the recorded rate
-
-    def inside(x):
-        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
-
     out = {}
     for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
         true = f.events[:, k].astype(float)
-        true = true[inside(true)]
+        true = true[f.scored(true, margin_s)]
         det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
-        errors, missed, false = match(true, det, tol_s * f.rate, scored=inside(det))
+        errors, missed, false = match(true, det, tol_s * f.rate, scored=f.scored(det, margin_s))
         out[col] = ([e * 1000 / f.rate for e in errors], missed, false, int(true.size))
     return out
 
@@ -135,16 +138,12 @@ PLACES = ("first step", "last step", "last before the U-turn", "first after the 
 def place_of(f, t: float, margin_s: float = 0.2) -> str:
     """Where in its walk the annotated step nearest to ``t`` (PacketCounter units) lies: the walk's first or last
     step, the last before or the first after the U-turn, or mid-walk."""
-    lo, hi = f.walk
-    u0, u1 = f.uturn
-    m = margin_s * f.rate
     fo = f.events[:, 0].astype(float)
-    inside = (fo >= lo) & (fo <= hi) & ~((fo >= u0 - m) & (fo <= u1 + m))
-    steps = np.flatnonzero(inside)
+    steps = np.flatnonzero(f.scored(fo, margin_s))
     if steps.size == 0:
         return "mid-walk"
     j = steps[np.argmin(np.abs(f.events[steps].mean(axis=1) - t))]
-    before, after = steps[fo[steps] < u0], steps[fo[steps] > u1]
+    before, after = steps[fo[steps] < f.uturn[0]], steps[fo[steps] > f.uturn[1]]
     if j == steps[0]:
         return PLACES[0]
     if j == steps[-1]:
@@ -159,34 +158,22 @@ def place_of(f, t: float, margin_s: float = 0.2) -> str:
 def misplaced(f, factor: int, tol_s: float, foot_off, foot_strike, margin_s: float = 0.2) -> list[tuple[str, str, str]]:
     """(event kind, "missed" or "false", :func:`place_of`) of every scoring error of one foot recording's
     detections, as :func:`event_counts` counts them."""
-    lo, hi = f.walk
-    u0, u1 = f.uturn
-    m = margin_s * f.rate
-
-    def inside(x):
-        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
-
     out = []
     for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
-        true = np.sort(f.events[:, k].astype(float))
-        true = true[inside(true)]
-        det = np.sort(np.asarray(found, dtype=float) * factor + f.first)
-        used = np.zeros(det.size, dtype=bool)
-        for t in true:  # the same greedy matching as match()
-            d = np.abs(det - t)
-            d[used] = np.inf
-            if det.size and d.min() <= tol_s * f.rate:
-                used[int(np.argmin(d))] = True
-            else:
-                out.append((col, "missed", place_of(f, t, margin_s)))
-        out += [(col, "false", place_of(f, x, margin_s)) for x in det[~used & inside(det)]]
+        true = f.events[:, k].astype(float)
+        true = true[f.scored(true, margin_s)]
+        det = np.asarray(found, dtype=float) * factor + f.first
+        _, missed, matched = pairing(true, det, tol_s * f.rate)
+        out += [(col, "missed", place_of(f, t, margin_s)) for t in missed]
+        out += [(col, "false", place_of(f, x, margin_s)) for x in det[~matched & f.scored(det, margin_s)]]
     return out
 
 
-def score(feet, factor: int, tol_s: float, settings=None):
+def score(feet, factor: int, tol_s: float, detected) -> dict:
+    """Pooled figures per event kind of ``detected`` (one :class:`FootEvents` per foot of ``feet``)."""
     out = {e: [[], 0, 0, 0] for e in EVENTS}
-    for f in feet:
-        for col, (errors, missed, false, n) in trial_counts(f, factor, tol_s, settings or FootEventSettings()).items():
+    for f, ev in zip(feet, detected):
+        for col, (errors, missed, false, n) in event_counts(f, factor, tol_s, ev.foot_off, ev.foot_strike).items():
             o = out[col]
             o[0] += errors
             o[1] += missed
@@ -225,23 +212,23 @@ def main() -> None:
     settings = detector_settings(args.set)
     t = time.perf_counter()
     feet = list(trials(data_root(args.data)))
-    people = sorted({f.trial.split("-")[0] for f in feet}, key=lambda x: (len(x), x))
+    who = people(feet)
     lines = [f"Measured with `{command()}`" + f" on {len(feet)} foot"
-             f" recordings ({len({f.trial for f in feet})} trials of {len(people)} people: {', '.join(people)};"
+             f" recordings ({len({f.trial for f in feet})} trials of {len(who)} people: {', '.join(who)};"
              " U-turns excluded;"
              f" match tolerance ±{1000 * args.tolerance:.0f} ms).", "",
              "| rate | event | annotated | found % | false per 100 | median abs error ms | p95 abs error ms | bias ms |",
              "|---|---|---|---|---|---|---|---|"]
+    detected = {factor: [detect(*resampled(f, factor), settings) for f in feet] for factor in (1, 2)}
     for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
-        for col, r in score(feet, factor, args.tolerance, settings).items():
+        for col, r in score(feet, factor, args.tolerance, detected[factor]).items():
             lines.append(f"| {label} | {col.replace('_', '-')} | {r['n']} | {r['found']:.2f} | {r['false']:.2f} |"
                          f" {r['median']:.1f} | {r['p95']:.1f} | {r['bias']:+.1f} |")
     lines += ["", "Where the missed and false events lie (the annotated step nearest to each, counted at 100 / 50 Hz):",
               "", "| event | error | " + " | ".join(PLACES) + " |", "|---|---|" + "---|" * len(PLACES)]
     where = {}
     for factor, _ in ((1, "100 Hz"), (2, "50 Hz")):
-        for f in feet:
-            ev = detect(*resampled(f, factor), settings)
+        for f, ev in zip(feet, detected[factor]):
             for key in misplaced(f, factor, args.tolerance, ev.foot_off, ev.foot_strike):
                 where.setdefault(key, [0, 0])[factor - 1] += 1
     for col in EVENTS:

@@ -37,6 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_gait_events import EVENTS, detector_settings, label_agreement, trial_counts  # noqa: E402
 from gait_events_data import data_root, trials  # noqa: E402
+from gait_events_data import people as people_of  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.gait.foot_imu import FootEventSettings  # noqa: E402
@@ -55,10 +56,6 @@ SPACE = {
     "fs_min_trough": (0.25, 0.5, 1.0),
     "fs_end_fraction": (0.05, 0.1, 0.2),
 }
-
-
-def subject_of(trial: str) -> str:
-    return trial.split("-")[0]
 
 
 def candidates(n: int, seed: int, base: FootEventSettings | None = None) -> list[FootEventSettings]:
@@ -127,7 +124,7 @@ def main() -> None:
         raise SystemExit(f"--set {clash[0]}: that setting is searched; --set takes the others")
     t0 = time.perf_counter()
     feet = list(trials(data_root(args.data)))
-    people = sorted({subject_of(f.trial) for f in feet}, key=int)
+    people = people_of(feet)
     cands = candidates(args.candidates, args.seed, base)
     # table[candidate][person][factor][event] = list of per-foot (errors, missed, false, annotated)
     table = [{p: {r: {e: [] for e in EVENTS} for r, _ in RATES} for p in people} for _ in cands]
@@ -135,7 +132,7 @@ def main() -> None:
         for f in feet:
             for r, _ in RATES:
                 for e, counts in trial_counts(f, r, args.tolerance, s, args.uturn_margin).items():
-                    table[c][subject_of(f.trial)][r][e].append(counts)
+                    table[c][f.person][r][e].append(counts)
         if c % 20 == 19:
             print(f"{c + 1}/{len(cands)} candidates ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
@@ -190,7 +187,7 @@ def main() -> None:
                                                                     lambda p: chosen[p])):
             errs = []
             for p in people:
-                mine = [f for f in feet if subject_of(f.trial) == p]
+                mine = [f for f in feet if f.person == p]
                 errs.append((label_agreement(mine, r, cands[pick(p)], raw=True), p))
             e = np.concatenate([x[0]["errors"] for x in errs])
             cover = 100 * sum(x[0]["labelled"] for x in errs) / max(sum(x[0]["annotated"] for x in errs), 1)

@@ -210,10 +210,11 @@ def main() -> None:
 
 def build_report(per_sample, methods, folds, runs, args, seconds):
     people = sorted(per_sample)
+    joined = {p: {k: np.concatenate(v) for k, v in per_sample[p].items()} for p in people}
     table: dict[str, dict[str, dict[str, float]]] = {}  # person → terrain ("all" too) → method → RMSE
     counts: dict[str, dict[str, int]] = {}
     for p in people:
-        d = {k: np.concatenate(v) for k, v in per_sample[p].items()}
+        d = joined[p]
         table[p], counts[p] = {}, {"scored": int(d["true"].size), "labelled": int(d["labelled"].sum())}
         for m in methods:
             counts[p]["missing:" + m] = int(d["missing:" + m].sum())
@@ -225,12 +226,9 @@ def build_report(per_sample, methods, folds, runs, args, seconds):
             counts[p][t] = int(k.sum())
     pooled = {}
     for t in ("all", *TERRAINS):
-        pooled[t] = {}
-        for m in methods:
-            e = [circ(np.concatenate(per_sample[p][m]) - np.concatenate(per_sample[p]["true"]))[
-                 (np.concatenate(per_sample[p]["terrain"]) == t) | (t == "all")] for p in people]
-            e = np.concatenate(e)
-            pooled[t][m] = float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
+        keep = [(joined[p]["terrain"] == t) | (t == "all") for p in people]
+        pooled[t] = {m: rmse(np.concatenate([joined[p][m][k] for p, k in zip(people, keep)]),
+                             np.concatenate([joined[p]["true"][k] for p, k in zip(people, keep)])) for m in methods}
     report = {"command": command(), "runs": [str(r) for r in runs], "methods": methods, "per_person": table,
               "counts": counts, "pooled_per_sample": pooled, "folds": folds, "seconds": seconds}
 

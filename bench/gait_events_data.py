@@ -39,6 +39,25 @@ class Foot:
     walk: tuple[int, int]
     uturn: tuple[int, int]
 
+    @property
+    def person(self) -> str:
+        """The subject of the trial (``<subject>-<trial>``)."""
+        return self.trial.split("-")[0]
+
+    def scored(self, x, margin_s: float = 0.2) -> np.ndarray:
+        """Which of the times ``x`` (PacketCounter units) are scored: inside the walk, outside the U-turn widened
+        by ``margin_s`` on each side."""
+        x = np.asarray(x, dtype=float)
+        lo, hi = self.walk
+        u0, u1 = self.uturn
+        m = margin_s * self.rate  # annotations are in PacketCounter units, at the recorded rate
+        return (x >= lo) & (x <= hi) & ~((x >= u0 - m) & (x <= u1 + m))
+
+
+def people(feet) -> list[str]:
+    """The people of the foot recordings, in numeric order."""
+    return sorted({f.person for f in feet}, key=lambda x: (len(x), x))
+
 
 def read_foot(path: Path) -> tuple[float, np.ndarray, np.ndarray]:
     with lzma.open(path, "rt") as f:

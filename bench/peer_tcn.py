@@ -29,6 +29,7 @@ import torch
 from torch import nn
 
 from exotask.data.augment import AugmentSettings, augment_windows
+from exotask.data.pipeline import clean_ends
 
 
 @dataclass(frozen=True)
@@ -156,13 +157,8 @@ class _NextEpoch(L.Callback):
 
 def input_valid(rec, rf: int) -> np.ndarray:
     """Per sample: the receptive field ending there is whole and touches no faulty input sample."""
-    n = rec.n_samples
-    ok = np.arange(n) >= rf - 1
-    if rec.input_valid is not None:
-        bad = np.concatenate(([0], np.cumsum(~rec.input_valid)))
-        ends = np.arange(n)
-        ok &= (bad[ends + 1] - bad[np.maximum(ends + 1 - rf, 0)]) == 0
-    return ok
+    ends = np.arange(rec.n_samples)
+    return (ends >= rf - 1) & clean_ends(rec.input_valid, ends, rf)
 
 
 def train_tcn(recordings, phases, augment: AugmentSettings, seed: int, s: TCNSettings = TCNSettings()) -> CausalTCN:

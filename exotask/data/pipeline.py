@@ -117,6 +117,16 @@ def minmax(windows: np.ndarray, eps: float = MINMAX_EPS) -> np.ndarray:
     return out
 
 
+def clean_ends(input_valid: np.ndarray | None, ends: np.ndarray, span: int) -> np.ndarray:
+    """Per window end of ``ends``: the ``span`` samples ending there (those from the recording's start, when fewer)
+    touch no faulty input sample (``input_valid`` False; None: every sample is valid)."""
+    ends = np.asarray(ends, dtype=np.int64)
+    if input_valid is None:
+        return np.ones(ends.size, dtype=bool)
+    bad = np.concatenate(([0], np.cumsum(~np.asarray(input_valid, dtype=bool))))
+    return (bad[ends + 1] - bad[np.maximum(ends + 1 - span, 0)]) == 0
+
+
 def build_inputs(signal: np.ndarray, ends: np.ndarray, spans: np.ndarray, settings: PipelineSettings,
                  augment: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The whole pipeline for a batch of window ends: float32 windows ``(B, C, length)`` ready for the backbone,

@@ -18,7 +18,7 @@ from ..contracts.task import Task
 from ..errors import DataError
 from ..recordings.recording import Recording
 from .augment import AugmentSettings, augment_windows, batch_rng
-from .pipeline import PipelineSettings, build_inputs
+from .pipeline import PipelineSettings, build_inputs, clean_ends
 from .splits import Split, make_split
 
 
@@ -119,9 +119,7 @@ class WindowSet:
             keep = np.zeros(g.size, dtype=bool)
             for v in self.valid.values():
                 keep |= v[g]
-            if r.input_valid is not None:  # no window may touch a faulty input sample
-                bad = np.concatenate(([0], np.cumsum(~r.input_valid)))
-                keep &= (bad[local + 1] - bad[local + 1 - self.spans[i].max()]) == 0
+            keep &= clean_ends(r.input_valid, local, int(self.spans[i].max()))  # no window touches faulty input
             ends.append(g[keep])
             recs.append(np.full(int(keep.sum()), i, dtype=np.int32))
         self.ends = np.concatenate(ends) if ends else np.zeros(0, dtype=np.int64)

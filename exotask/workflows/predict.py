@@ -23,7 +23,7 @@ import torch
 from ..config import DataSettings
 from ..contracts.reader import open_data
 from ..contracts.task import Task
-from ..data.pipeline import build_inputs
+from ..data.pipeline import build_inputs, clean_ends
 from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
 from ..model.checkpoint import LoadedModel, load_model
@@ -64,9 +64,7 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
     pipeline = loaded.pipeline
     span = pipeline.window_samples(rec.rate)
     ends = np.arange(span - 1, rec.n_samples)
-    if rec.input_valid is not None and ends.size:
-        bad = np.concatenate(([0], np.cumsum(~rec.input_valid)))
-        ends = ends[(bad[ends + 1] - bad[ends + 1 - span]) == 0]
+    ends = ends[clean_ends(rec.input_valid, ends, span)]
     signal = rec.imu.astype(np.float32)
     parts: dict[str, list[np.ndarray]] = {t: [] for t in tasks}
     with torch.no_grad():
