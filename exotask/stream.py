@@ -253,6 +253,68 @@ class ProbabilitySmoother:
         return self.state
 
 
+class SwitchRule:
+    """A classification task's decision that changes only when a new class has held the lead long enough: a
+    minimum dwell, with an optional probability margin (hysteresis), sample by sample and causal.
+
+    The decided class stays as it is until another class has been the most probable one, ahead of the decided
+    class's probability by at least ``margin``, for ``dwell_s`` seconds in a row (``dwell_s · rate`` updates);
+    then it becomes the decision. The first decision is the first update's most probable class. A controller
+    then sees fewer brief false switches at the cost of up to ``dwell_s`` of delay at a real change. ``dwell_s``
+    0 and ``margin`` 0 decide as the plain argmax does.
+    """
+
+    def __init__(self, dwell_s: float, rate: float, margin: float = 0.0):
+        if not (np.isfinite(dwell_s) and dwell_s >= 0):
+            raise StreamError(f"switching: minimum dwell must be ≥ 0 s, got {dwell_s!r}")
+        if not (np.isfinite(margin) and 0 <= margin < 1):
+            raise StreamError(f"switching: probability margin must lie in [0, 1), got {margin!r}")
+        self.need = int(round(dwell_s * rate))
+        self.margin = float(margin)
+        self.reset()
+
+    def reset(self) -> None:
+        self.decided: int | None = None
+        self.candidate: int | None = None
+        self.held = 0  # updates the candidate has led in a row
+
+    def step(self, p) -> int:
+        """The decided class index after the newest probabilities ``p``."""
+        p = np.asarray(p)
+        best = int(np.argmax(p))
+        if self.decided is None:
+            self.decided = best
+            return best
+        if best == self.decided or p[best] - p[self.decided] < self.margin:
+            self.candidate, self.held = None, 0
+            return self.decided
+        self.held = self.held + 1 if best == self.candidate else 1
+        self.candidate = best
+        if self.held > self.need:  # led for more than dwell_s · rate updates: switch now
+            self.decided, self.candidate, self.held = best, None, 0
+        return self.decided
+
+
+def switch_rules(spec: dict[str, Any] | None, tasks: dict[str, Any], rate: float, where: str) -> dict[str, SwitchRule]:
+    """A :class:`SwitchRule` per classification task of ``spec`` (task → dwell seconds, or ``{"dwell_s": …,
+    "margin": …}``); a task without classes is a one-line error naming ``where``."""
+    rules = {}
+    for task, value in (spec or {}).items():
+        if task not in tasks or tasks[task]["class_names"] is None:
+            known = [t for t, s in tasks.items() if s["class_names"] is not None]
+            raise StreamError(f"switching: '{task}' is not a classification task of {where}; those are"
+                              f" {', '.join(known) or 'none'}")
+        if isinstance(value, dict):
+            unknown = set(value) - {"dwell_s", "margin"}
+            if unknown:
+                raise StreamError(f"switching: '{task}' has unknown setting(s) {', '.join(sorted(unknown))};"
+                                  " give dwell_s and margin")
+            rules[task] = SwitchRule(float(value.get("dwell_s", 0.0)), rate, float(value.get("margin", 0.0)))
+        else:
+            rules[task] = SwitchRule(float(value), rate)
+    return rules
+
+
 class StreamPredictor:
     """Decoded outputs per task for the newest sample of a stream (see the module's documentation).
 
@@ -269,10 +331,15 @@ class StreamPredictor:
             ``<task>_p`` are then the smoothed ones. It steps once per :meth:`update` (feed single samples for
             the per-sample average ``exotask predict --smooth`` computes). Measured on HuGaDB it costs more in
             delay than it gains (docs/results/hugadb.md), so it is off by default.
+        switching: per classification task, a minimum dwell in seconds before its decision changes, or
+            ``{"dwell_s": s, "margin": m}`` with a probability margin too (:class:`SwitchRule`; after smoothing,
+            when both are given), e.g. ``{"terrain": 0.3}``: the task's decision (not ``<task>_p``) then holds
+            until a new class has led for that long. Off by default.
+        resample: resample a stream whose time stamps come at another rate onto the model's grid.
     """
 
     def __init__(self, path: str | os.PathLike, threads: int = 1, smoothing: dict[str, float] | None = None,
-                 resample: bool = False):
+                 resample: bool = False, switching: dict[str, Any] | None = None):
         p = Path(path)
         model: Any = str(p)
         self._lite: _LiteModel | None = None
@@ -316,6 +383,7 @@ class StreamPredictor:
                 raise StreamError(f"smoothing: '{task}' is not a classification task of {p}; those are"
                                   f" {', '.join(known) or 'none'}")
             self.smoothers[task] = ProbabilitySmoother(tau, self.rate, len(self.tasks[task]["class_names"]))
+        self.switches = switch_rules(switching, self.tasks, self.rate, str(p))
         self._clock = _Clock(self.rate, self.window, resample)
         #: samples received, lost (missing time stamps), filled (short gaps), masked (long gaps), dropped
         self.counts = self._clock.counts
@@ -349,6 +417,8 @@ class StreamPredictor:
         self._last[:] = 0.0
         for smoother in self.smoothers.values():
             smoother.reset()
+        for rule in self.switches.values():
+            rule.reset()
         self._pos = 0  # where the next sample goes (0 … window-1)
         self.seen = 0  # samples since the start (or reset)
         self._since_bad = self.window  # samples since the last non-finite one (≥ window: the window is clean)
@@ -440,7 +510,7 @@ class StreamPredictor:
             if name in self.smoothers:
                 v = self.smoothers[name].step(v).tolist()
             if classes is not None:
-                out[name] = classes[v.index(max(v))]
+                out[name] = classes[self.switches[name].step(v) if name in self.switches else v.index(max(v))]
                 out[f"{name}_p"] = dict(zip(classes, v))
             else:
                 out[name] = v

@@ -1,0 +1,91 @@
+"""The switching rule of a streamed classification: a minimum dwell and a probability margin, causal, off by default
+(the plain argmax), and in the stream predictor the same rule as applied to its own probabilities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exotask.stream import StreamError, SwitchRule
+
+RATE = 50.0
+
+
+def decisions(p: np.ndarray, dwell_s: float, margin: float = 0.0) -> np.ndarray:
+    rule = SwitchRule(dwell_s, RATE, margin)
+    return np.array([rule.step(row) for row in p])
+
+
+def test_without_dwell_or_margin_it_decides_as_the_argmax():
+    p = np.random.default_rng(0).dirichlet(np.ones(3), size=300)
+    np.testing.assert_array_equal(decisions(p, 0.0), p.argmax(1))
+
+
+def test_a_new_class_must_lead_for_the_dwell_before_the_decision_changes():
+    p = np.tile([0.8, 0.1, 0.1], (100, 1))
+    p[20:24] = [0.1, 0.8, 0.1]  # a blip of 4 updates (80 ms): no switch with a dwell of 0.1 s
+    p[50:] = [0.1, 0.1, 0.8]  # a real change at update 50
+    d = decisions(p, 0.1)
+    assert (d[:50] == 0).all()
+    need = int(round(0.1 * RATE))
+    first = int(np.flatnonzero(d == 2)[0])
+    assert first == 50 + need  # led for more than `need` updates: the change arrives dwell_s late
+    assert (d[first:] == 2).all()
+    plain = decisions(p, 0.0)
+    assert (plain[20:24] == 1).all() and plain[50] == 2  # the argmax switches at the blip and at the change
+
+
+def test_a_lead_below_the_margin_never_switches():
+    p = np.tile([0.5, 0.3, 0.2], (60, 1))
+    p[10:] = [0.4, 0.45, 0.15]  # class 1 leads by 0.05 only
+    assert (decisions(p, 0.0, margin=0.1) == 0).all()
+    assert (decisions(p, 0.0, margin=0.0)[10:] == 1).all()
+    p[30:] = [0.2, 0.7, 0.1]  # then by 0.5
+    d = decisions(p, 0.0, margin=0.1)
+    assert (d[:30] == 0).all() and (d[30:] == 1).all()
+
+
+def test_the_rule_is_causal():
+    rng = np.random.default_rng(1)
+    p = rng.dirichlet(np.ones(3) * 0.3, size=400)
+    q = p.copy()
+    q[250:] = rng.dirichlet(np.ones(3) * 0.3, size=150)  # another future
+    a, b = decisions(p, 0.2, 0.1), decisions(q, 0.2, 0.1)
+    np.testing.assert_array_equal(a[:250], b[:250])
+
+
+def test_bad_settings_are_one_line_errors():
+    with pytest.raises(StreamError, match="dwell"):
+        SwitchRule(-1.0, RATE)
+    with pytest.raises(StreamError, match="margin"):
+        SwitchRule(0.1, RATE, margin=1.5)
+
+
+def test_the_predictor_switches_as_the_rule_does_on_its_own_probabilities(exported, synthetic_set):
+    pytest.importorskip("onnxruntime", reason="install exotask[deploy] for the deployment tests")
+    from exotask.stream import StreamPredictor
+
+    _, onnx_path, _ = exported
+    rec = synthetic_set[11]
+    plain = StreamPredictor(onnx_path)
+    ruled = StreamPredictor(onnx_path, switching={"terrain": {"dwell_s": 0.3, "margin": 0.1}})
+    names = plain.tasks["terrain"]["class_names"]
+    rule = SwitchRule(0.3, plain.rate, 0.1)
+    seen = []
+    for sample in rec.imu:
+        a, b = plain.update(sample), ruled.update(sample)
+        if a is None:
+            assert b is None
+            continue
+        p = [a["terrain_p"][c] for c in names]
+        assert b["terrain_p"] == a["terrain_p"]  # the probabilities are the model's; only the decision holds
+        assert a["terrain"] == names[int(np.argmax(p))]
+        assert b["terrain"] == names[rule.step(p)]
+        seen.append(b["terrain"])
+    assert seen
+    ruled.reset()
+    assert ruled.switches["terrain"].decided is None
+    with pytest.raises(StreamError, match="not a classification task"):
+        StreamPredictor(onnx_path, switching={"gait_phase": 0.3})
+    with pytest.raises(StreamError, match="unknown setting"):
+        StreamPredictor(onnx_path, switching={"terrain": {"dwell": 0.3}})
