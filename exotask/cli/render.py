@@ -14,6 +14,9 @@ def run_report(result, protocol: str) -> None:
     """The last lines of a training command: test metrics with the split named, and the run folder (from the
     process that wrote it: the command returns before this on the other ranks of data-parallel training)."""
     test = "  ".join(f"{k} {v:.4g}" for k, v in result.metrics["test"].items())
+    before = result.metrics.get("before_calibration")
+    if before:  # a calibration: the head as it came, on the same test windows
+        say("Before calibration: " + "  ".join(f"{k} {v:.4g}" for k, v in before.items()))
     if test:
         say(f"Test ({protocol}): {test}")
     else:  # every labelled window trained (transfer --balanced): the test is on other recordings

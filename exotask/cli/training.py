@@ -152,7 +152,8 @@ def calibrate_cmd(
     task: Optional[str] = typer.Option(None, "--task", help="the task whose head to calibrate; default: the"
                                        " checkpoint's newest transferred head, or its only task"),
     cycles: Optional[int] = typer.Option(None, "--cycles", min=1, help="K gait cycles per class train (default 5;"
-                                         " needs foot contact: FSR, a contact column or a foot IMU)"),
+                                         " a task without classes, e.g. gait_phase: K in all; needs foot contact:"
+                                         " FSR, a contact column or a foot IMU)"),
     seconds: Optional[float] = typer.Option(None, "--seconds", min=0.01, help="instead: S seconds per class train,"
                                             " in contiguous stretches (no foot sensor needed)"),
     balanced: bool = typer.Option(False, "--balanced", help="instead: every labelled window trains, classes"
@@ -169,7 +170,8 @@ def calibrate_cmd(
 ) -> None:
     """Calibrate a model for a new wearer: train its head of a task further on K gait cycles per class of the
     wearer's recordings (the rest of them test), with the recipe stored beside the head (attach block, learning
-    rate, epochs, stride, frozen blocks): no config needed. Writes a run folder whose model.ckpt serves every task."""
+    rate, epochs, stride, frozen blocks): no config needed. Prints the head's test metrics before and after, on the
+    same windows. Writes a run folder whose model.ckpt serves every task."""
     from ..config import DataSettings, parse_config
     from ..workflows.calibrate import calibration_settings
     from ..workflows.transfer import transfer

@@ -156,6 +156,12 @@ class ContactSettings(BaseModel):
                                    " median cycle are masked (a missed or spurious event)")
     stance_range: tuple[float, float] = Field(default=(0.35, 0.85), description="plausible stance fraction of a cycle")
     foot: FootEventSettings = Field(default_factory=FootEventSettings, description="foot-IMU event detection")
+    foot_off_shift_s: float = Field(default=0.0, ge=-0.3, le=0.3, description="move every foot-off (FLP) found this"
+                                    " many seconds later (negative: earlier): another definition of the event, e.g."
+                                    " the toe's last contact where the sensor finds the heel's rise")
+    foot_strike_shift_s: float = Field(default=0.0, ge=-0.3, le=0.3, description="move every foot strike (FSP)"
+                                       " found this many seconds later (negative: earlier), e.g. foot-flat where the"
+                                       " sensor finds the heel's contact")
 
     @model_validator(mode="after")
     def _order(self) -> "ContactSettings":
@@ -191,12 +197,21 @@ def plausible(cycles: GaitCycles, settings: ContactSettings) -> np.ndarray:
     return (dur <= med * settings.max_cycle_ratio) & (dur >= med / settings.max_cycle_ratio) & (stance >= lo) & (stance <= hi)
 
 
+def shifted(events: np.ndarray, seconds: float, recording: Recording) -> np.ndarray:
+    """Event indices moved by ``seconds`` (rounded to samples); those moved off the recording are dropped."""
+    if seconds == 0:
+        return events
+    moved = events + int(round(seconds * recording.rate))
+    return moved[(moved >= 0) & (moved < recording.n_samples)]
+
+
 def recording_cycles(recording: Recording, settings: ContactSettings, report: dict | None = None,
                      contact: np.ndarray | None = None) -> GaitCycles:
     """The complete, plausible gait cycles of a recording (implausible ones and cycles touching a faulty
     contact source are dropped; ``report`` receives the counts). ``contact``: the recording's
     :func:`recording_contact`, when the caller has it already."""
     flp, fsp = contact_events(recording_contact(recording, settings) if contact is None else contact)
+    flp, fsp = shifted(flp, settings.foot_off_shift_s, recording), shifted(fsp, settings.foot_strike_shift_s, recording)
     cycles = gait_cycles(flp, fsp, recording.rate, settings.max_cycle_s)
     keep = plausible(cycles, settings)
     if recording.contact_valid is not None and len(cycles):

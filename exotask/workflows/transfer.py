@@ -395,8 +395,14 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     module.description = meta
     saved = user.model_copy(update={"tasks": served})
 
+    head_windows = HeadWindows.of_split(windows, split)
+    before = None
+    if ts.calibrate and head_windows.test is not None and is_rank_zero():
+        # the head as it came, on the same test windows: what calibrating it changed
+        with quiet_lightning():
+            before = score_head(copy.deepcopy(model), head_windows, HeadRun(config.train.batch_size, config.seed)).test
     with quiet_lightning(), run.writing() as tmp:
-        result = train_head(model, HeadWindows.of_split(windows, split), ts.head, HeadRun(
+        result = train_head(model, head_windows, ts.head, HeadRun(
             config.train.batch_size, config.seed, config.train, config.train.hardware(), root=tmp,
             loggers=config.train.loggers, run_name=Path(out).name, progress=progress))
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
@@ -416,6 +422,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
                         "test": int(split.test.size * windows.n_copies)},
             "test": result.test,
             "matrices": result.matrices,
+            **({"before_calibration": before} if before is not None else {}),
         }
         annotate_checkpoint(tmp / "model.ckpt", tasks=meta["tasks"],
                             history=[*meta.get("history", []), history],

@@ -51,6 +51,9 @@ def test_calibrate_trains_the_newest_head_with_its_stored_recipe(calibrated, two
     assert before["tasks"]["terrain"]["recipe"]["epochs"] == 2 and last["epochs"] == 2
     assert meta["tasks"]["terrain"]["data"]["options"] == {"axes": MAP}
     assert 0 <= metrics["test"]["terrain/balanced_accuracy"] <= 1 and metrics["windows"]["test"] > 0
+    # the head as it came, on the same test windows, printed before the calibrated head's figures
+    before = metrics["before_calibration"]["terrain/balanced_accuracy"]
+    assert 0 <= before <= 1 and done.stdout.index("Before calibration:") < done.stdout.index("Test (")
 
 
 def test_a_fit_stores_each_heads_recipe_and_calibrate_finds_the_task(gpr, two_task_ckpt, wearer):

@@ -69,3 +69,21 @@ def test_fsr_events_match_the_generators_true_events():
 
 def test_fsr_with_no_variation_has_no_contact():
     assert not contact_from_fsr(np.full((100, 2), 5.0), rate=50).any()
+
+
+def test_another_definition_of_the_events_moves_them_and_the_labels():
+    rec, _ = generate_with_truth(SynthSettings(subjects=1, seconds=10, seed=3))[0]
+    ours = recording_cycles(rec, ContactSettings())
+    theirs = recording_cycles(rec, ContactSettings(foot_off_shift_s=0.04, foot_strike_shift_s=0.1))
+    off, k = int(round(0.04 * rec.rate)), int(round(0.1 * rec.rate))
+    common = np.intersect1d(ours.start + off, theirs.start)
+    assert common.size >= len(ours) - 2  # the same cycles, each foot-off 0.04 s later
+    i, j = np.searchsorted(ours.start + off, common), np.searchsorted(theirs.start, common)
+    np.testing.assert_array_equal(theirs.strike[j], ours.strike[i] + k)  # each strike 0.1 s later
+    # the labels lag: at a sample where ours says 40 % (the strike), theirs is still in the swing
+    ph_ours, _ = phase_labels(rec.n_samples, ours)
+    ph_theirs, ok = phase_labels(rec.n_samples, theirs)
+    s = ours.strike[i[1]]
+    assert ok[s] and ph_theirs[s] < ph_ours[s] == pytest.approx(40)
+    with pytest.raises(ValueError):
+        ContactSettings(foot_strike_shift_s=0.5)  # beyond any definition's distance
