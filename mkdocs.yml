@@ -77,3 +77,4 @@ nav:
       - Graph latency: results/bench-graph.md
       - LiteRT and microcontrollers: results/bench-litert.md
       - Beside the field's estimators: results/peers.md
+      - A new wearer, a new lab, terrain over time: results/personalisation.md
