@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_phase_calibration import Person, circular_mean, one_run, signed_errors  # noqa: E402
+from bench_phase_calibration import Person, circular_mean, one_run, same_settings, signed_errors  # noqa: E402
 from report import command, emit  # noqa: E402
 
 from exotask.fileio import atomic_write_text  # noqa: E402
@@ -75,6 +75,7 @@ def main() -> None:
     ours, theirs = folds_of(args.runs), folds_of(args.reference)
     if set(ours) != set(theirs):
         raise SystemExit(f"--runs tests {sorted(ours)}, --reference {sorted(theirs)}: give the same folds")
+    same_settings(args.out, {"events": events, "cycles": cycles, "variants": variants, "test_stride": args.test_stride})
     start = time.perf_counter()
     rows = []
     for people, ckpt in ours.items():

@@ -193,9 +193,23 @@ def one_run(p: Person, seed: int, variant: str | None, train, test: np.ndarray, 
             "seconds": round(time.perf_counter() - start, 1), **extra}
 
 
+def same_settings(out: Path, settings: dict) -> None:
+    """Finished runs under ``out`` were made with ``settings`` (recorded at the first run there): another setting
+    would silently reuse them, so it ends the script with one line."""
+    path = out / "settings.json"
+    if path.is_file():
+        stored = json.loads(path.read_text())
+        if stored != settings:
+            raise SystemExit(f"{out} holds runs made with {stored}, not {settings}: give another --out")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(settings) + "\n")
+
+
 def sweep(args, folds: list[tuple[str, Path]]) -> tuple[list[dict], list[str]]:
     """Every (person, seed, variant, K) run, from ``args.out`` where it is stored; the people skipped (too few
     cycles) with their cycle counts."""
+    same_settings(args.out, {"pool": args.pool, "test_stride": args.test_stride})
     rows, skipped = [], []
     need = args.pool + 5
     for person, ckpt in folds:

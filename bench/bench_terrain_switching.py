@@ -11,7 +11,7 @@ person never seen), both made with the workflows the commands run:
 - ``population``: a terrain head on block 4 trained on the other people's windows, as many of each terrain as
   the rarest has (``exotask transfer --task terrain --balanced``; a window every 16th sample, as the backbone's
   training windows, 10 epochs, lr 1e-3);
-- ``calibrated``: that head trained further on 5 gait cycles per terrain of the person (``exotask calibrate``;
+- ``calibrated``: that head trained further on 5 gait cycles per terrain of the person (``--cycles``; ``exotask calibrate``;
   40 epochs, lr 1e-3 constant, a window every 2nd sample; seed = which cycles), the person's other samples test.
 
 Each model is exported to ONNX and every recording of the person is streamed sample by sample through
@@ -53,7 +53,7 @@ from exotask.data.specs import parse_split  # noqa: E402
 from exotask.data.windowset import WindowSet  # noqa: E402
 from exotask.deploy.export import export_model  # noqa: E402
 from exotask.fileio import atomic_write_text  # noqa: E402
-from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
+from exotask.gait.contact import ContactSettings, contact_events, recording_contact, shifted  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
 from exotask.stream import StreamPredictor, SwitchRule  # noqa: E402
 from exotask.workflows.calibrate import calibration_settings  # noqa: E402
@@ -88,8 +88,8 @@ def population_model(fold_ckpt: Path, person: str, data: Path, out: Path) -> Pat
     return out / "model.ckpt"
 
 
-def calibrated_model(population: Path, person: str, data: Path, seed: int, out: Path) -> Path:
-    """The population head calibrated on 5 gait cycles per terrain of ``person`` (``exotask calibrate``)."""
+def calibrated_model(population: Path, person: str, data: Path, seed: int, out: Path, cycles: int = 5) -> Path:
+    """The population head calibrated on ``cycles`` gait cycles per terrain of ``person`` (``exotask calibrate``)."""
     if (out / "model.ckpt").is_file():
         return out / "model.ckpt"
     desc = load_model(population).meta["data"]
@@ -97,7 +97,7 @@ def calibrated_model(population: Path, person: str, data: Path, seed: int, out: 
                                                                          options=desc["options"]))
     raw["seed"] = seed
     raw["data"]["subjects"] = [person]
-    raw["transfer"]["shots"] = {"cycles": 5, "keep_overlap": False}
+    raw["transfer"]["shots"] = {"cycles": cycles, "keep_overlap": False}
     raw["transfer"]["head"].update({"epochs": 40, "lr": 1e-3, "schedule": "constant", "stride": 2})
     with quiet_lightning(), quiet_messages("exotask.workflows"):
         transfer(population, task, parse_config(raw, f"bench_terrain_switching: calibration of {person}"), out)
@@ -128,7 +128,8 @@ def trained_samples(ckpt: Path, recs) -> dict[str, np.ndarray]:
         i = int(np.searchsorted(ws.offsets, s0, side="right") - 1)
         rec = ws.recordings[i]
         lo = int(s0 - ws.offsets[i])
-        out[rec.recording_id][lo : int(e0 - ws.offsets[i]) + span - 1] = True
+        # a training window ending at the cycle's start reads the span before it; one ending in it, the span after
+        out[rec.recording_id][max(lo - span + 1, 0) : int(e0 - ws.offsets[i]) + span - 1] = True
     return out
 
 
@@ -167,61 +168,67 @@ def decide(probs: np.ndarray, rule: tuple[float, float], rate: float) -> np.ndar
 def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float],
           contact: ContactSettings, window_s: float) -> dict:
     """Delays per transition kind, false switches and minutes of steady walking, accuracy in one terrain and across
-    a change, for one model and one rule."""
+    a change, for one model and one rule. The samples around a change (from 1 s before it to its stable switch, or
+    3 s after it when missed) are never steady: a late real switch is a delay, not a false switch."""
     code = {c: i for i, c in enumerate(CLASSES)}
     delays: list[dict] = []
-    false, steady_n, acc = 0, 0, {"one": [0, 0], "span": [0, 0]}
+    false, steady_n, short, acc = 0, 0, 0, {"one": [0, 0], "span": [0, 0]}
     for rec in recs:
-        rate = rec.rate
-        lab = np.array([code.get(v, -1) for v in rec.labels.get("terrain", np.full(rec.n_samples, ""))])
+        rate, n = rec.rate, rec.n_samples
+        lab = np.array([code.get(v, -1) for v in rec.labels.get("terrain", np.full(n, ""))])
         dec = decide(probs[rec.recording_id], rule, rate)
         bad = unscored[rec.recording_id]
         win, stable = int(round(window_s * rate)), int(round(STABLE_S * rate))
         # the label of each window's every sample: one terrain when the last `win` samples share the label
         change = np.concatenate(([0], np.cumsum(lab[1:] != lab[:-1])))
-        start = np.maximum(np.arange(rec.n_samples) - win + 1, 0)
-        one = (change == change[start]) & (lab >= 0) & (np.arange(rec.n_samples) >= win - 1)
+        start = np.maximum(np.arange(n) - win + 1, 0)
+        one = (change == change[start]) & (lab >= 0) & (np.arange(n) >= win - 1)
         span = (change != change[start]) & (lab >= 0)
         ok = (dec >= 0) & ~bad
         for key, sel in (("one", one & ok), ("span", span & ok)):
             acc[key][0] += int((dec[sel] == lab[sel]).sum())
             acc[key][1] += int(sel.sum())
-        # steady: the window and the STABLE_S after it in one terrain
-        ahead = np.minimum(np.arange(rec.n_samples) + stable, rec.n_samples - 1)
-        steady = one & (change[ahead] == change) & ok
-        steady[1:] &= ok[:-1]
-        switched = np.zeros(rec.n_samples, dtype=bool)
-        switched[1:] = (dec[1:] != dec[:-1]) & (dec[:-1] >= 0)
-        false += int((switched & steady).sum())
-        steady_n += int(steady.sum())
-        strikes = recording_cycles(rec, contact).strike
+        # every foot strike the foot sensor finds (not only those of complete, plausible cycles: the cycle that
+        # steps onto the stairs is often dropped as implausible)
+        strikes = shifted(contact_events(recording_contact(rec, contact))[1], contact.foot_strike_shift_s, rec)
+        around = np.zeros(n, dtype=bool)  # from the search's start to the switch: not steady walking
         for c in np.flatnonzero((lab[1:] != lab[:-1]) & (lab[1:] >= 0)) + 1:
             prev = lab[max(c - int(rate), 0) : c]  # the terrain of the second before: a change between two terrains
             prev = prev[prev >= 0]
             if prev.size == 0 or prev[-1] == lab[c]:
                 continue
             a, b = int(prev[-1]), int(lab[c])
-            end = c + int(SEARCH[1] * rate)
             nxt = np.flatnonzero(lab[c:] != b)
-            run_end = c + int(nxt[0]) if nxt.size else rec.n_samples
-            lo, hi = max(c + int(SEARCH[0] * rate), 0), min(end, rec.n_samples)
-            if bad[lo:hi].any():
+            run_end = c + int(nxt[0]) if nxt.size else n
+            lo, hi = max(c + int(SEARCH[0] * rate), 0), min(c + int(SEARCH[1] * rate), run_end, n)
+            if run_end - c < stable or bad[lo:hi].any():  # too short for a stable switch, or near training: not scored
+                short += run_end - c < stable
+                around[lo : min(c + int(SEARCH[1] * rate), n)] = True
                 continue
             strike = strikes[(strikes >= c) & (strikes < run_end)]
             ref = int(strike[0]) if strike.size else None
             found = None
             for s in range(lo, hi):
-                if dec[s] == b and (s == 0 or dec[s - 1] != b or s == lo):
-                    stop = min(s + stable, run_end, rec.n_samples)
-                    if (dec[s:stop] == b).all():
+                if dec[s] == b and (s == lo or dec[s - 1] != b):
+                    stop = min(s + stable, run_end)
+                    if stop - s == stable and (dec[s:stop] == b).all():
                         found = s
                         break
+            around[lo : found + 1 if found is not None else min(c + int(SEARCH[1] * rate), n)] = True
             delays.append({"kind": f"{CLASSES[a]}→{CLASSES[b]}", "recording": rec.recording_id,
                            "from_strike_ms": None if found is None or ref is None else 1000 * (found - ref) / rate,
                            "from_label_ms": None if found is None else 1000 * (found - c) / rate,
                            "strike_after_label_ms": None if ref is None else 1000 * (ref - c) / rate})
+        # steady: the window and the STABLE_S after it in one terrain, away from every change's switch
+        ahead = np.minimum(np.arange(n) + stable, n - 1)
+        steady = one & (change[ahead] == change) & ok & ~around
+        steady[1:] &= ok[:-1]
+        switched = np.zeros(n, dtype=bool)
+        switched[1:] = (dec[1:] != dec[:-1]) & (dec[:-1] >= 0)
+        false += int((switched & steady).sum())
+        steady_n += int(steady.sum())
     minutes = steady_n / recs[0].rate / 60 if recs else 0.0
-    return {"delays": delays, "false_switches": false, "steady_minutes": minutes,
+    return {"delays": delays, "false_switches": false, "steady_minutes": minutes, "short_changes": short,
             "accuracy_one_terrain": acc["one"][0] / max(acc["one"][1], 1), "windows_one_terrain": acc["one"][1],
             "accuracy_spanning": acc["span"][0] / max(acc["span"][1], 1), "windows_spanning": acc["span"][1]}
 
@@ -258,7 +265,7 @@ def fmt(x, digits=0) -> str:
 def markdown(summary: dict, args, minutes: float) -> list[str]:
     lines = ["# Terrain over time: switch delay, false switches and windows spanning a change, streamed", "",
              f"`{command()}` ({minutes:.1f} min). People {', '.join(args.people)}, each on the backbone of the"
-             " leave-one-subject-out fold that never saw them; calibration seeds "
+             f" leave-one-subject-out fold that never saw them; calibrated on {args.cycles} cycles per terrain, seeds "
              f"{', '.join(map(str, args.seeds))}. Every recording streamed through StreamPredictor one sample per"
              " update; the rules decide from the streamed probabilities. Delay: from the first foot strike of the"
              f" recorded leg on the new terrain to the first decision of it that holds {STABLE_S} s (negative: before"
@@ -301,7 +308,8 @@ def main() -> None:
     ap.add_argument("--runs", type=Path, required=True, help="leave-one-subject-out run folders (seed*/model.ckpt)")
     ap.add_argument("--data", type=Path, default=None, help="the HuGaDB folder (default: the one the models name)")
     ap.add_argument("--people", default=",".join(PEOPLE))
-    ap.add_argument("--seeds", default="0", help="calibration seeds (which 5 cycles per terrain)")
+    ap.add_argument("--seeds", default="0", help="calibration seeds (which cycles per terrain)")
+    ap.add_argument("--cycles", type=int, default=5, help="gait cycles per terrain that calibrate the head")
     ap.add_argument("--rules", default=",".join(RULES))
     ap.add_argument("--out", type=Path, default=Path("results/terrain-switching/work"))
     ap.add_argument("--json", type=Path, default=None)
@@ -324,8 +332,9 @@ def main() -> None:
         contact = ContactSettings.model_validate(load_model(folds[person]).meta["tasks"]["gait_phase"]["options"]["contact"])
         window_s = load_model(pop).pipeline.deployed_seconds()
         models = [("population", pop, where / "population.npz")]
-        models += [("calibrated", calibrated_model(pop, person, data, s, where / f"calibrated-seed{s}"),
-                    where / f"calibrated-seed{s}.npz") for s in args.seeds]
+        tag = "" if args.cycles == 5 else f"-k{args.cycles}"
+        models += [("calibrated", calibrated_model(pop, person, data, s, where / f"calibrated{tag}-seed{s}", args.cycles),
+                    where / f"calibrated{tag}-seed{s}.npz") for s in args.seeds]
         for name, ckpt, cache in models:
             probs = stream(ckpt, recs, cache)
             unscored = trained_samples(ckpt, recs)

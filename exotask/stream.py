@@ -258,10 +258,12 @@ class SwitchRule:
     minimum dwell, with an optional probability margin (hysteresis), sample by sample and causal.
 
     The decided class stays as it is until another class has been the most probable one, ahead of the decided
-    class's probability by at least ``margin``, for ``dwell_s`` seconds in a row (``dwell_s · rate`` updates);
-    then it becomes the decision. The first decision is the first update's most probable class. A controller
-    then sees fewer brief false switches at the cost of up to ``dwell_s`` of delay at a real change. ``dwell_s``
-    0 and ``margin`` 0 decide as the plain argmax does.
+    class's probability by at least ``margin``, at every update for ``dwell_s`` seconds: it becomes the decision at
+    the update ``dwell_s · rate`` updates after the first one it led at. The first decision is the first update's
+    most probable class. A controller then sees fewer brief false switches at the cost of ``dwell_s`` of delay at a
+    real change. ``dwell_s`` 0 and ``margin`` 0 decide as the plain argmax does. It counts updates, so feed single
+    samples (a block of k samples per update makes the dwell k times as long). Probabilities that are not all finite
+    keep the decision as it is and restart the count.
     """
 
     def __init__(self, dwell_s: float, rate: float, margin: float = 0.0):
@@ -281,6 +283,9 @@ class SwitchRule:
     def step(self, p) -> int:
         """The decided class index after the newest probabilities ``p``."""
         p = np.asarray(p)
+        if not np.isfinite(p).all():  # no evidence: hold the decision (none yet: the first class)
+            self.candidate, self.held = None, 0
+            return 0 if self.decided is None else self.decided
         best = int(np.argmax(p))
         if self.decided is None:
             self.decided = best
@@ -290,7 +295,7 @@ class SwitchRule:
             return self.decided
         self.held = self.held + 1 if best == self.candidate else 1
         self.candidate = best
-        if self.held > self.need:  # led for more than dwell_s · rate updates: switch now
+        if self.held > self.need:  # led at dwell_s · rate updates after the first: switch now
             self.decided, self.candidate, self.held = best, None, 0
         return self.decided
 
@@ -304,14 +309,16 @@ def switch_rules(spec: dict[str, Any] | None, tasks: dict[str, Any], rate: float
             known = [t for t, s in tasks.items() if s["class_names"] is not None]
             raise StreamError(f"switching: '{task}' is not a classification task of {where}; those are"
                               f" {', '.join(known) or 'none'}")
-        if isinstance(value, dict):
-            unknown = set(value) - {"dwell_s", "margin"}
-            if unknown:
-                raise StreamError(f"switching: '{task}' has unknown setting(s) {', '.join(sorted(unknown))};"
-                                  " give dwell_s and margin")
-            rules[task] = SwitchRule(float(value.get("dwell_s", 0.0)), rate, float(value.get("margin", 0.0)))
-        else:
-            rules[task] = SwitchRule(float(value), rate)
+        settings = value if isinstance(value, dict) else {"dwell_s": value}
+        unknown = set(settings) - {"dwell_s", "margin"}
+        if unknown:
+            raise StreamError(f"switching: '{task}' has unknown setting(s) {', '.join(sorted(unknown))};"
+                              " give dwell_s and margin")
+        try:
+            dwell, margin = float(settings.get("dwell_s", 0.0)), float(settings.get("margin", 0.0))
+        except (TypeError, ValueError):
+            raise StreamError(f"switching: '{task}' needs numbers for dwell_s and margin, got {value!r}") from None
+        rules[task] = SwitchRule(dwell, rate, margin)
     return rules
 
 

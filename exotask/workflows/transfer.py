@@ -400,7 +400,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     if ts.calibrate and head_windows.test is not None and is_rank_zero():
         # the head as it came, on the same test windows: what calibrating it changed
         with quiet_lightning():
-            before = score_head(copy.deepcopy(model), head_windows, HeadRun(config.train.batch_size, config.seed)).test
+            before = score_head(copy.deepcopy(model), head_windows, HeadRun(
+                config.train.batch_size, config.seed, hardware=config.train.hardware())).test
     with quiet_lightning(), run.writing() as tmp:
         result = train_head(model, head_windows, ts.head, HeadRun(
             config.train.batch_size, config.seed, config.train, config.train.hardware(), root=tmp,

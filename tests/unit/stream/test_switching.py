@@ -54,6 +54,14 @@ def test_the_rule_is_causal():
     np.testing.assert_array_equal(a[:250], b[:250])
 
 
+def test_non_finite_probabilities_hold_the_decision():
+    p = np.tile([0.1, 0.8, 0.1], (20, 1))
+    p[5:9] = np.nan  # a faulty window's output: no evidence for any class
+    p[12:] = [0.8, 0.1, 0.1]
+    d = decisions(p, 0.0)
+    assert (d[:12] == 1).all() and (d[12:] == 0).all()
+
+
 def test_bad_settings_are_one_line_errors():
     with pytest.raises(StreamError, match="dwell"):
         SwitchRule(-1.0, RATE)
@@ -89,3 +97,5 @@ def test_the_predictor_switches_as_the_rule_does_on_its_own_probabilities(export
         StreamPredictor(onnx_path, switching={"gait_phase": 0.3})
     with pytest.raises(StreamError, match="unknown setting"):
         StreamPredictor(onnx_path, switching={"terrain": {"dwell": 0.3}})
+    with pytest.raises(StreamError, match="needs numbers"):
+        StreamPredictor(onnx_path, switching={"terrain": "long"})
