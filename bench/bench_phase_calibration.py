@@ -52,6 +52,8 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "head_held": ("the head alone, lr 1e-3 cosine, up to 30 epochs: as many as one held-back cycle of the K"
                   " says, then all K train", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
     "last2": ("the head and blocks 8-9, lr 1e-4 cosine, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
+    "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 cosine, 10 epochs",
+            {"lr": 1e-4, "epochs": 10, "freeze": "none"}),
 }
 #: variants whose epoch count one held-back cycle of the K chooses
 HELD_BACK = {"head_held"}
