@@ -55,7 +55,7 @@ from exotask.deploy.export import export_model  # noqa: E402
 from exotask.fileio import atomic_write_text  # noqa: E402
 from exotask.gait.contact import ContactSettings, contact_events, recording_contact, shifted  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
-from exotask.stream import StreamPredictor, SwitchRule  # noqa: E402
+from exotask.stream import ProbabilitySmoother, StreamPredictor, SwitchRule  # noqa: E402
 from exotask.workflows.calibrate import calibration_settings  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning, quiet_messages  # noqa: E402
 from exotask.workflows.transfer import transfer  # noqa: E402
@@ -65,9 +65,12 @@ CLASSES = ["level_walking", "stair_ascent", "stair_descent"]
 PEOPLE = ["01", "02", "03", "06", "07", "09"]
 STABLE_S = 0.5
 SEARCH = (-1.0, 3.0)
-#: switching rules: name → (minimum dwell s, probability margin)
-RULES = {"none": (0.0, 0.0), "dwell0.1": (0.1, 0.0), "dwell0.2": (0.2, 0.0), "dwell0.3": (0.3, 0.0),
-         "dwell0.5": (0.5, 0.0), "margin0.3": (0.0, 0.3), "dwell0.2+margin0.2": (0.2, 0.2)}
+#: switching rules: name → (minimum dwell s, probability margin, smoothing time constant s: the predictor's
+#: ProbabilitySmoother before the rule, as StreamPredictor(smoothing=, switching=) runs them)
+RULES = {"none": (0.0, 0.0, 0.0), "dwell0.1": (0.1, 0.0, 0.0), "dwell0.2": (0.2, 0.0, 0.0),
+         "dwell0.3": (0.3, 0.0, 0.0), "dwell0.5": (0.5, 0.0, 0.0), "margin0.3": (0.0, 0.3, 0.0),
+         "dwell0.2+margin0.2": (0.2, 0.2, 0.0), "smooth0.1+dwell0.2": (0.2, 0.0, 0.1),
+         "smooth0.2+dwell0.1": (0.1, 0.0, 0.2), "smooth0.3+dwell0.1": (0.1, 0.0, 0.3)}
 
 
 def population_model(fold_ckpt: Path, person: str, data: Path, out: Path) -> Path:
@@ -156,16 +159,18 @@ def stream(ckpt: Path, recs, cache: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def decide(probs: np.ndarray, rule: tuple[float, float], rate: float) -> np.ndarray:
-    """Per sample, the class decided by a fresh :class:`SwitchRule` over the probabilities (-1: no output)."""
+def decide(probs: np.ndarray, rule: tuple[float, float, float], rate: float) -> np.ndarray:
+    """Per sample, the class decided by a fresh :class:`SwitchRule` over the probabilities, smoothed first by a
+    fresh :class:`ProbabilitySmoother` when the rule has a time constant (-1: no output)."""
     r = SwitchRule(rule[0], rate, rule[1])
+    smoother = ProbabilitySmoother(rule[2], rate, probs.shape[1]) if rule[2] > 0 else None
     out = np.full(probs.shape[0], -1)
     for i in np.flatnonzero(np.isfinite(probs).all(axis=1)):
-        out[i] = r.step(probs[i])
+        out[i] = r.step(smoother.step(probs[i]) if smoother is not None else probs[i])
     return out
 
 
-def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float],
+def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float, float],
           contact: ContactSettings, window_s: float) -> dict:
     """Delays per transition kind, false switches and minutes of steady walking, accuracy in one terrain and across
     a change, for one model and one rule. The samples around a change (from 1 s before it to its stable switch, or
