@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 
 from .app import FORMAT_OPTION, READER_OPTION, app, fail, out_console, say, user_errors
-from .evaluation import SMOOTH_OPTION, smoothing
+from .evaluation import SMOOTH_OPTION, SWITCH_OPTION, smoothing, switching
 from .overrides import pairs
 from .training import task_names
 
@@ -58,6 +58,7 @@ def stream_cmd(
     ckpt: Optional[Path] = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
                                         " (default: the one the model was exported from, if it is there)"),
     smooth: Optional[List[str]] = SMOOTH_OPTION,
+    switch: Optional[List[str]] = SWITCH_OPTION,
 ) -> None:
     """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
     print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`.
@@ -69,16 +70,18 @@ def stream_cmd(
     if (data is None) == (source is None):
         fail("give --data RECORDING or --source lsl:NAME (one of them)")
     if source is not None:
-        live_cmd(model, source, publish, seconds, smoothing(smooth))
+        live_cmd(model, source, publish, seconds, smoothing(smooth), switching(switch))
         return
     if publish is not None:
         fail("--publish needs --source (a live stream)")
 
     play(model, DataSettings(path=data, format=data_format, options=pairs(option)),
-         Playback(realtime=realtime, recording=recording, ckpt=ckpt, smoothing=smoothing(smooth)), console=out_console)
+         Playback(realtime=realtime, recording=recording, ckpt=ckpt, smoothing=smoothing(smooth),
+                  switching=switching(switch)), console=out_console)
 
 
-def live_cmd(model: Path, source: str, publish: str | None, seconds: float, smooth: dict[str, float]) -> None:
+def live_cmd(model: Path, source: str, publish: str | None, seconds: float, smooth: dict[str, float],
+             switch: dict[str, dict[str, float]] | None = None) -> None:
     """``exotask stream --source lsl:NAME``: a live LSL stream through the predictor for ``seconds``."""
     from ..live import LslPublisher, LslSource, run_live
     from ..stream import StreamPredictor
@@ -86,7 +89,7 @@ def live_cmd(model: Path, source: str, publish: str | None, seconds: float, smoo
     kind, _, name = source.partition(":")
     if kind != "lsl" or not name:
         fail(f"--source must be lsl:NAME (an LSL stream's name), got {source!r}")
-    predictor = StreamPredictor(model, smoothing=smooth or None)
+    predictor = StreamPredictor(model, smoothing=smooth or None, switching=switch or None)
     inlet = LslSource(name)
     outlet = LslPublisher(publish, predictor) if publish else None
     say(f"Streaming LSL stream '{name}' ({inlet.rate:g} Hz nominal) through {model} for {seconds:g} s"

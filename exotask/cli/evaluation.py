@@ -32,6 +32,28 @@ SMOOTH_OPTION = typer.Option(None, "--smooth", metavar="TASK=SECONDS", help="cau
                              " classification task's probabilities, e.g. terrain=0.5")
 
 
+def switching(items: list[str] | None) -> dict[str, dict[str, float]]:
+    """``--switch terrain=0.2`` → ``{"terrain": {"dwell_s": 0.2}}``; ``terrain=0.2,0.1`` adds a margin of 0.1."""
+    out = {}
+    for pair in items or []:
+        task, sep, value = pair.partition("=")
+        parts = value.split(",")
+        try:
+            numbers = [float(x) for x in parts]
+        except ValueError:
+            sep = ""
+        if not sep or not task.strip() or len(parts) > 2:
+            raise ConfigError(f"--switch {pair!r}: expected TASK=DWELL_SECONDS or TASK=DWELL_SECONDS,MARGIN,"
+                              " e.g. --switch terrain=0.2")
+        out[task.strip()] = dict(zip(("dwell_s", "margin"), numbers))
+    return out
+
+
+SWITCH_OPTION = typer.Option(None, "--switch", metavar="TASK=DWELL[,MARGIN]", help="a classification task's"
+                             " decision changes only once a new class has led for DWELL seconds (and by MARGIN in"
+                             " probability), e.g. terrain=0.2; causal, after --smooth")
+
+
 @app.command("evaluate")
 @user_errors()
 def evaluate_cmd(
@@ -66,6 +88,7 @@ def predict_cmd(
     tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
     plot: bool = typer.Option(False, "--plot", help="also draw predicted (and true) outputs over time per recording"),
     smooth: Optional[List[str]] = SMOOTH_OPTION,
+    switch: Optional[List[str]] = SWITCH_OPTION,
 ) -> None:
     """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
     class and its probabilities, ...), with the recording's labels beside where it has them. Samples before
@@ -74,5 +97,6 @@ def predict_cmd(
     from ..workflows.predict import PredictOptions, predict
 
     predict(ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
-            PredictOptions(tasks=task_names(tasks) if tasks else None, plot=plot, smoothing=smoothing(smooth)))
+            PredictOptions(tasks=task_names(tasks) if tasks else None, plot=plot, smoothing=smoothing(smooth),
+                           switching=switching(switch)))
     say(f"Predictions: {out}")

@@ -28,18 +28,18 @@ from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
 from ..model.checkpoint import LoadedModel, load_model
 from ..recordings.recording import Recording
-from ..stream import ProbabilitySmoother
+from ..stream import ProbabilitySmoother, switch_rules
 from . import plots
 
 log = logging.getLogger(__name__)
 
 
-def decoded_columns(name: str, task: Task, decoded: np.ndarray) -> dict[str, np.ndarray]:
+def decoded_columns(name: str, task: Task, decoded: np.ndarray, decided: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Output columns of one task from its :meth:`Task.export_decode` values: classification → ``<task>``
     (class name) and ``<task>_p_<class>``; regression → ``<task>`` (one value) or ``<task>_<i>``."""
     names = task.class_names()
     if names is not None:
-        cols = {name: np.asarray(names, dtype=object)[decoded.argmax(axis=1)]}
+        cols = {name: np.asarray(names, dtype=object)[decoded.argmax(axis=1) if decided is None else decided]}
         cols.update({f"{name}_p_{c}": decoded[:, i] for i, c in enumerate(names)})
         return cols
     if decoded.ndim == 1:
@@ -55,12 +55,25 @@ def smooth_probabilities(values: np.ndarray, tau: float, rate: float) -> np.ndar
     return np.array([smoother.step(v).copy() for v in values]).reshape(values.shape)
 
 
+def switched_decisions(values: np.ndarray, rule) -> np.ndarray:
+    """The class index decided at each of the consecutive samples ``(n, k)`` of class probabilities by one fresh
+    :class:`exotask.stream.SwitchRule`, sample by sample: the code a :class:`~exotask.stream.StreamPredictor`
+    runs."""
+    return np.array([rule.step(v) for v in values], dtype=np.int64)
+
+
 def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str], batch_size: int = 2048,
-                      smoothing: dict[str, float] | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                      smoothing: dict[str, float] | None = None,
+                      switching: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Decoded columns (one value per sample; NaN/None before the first full window and where the window
     touches faulty input) and the mask of samples that have a prediction. ``smoothing``: per classification
-    task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``)."""
+    task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``).
+    ``switching``: per classification task, a minimum dwell in seconds before its decided class changes, or
+    ``{"dwell_s": s, "margin": m}`` (as ``StreamPredictor(switching=)``, after smoothing); the probability
+    columns stay the model's."""
     module = loaded.module.eval()
+    known = {t: {"class_names": module.tasks[t].class_names()} for t in tasks}
+    rules = switch_rules(switching, known, rec.rate, "the model's tasks to predict")
     pipeline = loaded.pipeline
     span = pipeline.window_samples(rec.rate)
     ends = np.arange(span - 1, rec.n_samples)
@@ -83,7 +96,8 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
             if module.tasks[t].class_names() is None:
                 raise ConfigError(f"--smooth: task '{t}' has no classes; smoothing averages class probabilities")
             values = smooth_probabilities(values, smoothing[t], rec.rate)
-        for col, v in decoded_columns(t, module.tasks[t], values).items():
+        decided = switched_decisions(values, rules[t]) if t in rules else None
+        for col, v in decoded_columns(t, module.tasks[t], values, decided).items():
             full = np.full(rec.n_samples, None if v.dtype == object else np.nan, dtype=v.dtype)
             full[ends] = v
             columns[col] = full
@@ -164,12 +178,14 @@ def plot_predictions(path: Path, rec: Recording, columns: dict[str, np.ndarray],
 @dataclass(frozen=True)
 class PredictOptions:
     """What ``exotask predict`` writes: the ``tasks`` (None: all the model's), a plot per recording (``plot``),
-    and per classification task the time constant (s) of the causal average of its probabilities (``smoothing``,
-    as ``StreamPredictor(smoothing=)``)."""
+    per classification task the time constant (s) of the causal average of its probabilities (``smoothing``,
+    as ``StreamPredictor(smoothing=)``) and the minimum dwell (s, or ``{"dwell_s", "margin"}``) before its
+    decision changes (``switching``, as ``StreamPredictor(switching=)``)."""
 
     tasks: Sequence[str] | None = None
     plot: bool = False
     smoothing: dict[str, float] = field(default_factory=dict)
+    switching: dict[str, Any] = field(default_factory=dict)
 
 
 def predict(ckpt: str | Path, data: DataSettings, out: str | Path,
@@ -185,7 +201,8 @@ def predict(ckpt: str | Path, data: DataSettings, out: str | Path,
     samples = 0
     with atomic_folder(out) as tmp:
         for rec in recordings:
-            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing or None)
+            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing or None,
+                                           switching=options.switching or None)
             columns.update(true_columns(loaded, rec, names))
             stem = rec.recording_id.replace("/", "_").replace(":", "_")
             write_csv(tmp / f"{stem}.csv", rec, columns)

@@ -82,20 +82,22 @@ class Playback:
     """How ``exotask stream`` plays a recording: at its own rate (``realtime``) or as fast as possible; which
     ``recording`` of the folder (None: the first); the checkpoint to compare with offline prediction (``ckpt``;
     None: the one the model was exported from, if it is there); per classification task the time constant (s) of
-    its causal probability average (``smoothing``)."""
+    its causal probability average (``smoothing``) and the minimum dwell before its decision changes
+    (``switching``, as ``StreamPredictor(switching=)``)."""
 
     realtime: bool = False
     recording: str | None = None
     ckpt: Path | None = None
     smoothing: dict[str, float] = field(default_factory=dict)
+    switching: dict[str, Any] = field(default_factory=dict)
 
 
 def play(model: Path, data: DataSettings, playback: Playback = Playback(), console=None) -> dict[str, Any]:
     """Stream the first recording of ``data`` (or ``playback.recording``) through the exported ``model``; the
     latency percentiles and the agreement with offline prediction. ``console``: a rich console to show the
     outputs live on (when it is a terminal)."""
-    realtime, smoothing = playback.realtime, playback.smoothing or None
-    predictor = StreamPredictor(model, smoothing=smoothing)
+    realtime, smoothing, switching = playback.realtime, playback.smoothing or None, playback.switching or None
+    predictor = StreamPredictor(model, smoothing=smoothing, switching=switching)
     recs, _ = open_data(data.path, data.format, data.options)
     if playback.recording is not None:
         recs = [r for r in recs if r.recording_id == playback.recording]
@@ -130,7 +132,8 @@ def play(model: Path, data: DataSettings, playback: Playback = Playback(), conso
 
         loaded = load_model(ckpt)
         if abs(rec.rate - predictor.rate) <= 1e-6 * predictor.rate:
-            offline, _ = predict_recording(loaded, rec, list(predictor.tasks), smoothing=smoothing)
+            offline, _ = predict_recording(loaded, rec, list(predictor.tasks), smoothing=smoothing,
+                                           switching=switching)
             report["agreement"] = agreement(predictor, outputs, offline)
             for name, a in report["agreement"].items():
                 log.info(f"Against `exotask predict` ({ckpt}), {name}: " + ", ".join(

@@ -40,6 +40,12 @@ def test_export_predict_and_stream_from_the_command_line(exported, tmp_path, cli
     res = cli("stream", "--model", tmp_path / "m.onnx", "--data", tmp_path / "d")
     assert res.returncode == 0, res.stderr
     assert "Update latency over" in res.stdout and "same class 1" in res.stdout
+    # a minimum dwell: the streamed decisions are compared with offline prediction under the same rule
+    res = cli("stream", "--model", tmp_path / "m.onnx", "--data", tmp_path / "d", "--switch", "terrain=0.3,0.1")
+    assert res.returncode == 0 and "same class 1" in res.stdout, res.stdout + res.stderr
+    res = cli("stream", "--model", tmp_path / "m.onnx", "--data", tmp_path / "d", "--switch", "terrain=long")
+    assert res.returncode != 0 and "--switch 'terrain=long': expected TASK=DWELL_SECONDS" in res.stderr
+    assert "Traceback" not in res.stderr
 
 
 def test_data_inspect_flags_a_sensor_that_sits_turned(tmp_path, private_cache, cli):

@@ -99,3 +99,31 @@ def test_the_predictor_switches_as_the_rule_does_on_its_own_probabilities(export
         StreamPredictor(onnx_path, switching={"terrain": {"dwell": 0.3}})
     with pytest.raises(StreamError, match="needs numbers"):
         StreamPredictor(onnx_path, switching={"terrain": "long"})
+
+
+def test_offline_prediction_switches_as_the_stream_does(exported, synthetic_set):
+    """``exotask predict --switch`` runs the predictor's rule over the same probabilities, sample by sample."""
+    pytest.importorskip("onnxruntime", reason="install exotask[deploy] for the deployment tests")
+    from exotask.model.checkpoint import load_model
+    from exotask.stream import StreamPredictor
+    from exotask.workflows.predict import predict_recording
+
+    ckpt, onnx_path, _ = exported
+    loaded, rec = load_model(ckpt), synthetic_set[11]
+    spec = {"terrain": {"dwell_s": 0.3, "margin": 0.1}}
+    plain, _ = predict_recording(loaded, rec, ["terrain"])
+    ruled, has = predict_recording(loaded, rec, ["terrain"], switching=spec)
+    names = StreamPredictor(onnx_path).tasks["terrain"]["class_names"]
+    for c in names:  # the probabilities stay the model's
+        np.testing.assert_array_equal(ruled[f"terrain_p_{c}"], plain[f"terrain_p_{c}"])
+    rule = SwitchRule(0.3, rec.rate, 0.1)
+    p = np.stack([plain[f"terrain_p_{c}"][has] for c in names], axis=1)
+    expected = np.asarray(names, dtype=object)[[rule.step(row) for row in p]]
+    np.testing.assert_array_equal(ruled["terrain"][has], expected)
+    streamed = StreamPredictor(onnx_path, switching=spec)
+    for i, sample in enumerate(rec.imu):
+        out = streamed.update(sample)
+        if out is not None:
+            assert out["terrain"] == ruled["terrain"][i]
+    with pytest.raises(StreamError, match="not a classification task"):
+        predict_recording(loaded, rec, ["gait_phase"], switching={"gait_phase": 0.2})
