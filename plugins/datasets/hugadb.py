@@ -17,6 +17,12 @@ also ``.txt.xz`` / ``.txt.gz``.
   cycle touching them gives gait-phase labels. Feet move while people sit and stand up, and the detector finds
   "steps" there: in the published files, subject 15's one usable left-leg recording holds no walking at all,
   and 461 of its samples were labelled with a gait phase while its owner sat (docs/data-hugadb.md).
+- Label errors: two published recordings, ``HuGaDB_v1_various_03_05`` and ``_03_06``, label as ``going_down``
+  eight stair segments that are ascents: a terrain model that never saw subject 03 calls 92 % of their samples
+  stair ascent (as on 03's labelled ascents; 94–96 % stair descent on 03's other descents), and the thigh's
+  flexion-to-abduction rate ratio of each lies in the ascents' range (``bench/bench_hugadb_labels.py``,
+  docs/data-hugadb.md). They are read as ``going_up`` (``LABEL_FIXES``; ``fix_labels: false`` reads the files
+  as published), and the recording notes it.
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
   whose chosen thigh or foot gyroscope is listed as corrupted; independently of the list, each recording's
   thigh and foot channels are checked (:func:`exotask.api.find_faults`); faulty stretches are masked and a
@@ -57,6 +63,12 @@ PARSER_VERSION = 1
 # in walking, the lagged correlation of each left channel with its right counterpart is negative for exactly
 # these axes, on the thighs, shins and feet alike (docs/data-hugadb.md).
 MIRROR = np.array([1, -1, 1, -1, 1, -1], dtype=np.float64)
+#: activity ids read otherwise, per recording (file name without .txt): published labels that the signals
+#: contradict (the module's docstring; the evidence in docs/data-hugadb.md)
+LABEL_FIXES: dict[str, dict[int, int]] = {
+    "HuGaDB_v1_various_03_05": {4: 3},  # going_down → going_up
+    "HuGaDB_v1_various_03_06": {4: 3},
+}
 
 
 class HugadbOptions(BaseModel):
@@ -75,6 +87,9 @@ class HugadbOptions(BaseModel):
         default=["sitting", "sitting_down", "standing_up", "bicycling", "sitting_in_car"],
         description="activities (HuGaDB's names) in whose samples the foot contact is not trusted: gait cycles"
         " touching them give no gait-phase labels (feet move while people sit, and look like steps)")
+    fix_labels: bool = Field(
+        default=True, description="read the activity labels of the recordings in LABEL_FIXES as corrected (two of"
+        " subject 03's stair ascents are published as going_down); false: as published")
     foot_required: bool = Field(
         default=True, description="false: a recording whose foot gyroscope is listed as corrupted or found faulty is"
         " kept without its foot IMU (no gait events, so no gait-phase labels; thigh-only tasks such as terrain and"
@@ -232,14 +247,14 @@ class HugadbReader(DatasetReader):
         thigh, foot = f"{side[0]}t", f"{side[0]}f"
         session = base_name(f).removesuffix(".txt")
         rid = f"{session}:{side}" if self.options.side == "both" else session
-        keep_foot = True
+        keep_foot, notes = True, []
         if listed and (listed.get(thigh) or listed.get(foot)):
             which = " and ".join(s for s in (thigh, foot) if listed.get(s))
             if listed.get(thigh) or self.options.foot_required:
                 self.excluded[rid] = f"excluded: {which} gyroscope listed as corrupted in corrupted_gyro.csv"
                 return None
             keep_foot = False
-            notes = [f"{foot} gyroscope listed as corrupted in corrupted_gyro.csv → foot IMU dropped (no gait events)"]
+            notes.append(f"{foot} gyroscope listed as corrupted in corrupted_gyro.csv → foot IMU dropped (no gait events)")
         cols = {c: i for i, c in enumerate(COLUMNS)}
         raw_thigh = data[:, [cols[f"{k}_{thigh}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
         raw_foot = data[:, [cols[f"{k}_{foot}_{a}"] for k in ("acc", "gyro") for a in "xyz"]]
@@ -250,7 +265,7 @@ class HugadbReader(DatasetReader):
             foot_faults = find_faults({"foot": raw_foot}, self.options.rate_hz, self.options.faults)
             if foot_faults.exclude and not self.options.foot_required:
                 keep_foot = False
-                notes = [f"{'; '.join(foot_faults.exclude).replace('excluded: ', '')} → foot IMU dropped (no gait events)"]
+                notes.append(f"{'; '.join(foot_faults.exclude).replace('excluded: ', '')} → foot IMU dropped (no gait events)")
             else:
                 faults.masks.update(foot_faults.masks)
                 faults.found += foot_faults.found
@@ -260,6 +275,17 @@ class HugadbReader(DatasetReader):
         if unknown:
             row = int(np.flatnonzero(act == unknown[0])[0])
             raise DataError(f"{f} line {row + 5}, column 'act': unknown activity id {unknown[0]} (expected 1-12)")
+        fixes = LABEL_FIXES.get(session, {}) if self.options.fix_labels else {}
+        if fixes:
+            fixed = act.copy()
+            for published, corrected in fixes.items():
+                fixed[act == published] = corrected
+            changed = int((fixed != act).sum())
+            act = fixed
+            if changed:
+                notes.append(f"{changed} samples' activity read as corrected ("
+                             + ", ".join(f"{ACTIVITIES[a]} → {ACTIVITIES[b]}" for a, b in fixes.items())
+                             + "; fix_labels: false reads them as published)")
         terrain = np.array([TERRAIN_OF_ACTIVITY.get(int(a), "") for a in range(13)])[act]
         activity = np.array([ACTIVITIES.get(a, "") for a in range(13)])[act]
         flip = MIRROR if side == "right" and self.options.mirror_right else np.ones(6)
@@ -270,7 +296,7 @@ class HugadbReader(DatasetReader):
         rec = Recording(
             rate=self.options.rate_hz, imu=si(raw_thigh), foot_imu=si(raw_foot) if keep_foot else None,
             labels={"terrain": terrain, "activity": activity}, subject=m["subject"], recording_id=rid, source=str(f),
-            session=session, side=side, notes=() if keep_foot else tuple(notes),
+            session=session, side=side, notes=tuple(notes),
         )
         out = apply_faults(rec, faults, {"thigh": "input", "foot": "contact"} if keep_foot else {"thigh": "input"})
         if out is None:

@@ -40,6 +40,22 @@ def test_header_columns_units_side_and_activity_mapping(tmp_path):
     assert right.rate == 100
 
 
+def test_the_known_mislabelled_stairs_are_read_as_ascents_unless_asked_for_as_published(tmp_path):
+    rows = rows_with(act=4)
+    rows[:100, COLUMNS.index("act")] = 1
+    write_hugadb(tmp_path / "HuGaDB_v1_various_03_05.txt", rows, acts=(1, 4))
+    write_hugadb(tmp_path / "HuGaDB_v1_various_03_02.txt", rows, acts=(1, 4))  # not listed: as published
+    other, fixed = HugadbReader({"side": "left"}).read(tmp_path)
+    assert (other.recording_id, fixed.recording_id) == ("HuGaDB_v1_various_03_02", "HuGaDB_v1_various_03_05")
+    assert set(fixed.labels["terrain"][100:]) == {"stair_ascent"} and set(fixed.labels["activity"][100:]) == {"going_up"}
+    assert fixed.labels["terrain"][0] == "level_walking"
+    assert any("200 samples' activity read as corrected (going_down → going_up" in n for n in fixed.notes)
+    assert set(other.labels["terrain"][100:]) == {"stair_descent"} and not other.notes
+    _, published = HugadbReader({"side": "left", "fix_labels": False}).read(tmp_path)
+    assert set(published.labels["terrain"][100:]) == {"stair_descent"} and not published.notes
+    assert set(hugadb.LABEL_FIXES) == {"HuGaDB_v1_various_03_05", "HuGaDB_v1_various_03_06"}
+
+
 def test_both_sides_give_two_recordings_with_the_right_side_mirrored(tmp_path):
     wave = np.random.default_rng(2).integers(-3000, 3000, (300, 6)) + [16384, 0, 0, 0, 0, 0]  # acc x: ~1 g
     left_raw = {f"{k}_lt_{a}": wave[:, i] for i, (k, a) in enumerate((k, a) for k in ("acc", "gyro") for a in "xyz")}
