@@ -27,6 +27,10 @@ with ``switching=``) decides from them. Scored, per rule:
   0.5 s after lie in one terrain;
 - **accuracy** on samples whose window lies in one terrain and on samples whose window spans a change.
 
+A rule may also leave the output **uncertain** (no terrain asserted, the controller keeps the last one, or a
+neutral mode) while the largest probability is below a confidence; its switches and delays are then those of the
+asserted terrain, and the share of steady walking left uncertain is reported.
+
 For the calibrated model, samples whose window overlaps a training cycle are not scored, and a change whose
 search interval overlaps one is left out. Streams are cached under ``--out`` (one ``.npz`` per model), so the rules
 re-score without streaming again.
@@ -66,11 +70,15 @@ PEOPLE = ["01", "02", "03", "06", "07", "09"]
 STABLE_S = 0.5
 SEARCH = (-1.0, 3.0)
 #: switching rules: name → (minimum dwell s, probability margin, smoothing time constant s: the predictor's
-#: ProbabilitySmoother before the rule, as StreamPredictor(smoothing=, switching=) runs them)
-RULES = {"none": (0.0, 0.0, 0.0), "dwell0.1": (0.1, 0.0, 0.0), "dwell0.2": (0.2, 0.0, 0.0),
-         "dwell0.3": (0.3, 0.0, 0.0), "dwell0.5": (0.5, 0.0, 0.0), "margin0.3": (0.0, 0.3, 0.0),
-         "dwell0.2+margin0.2": (0.2, 0.2, 0.0), "smooth0.1+dwell0.2": (0.2, 0.0, 0.1),
-         "smooth0.2+dwell0.1": (0.1, 0.0, 0.2), "smooth0.3+dwell0.1": (0.1, 0.0, 0.3)}
+#: ProbabilitySmoother before the rule, as StreamPredictor(smoothing=, switching=) runs them; confidence: below
+#: this largest probability the output is "uncertain", no terrain asserted, and the last asserted one stands)
+RULES = {"none": (0.0, 0.0, 0.0, 0.0), "dwell0.1": (0.1, 0.0, 0.0, 0.0), "dwell0.2": (0.2, 0.0, 0.0, 0.0),
+         "dwell0.3": (0.3, 0.0, 0.0, 0.0), "dwell0.5": (0.5, 0.0, 0.0, 0.0), "margin0.3": (0.0, 0.3, 0.0, 0.0),
+         "dwell0.2+margin0.2": (0.2, 0.2, 0.0, 0.0), "smooth0.1+dwell0.2": (0.2, 0.0, 0.1, 0.0),
+         "smooth0.2+dwell0.1": (0.1, 0.0, 0.2, 0.0), "smooth0.3+dwell0.1": (0.1, 0.0, 0.3, 0.0),
+         "dwell0.2+uncertain0.8": (0.2, 0.0, 0.0, 0.8), "dwell0.2+uncertain0.95": (0.2, 0.0, 0.0, 0.95),
+         "dwell0.1+uncertain0.95": (0.1, 0.0, 0.0, 0.95)}
+UNCERTAIN = -2
 
 
 def population_model(fold_ckpt: Path, person: str, data: Path, out: Path) -> Path:
@@ -159,29 +167,46 @@ def stream(ckpt: Path, recs, cache: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def decide(probs: np.ndarray, rule: tuple[float, float, float], rate: float) -> np.ndarray:
+def decide(probs: np.ndarray, rule: tuple[float, float, float, float], rate: float) -> np.ndarray:
     """Per sample, the class decided by a fresh :class:`SwitchRule` over the probabilities, smoothed first by a
-    fresh :class:`ProbabilitySmoother` when the rule has a time constant (-1: no output)."""
+    fresh :class:`ProbabilitySmoother` when the rule has a time constant (-1: no output); :data:`UNCERTAIN` where
+    the (smoothed) largest probability is below the rule's confidence."""
     r = SwitchRule(rule[0], rate, rule[1])
     smoother = ProbabilitySmoother(rule[2], rate, probs.shape[1]) if rule[2] > 0 else None
     out = np.full(probs.shape[0], -1)
     for i in np.flatnonzero(np.isfinite(probs).all(axis=1)):
-        out[i] = r.step(smoother.step(probs[i]) if smoother is not None else probs[i])
+        p = smoother.step(probs[i]) if smoother is not None else probs[i]
+        out[i] = r.step(p)
+        if np.max(p) < rule[3]:
+            out[i] = UNCERTAIN
     return out
 
 
-def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float, float],
+def asserted(dec: np.ndarray) -> np.ndarray:
+    """The terrain a controller acts on: the decision, and through an uncertain stretch the last one asserted
+    before it (-1 before any)."""
+    out = dec.copy()
+    for i in np.flatnonzero(dec == UNCERTAIN):
+        out[i] = out[i - 1] if i > 0 else -1
+    return out
+
+
+def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float, float, float],
           contact: ContactSettings, window_s: float) -> dict:
     """Delays per transition kind, false switches and minutes of steady walking, accuracy in one terrain and across
     a change, for one model and one rule. The samples around a change (from 1 s before it to its stable switch, or
-    3 s after it when missed) are never steady: a late real switch is a delay, not a false switch."""
+    3 s after it when missed) are never steady: a late real switch is a delay, not a false switch. With an
+    uncertain output, switches and delays are of the asserted terrain (:func:`asserted`: uncertain → the last
+    asserted one, so A, uncertain, B is one switch), accuracy is over the samples that assert one, and the share of
+    steady samples left uncertain is counted."""
     code = {c: i for i, c in enumerate(CLASSES)}
     delays: list[dict] = []
-    false, steady_n, short, acc = 0, 0, 0, {"one": [0, 0], "span": [0, 0]}
+    false, steady_n, short, unsure, acc = 0, 0, 0, 0, {"one": [0, 0], "span": [0, 0]}
     for rec in recs:
         rate, n = rec.rate, rec.n_samples
         lab = np.array([code.get(v, -1) for v in rec.labels.get("terrain", np.full(n, ""))])
-        dec = decide(probs[rec.recording_id], rule, rate)
+        raw = decide(probs[rec.recording_id], rule, rate)
+        dec = asserted(raw)
         bad = unscored[rec.recording_id]
         win, stable = int(round(window_s * rate)), int(round(STABLE_S * rate))
         # the label of each window's every sample: one terrain when the last `win` samples share the label
@@ -190,7 +215,7 @@ def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], r
         one = (change == change[start]) & (lab >= 0) & (np.arange(n) >= win - 1)
         span = (change != change[start]) & (lab >= 0)
         ok = (dec >= 0) & ~bad
-        for key, sel in (("one", one & ok), ("span", span & ok)):
+        for key, sel in (("one", one & ok & (raw >= 0)), ("span", span & ok & (raw >= 0))):
             acc[key][0] += int((dec[sel] == lab[sel]).sum())
             acc[key][1] += int(sel.sum())
         # every foot strike the foot sensor finds (not only those of complete, plausible cycles: the cycle that
@@ -232,8 +257,10 @@ def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], r
         switched[1:] = (dec[1:] != dec[:-1]) & (dec[:-1] >= 0)
         false += int((switched & steady).sum())
         steady_n += int(steady.sum())
+        unsure += int((steady & (raw == UNCERTAIN)).sum())
     minutes = steady_n / recs[0].rate / 60 if recs else 0.0
     return {"delays": delays, "false_switches": false, "steady_minutes": minutes, "short_changes": short,
+            "uncertain_steady": unsure / max(steady_n, 1),
             "accuracy_one_terrain": acc["one"][0] / max(acc["one"][1], 1), "windows_one_terrain": acc["one"][1],
             "accuracy_spanning": acc["span"][0] / max(acc["span"][1], 1), "windows_spanning": acc["span"][1]}
 
@@ -257,6 +284,7 @@ def summarise(scores: list[dict]) -> dict:
             "false_per_minute_worst": max(per_min) if per_min else None,
             "accuracy_one_terrain": float(np.mean([s["accuracy_one_terrain"] for s in scores])),
             "accuracy_spanning": float(np.mean([s["accuracy_spanning"] for s in scores])),
+            "uncertain_steady": float(np.mean([s.get("uncertain_steady", 0.0) for s in scores])),
             "strike_after_label": dist([{**d, "from_label_ms": 0} for d in delays], "strike_after_label_ms"),
             "per_person": [{"false_per_minute": s["false_switches"] / max(s["steady_minutes"], 1e-9),
                             "steady_minutes": s["steady_minutes"], "accuracy_one_terrain": s["accuracy_one_terrain"],
@@ -278,14 +306,15 @@ def markdown(summary: dict, args, minutes: float) -> list[str]:
     for model in summary:
         lines += [f"## {model}", "",
                   "| rule | delay median ms | p90 ms | missed | from the annotated change, median / p90 ms |"
-                  " false switches / min (pooled; worst person) | accuracy one terrain % | spanning a change % |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  " false switches / min (pooled; worst person) | accuracy one terrain % | spanning a change % |"
+                  " steady walking uncertain % |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for rule, s in summary[model].items():
             d, dl = s["delay_from_strike"], s["delay_from_label"]
             lines.append(f"| {rule} | {fmt(d['median'])} | {fmt(d['p90'])} | {d['missed']} of {d['n']} |"
                          f" {fmt(dl['median'])} / {fmt(dl['p90'])} | {s['false_per_minute']:.2f};"
                          f" {fmt(s['false_per_minute_worst'], 2)} | {100 * s['accuracy_one_terrain']:.1f} |"
-                         f" {100 * s['accuracy_spanning']:.1f} |")
+                         f" {100 * s['accuracy_spanning']:.1f} | {100 * s['uncertain_steady']:.1f} |")
         lines += ["", "Per transition kind (rule `none`, then the others' medians): changes, missed, median / p90 ms"
                   " from the first foot strike.", "",
                   "| transition | n | missed | none: median / p90 | " + " | ".join(r for r in summary[model] if r != "none")
