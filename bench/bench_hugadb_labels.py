@@ -1,6 +1,7 @@
 """HuGaDB's stair labels checked against the signal: every stair segment's thigh flexion-to-abduction rate ratio.
 
-    python bench/bench_hugadb_labels.py [--data ../shared/data/hugadb] [--ckpt TERRAIN_MODEL] [--write FILE]
+    python bench/bench_hugadb_labels.py [--data ../shared/data/hugadb] [--ckpt TERRAIN_MODEL] [--phase-ckpt GAIT_PHASE_MODEL]
+        [--write FILE]
 
 The files are read as published (``fix_labels: false``), left and right thigh alike (right mirrored). For every
 run of ``going_up`` or ``going_down`` samples longer than 1.5 s, the ratio of the thigh's angular-rate standard
@@ -9,6 +10,10 @@ a large flexion, going down it hardly does and the leg rolls more, so the two la
 A segment labelled ``going_down`` whose ratio is at least the ascents' lower quartile, or labelled ``going_up``
 with a ratio at most the descents' upper quartile, is listed: it looks like the middle of the other label's
 segments, and its label and its signal disagree.
+
+``--phase-ckpt``: a gait-phase model that never saw those people: its RMSE per terrain on their recordings with
+the labels as published and as corrected (the gait-phase labels are the same; which samples count as which
+terrain moves).
 
 ``--ckpt``: a terrain model that never saw the flagged segments' people (e.g. the population head of
 ``bench_terrain_switching.py`` for that person): per stair recording of those people, the share of its labelled
@@ -72,11 +77,46 @@ def model_check(ckpt: Path, recs, people: set[str]) -> list[str]:
     return lines
 
 
+def phase_check(ckpt: Path, data: Path, people: set[str]) -> list[str]:
+    """A gait-phase model's circular RMSE per terrain on the recordings of ``people``, with the labels as published
+    and as corrected."""
+    from exotask.model.checkpoint import load_model
+    from exotask.workflows.predict import predict_recording, true_columns
+
+    loaded = load_model(ckpt)
+    options = dict(loaded.meta["data"]["options"])
+    terrains = ("level_walking", "stair_ascent", "stair_descent")
+    lines = ["", f"`{ckpt}` (a gait-phase model that never saw {', '.join(sorted(people))}): RMSE % of the cycle per"
+             " terrain on their recordings (samples).", "",
+             "| labels | " + " | ".join(terrains) + " |", "|---|" + "---|" * len(terrains)]
+    for fix in (False, True):
+        recs, _ = open_data(data, "hugadb", {**options, "fix_labels": fix})
+        errors: dict[str, list[np.ndarray]] = {t: [] for t in terrains}
+        for rec in recs:
+            if rec.subject not in people:
+                continue
+            columns, has = predict_recording(loaded, rec, ["gait_phase"])
+            true = true_columns(loaded, rec, ["gait_phase"])["gait_phase_true"].astype(float)
+            pred = columns["gait_phase"].astype(float)
+            m = has & np.isfinite(true) & np.isfinite(pred)
+            e = (pred[m] - true[m] + 50.0) % 100.0 - 50.0
+            terrain = np.asarray(rec.labels["terrain"])[m]
+            for t in terrains:
+                errors[t].append(e[terrain == t])
+        cells = []
+        for t in terrains:
+            e = np.concatenate(errors[t]) if errors[t] else np.zeros(0)
+            cells.append(f"{np.sqrt(np.mean(e ** 2)):.2f} ({e.size})" if e.size else "-")
+        lines.append(f"| {'corrected' if fix else 'as published'} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main() -> None:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ckpt", type=Path, default=None, help="a terrain model that never saw the flagged people")
+    ap.add_argument("--phase-ckpt", type=Path, default=None, help="a gait-phase model that never saw them")
     args = hugadb_arguments(__doc__, ap)
     start = time.perf_counter()
     recs = []
@@ -104,6 +144,9 @@ def main() -> None:
     if args.ckpt is not None and odd:
         people = {r.subject for r in recs if r.recording_id in {s["recording"] for s in odd}}
         lines += model_check(args.ckpt, recs, people)
+    if args.phase_ckpt is not None and odd:
+        people = {r.subject for r in recs if r.recording_id in {s["recording"] for s in odd}}
+        lines += phase_check(args.phase_ckpt, args.data, people)
     lines[2] = lines[2].replace("{seconds}", f"{time.perf_counter() - start:.0f}")
     emit(lines, args.write)
 
