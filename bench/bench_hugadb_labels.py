@@ -1,12 +1,13 @@
-"""HuGaDB's stair labels checked against the signal: every stair segment's thigh flexion-to-abduction rate ratio.
+"""HuGaDB's stair labels checked against the signal: every stair segment's thigh rotation-rate ratio.
 
     python bench/bench_hugadb_labels.py [--data ../shared/data/hugadb] [--ckpt TERRAIN_MODEL] [--phase-ckpt GAIT_PHASE_MODEL]
         [--write FILE]
 
 The files are read as published (``fix_labels: false``), left and right thigh alike (right mirrored). For every
 run of ``going_up`` or ``going_down`` samples longer than 1.5 s, the ratio of the thigh's angular-rate standard
-deviation about its y axis (flexion/extension) to that about its x axis: climbing a step the thigh swings through
-a large flexion, going down it hardly does and the leg rolls more, so the two labels fall into separate ranges.
+deviation about its y axis (flexion/extension) to that about its x axis (along the thigh, where gravity lies when
+standing): climbing a step the thigh swings through a large flexion, going down far less, so across the shared
+people the two labels fall into separate ranges.
 A segment labelled ``going_down`` whose ratio is at least the ascents' lower quartile, or labelled ``going_up``
 with a ratio at most the descents' upper quartile, is listed: it looks like the middle of the other label's
 segments, and its label and its signal disagree.

@@ -20,7 +20,7 @@ also ``.txt.xz`` / ``.txt.gz``.
 - Label errors: two published recordings, ``HuGaDB_v1_various_03_05`` and ``_03_06``, label as ``going_down``
   eight stair segments that are ascents: a terrain model that never saw subject 03 calls 92 % of their samples
   stair ascent (as on 03's labelled ascents; 94–96 % stair descent on 03's other descents), and the thigh's
-  flexion-to-abduction rate ratio of each lies in the ascents' range (``bench/bench_hugadb_labels.py``,
+  flexion-to-long-axis rotation-rate ratio of each lies in the ascents' range (``bench/bench_hugadb_labels.py``,
   docs/data-hugadb.md). They are read as ``going_up`` (``LABEL_FIXES``; ``fix_labels: false`` reads the files
   as published), and the recording notes it.
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
