@@ -31,6 +31,11 @@ A rule may also leave the output **uncertain** (no terrain asserted, the control
 neutral mode) while the largest probability is below a confidence; its switches and delays are then those of the
 asserted terrain, and the share of steady walking left uncertain is reported.
 
+A dwell may differ by the class switched into (``levelA/stairsB``: A s into level walking, B s into either stairs,
+``switching={"terrain": {"dwell_s": B, "dwell_into": {"level_walking": A}}}``). The row ``chosen on the others``
+scores each person under the dwell rule chosen on the other people only (:func:`chosen_on_others`), the figure a
+new person can expect from a rule chosen without them.
+
 For the calibrated model, samples whose window overlaps a training cycle are not scored, and a change whose
 search interval overlaps one is left out. Streams are cached under ``--out`` (one ``.npz`` per model), so the rules
 re-score without streaming again.
@@ -78,7 +83,14 @@ RULES = {"none": (0.0, 0.0, 0.0, 0.0), "dwell0.1": (0.1, 0.0, 0.0, 0.0), "dwell0
          "smooth0.2+dwell0.1": (0.1, 0.0, 0.2, 0.0), "smooth0.3+dwell0.1": (0.1, 0.0, 0.3, 0.0),
          "dwell0.2+uncertain0.8": (0.2, 0.0, 0.0, 0.8), "dwell0.2+uncertain0.95": (0.2, 0.0, 0.0, 0.95),
          "dwell0.1+uncertain0.95": (0.1, 0.0, 0.0, 0.95)}
+#: asymmetric dwells, (into level walking, into either stairs): the model switches onto stairs early (the annotated
+#: change precedes the first strike there) and back to level walking late (its window still holds the stairs), and
+#: steady walking is mostly level, so a longer dwell into stairs may cut false switches at little cost in delay
+RULES.update({f"level{a}/stairs{b}": ((a, b, b), 0.0, 0.0, 0.0)
+              for a in (0.0, 0.1, 0.2) for b in (0.3, 0.4, 0.5, 0.7)})
 UNCERTAIN = -2
+#: the row of each person's dwell rule chosen on the other people (:func:`chosen_on_others`)
+CHOSEN = "chosen on the others"
 
 
 def population_model(fold_ckpt: Path, person: str, data: Path, out: Path) -> Path:
@@ -167,10 +179,11 @@ def stream(ckpt: Path, recs, cache: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def decide(probs: np.ndarray, rule: tuple[float, float, float, float], rate: float) -> np.ndarray:
+def decide(probs: np.ndarray, rule: tuple, rate: float) -> np.ndarray:
     """Per sample, the class decided by a fresh :class:`SwitchRule` over the probabilities, smoothed first by a
     fresh :class:`ProbabilitySmoother` when the rule has a time constant (-1: no output); :data:`UNCERTAIN` where
-    the (smoothed) largest probability is below the rule's confidence."""
+    the (smoothed) largest probability is below the rule's confidence. The dwell may be one per class (the dwell
+    before switching into it)."""
     r = SwitchRule(rule[0], rate, rule[1])
     smoother = ProbabilitySmoother(rule[2], rate, probs.shape[1]) if rule[2] > 0 else None
     out = np.full(probs.shape[0], -1)
@@ -191,7 +204,7 @@ def asserted(dec: np.ndarray) -> np.ndarray:
     return out
 
 
-def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple[float, float, float, float],
+def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], rule: tuple,
           contact: ContactSettings, window_s: float) -> dict:
     """Delays per transition kind, false switches and minutes of steady walking, accuracy in one terrain and across
     a change, for one model and one rule. The samples around a change (from 1 s before it to its stable switch, or
@@ -291,11 +304,30 @@ def summarise(scores: list[dict]) -> dict:
                             "delay_median": dist(s["delays"], "from_strike_ms")["median"]} for s in scores]}
 
 
+def chosen_on_others(by_rule: dict[str, list[dict]], bar_ms: float = 300.0) -> tuple[dict, list[str]]:
+    """Each person's rule chosen on the other people only (leave-one-person-out over the dwell rules: no margin,
+    smoothing or uncertain output): of the rules whose pooled median delay on the others is within ``bar_ms``,
+    the one with the fewest false switches per minute there (none within it: the one with the shortest delay).
+    Returns the pooled summary of every person scored under their own choice, and the choices."""
+    dwell_rules = [r for r in by_rule if RULES[r][1:] == (0.0, 0.0, 0.0)]
+    n = len(next(iter(by_rule.values())))
+    picked, choices = [], []
+    for i in range(n):
+        on_others = {r: summarise([s for j, s in enumerate(by_rule[r]) if j != i]) for r in dwell_rules}
+        within = [r for r, s in on_others.items() if s["delay_from_strike"]["median"] is not None
+                  and s["delay_from_strike"]["median"] <= bar_ms]
+        best = (min(within, key=lambda r: on_others[r]["false_per_minute"]) if within else
+                min(on_others, key=lambda r: on_others[r]["delay_from_strike"]["median"] or np.inf))
+        choices.append(best)
+        picked.append(by_rule[best][i])
+    return summarise(picked), choices
+
+
 def fmt(x, digits=0) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
 
-def markdown(summary: dict, args, minutes: float) -> list[str]:
+def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]]) -> list[str]:
     lines = ["# Terrain over time: switch delay, false switches and windows spanning a change, streamed", "",
              f"`{command()}` ({minutes:.1f} min). People {', '.join(args.people)}, each on the backbone of the"
              f" leave-one-subject-out fold that never saw them; calibrated on {args.cycles} cycles per terrain, seeds "
@@ -331,6 +363,10 @@ def markdown(summary: dict, args, minutes: float) -> list[str]:
                 continue
             lines.append(f"| {rule} | " + " | ".join(f"{q['false_per_minute']:.2f} ({fmt(q['delay_median'])})"
                                                    for q in s["per_person"]) + " |")
+        if model in choices:
+            lines += ["", f"`{CHOSEN}`: each person scored under the dwell rule chosen on the other people (median"
+                      " delay within 300 ms there, fewest false switches): "
+                      + ", ".join(f"{p} {r}" for p, r in zip(args.people, choices[model])) + "."]
         st = summary[model]["none"]["strike_after_label"]
         lines += ["", f"The first foot strike of the recorded leg lies {fmt(st['median'])} ms (median; p90"
                   f" {fmt(st['p90'])}) after the annotated change.", ""]
@@ -376,10 +412,14 @@ def main() -> None:
                 scores[name][rule].append(score(recs, probs, unscored, spec, contact, window_s))
             print(f"[{person}] {name} {cache.stem}: streamed and scored", flush=True)
     summary = {m: {r: summarise(v) for r, v in by_rule.items()} for m, by_rule in scores.items()}
+    choices = {}
+    if len(args.people) > 2 and len(args.seeds) == 1:
+        for m, by_rule in scores.items():
+            summary[m][CHOSEN], choices[m] = chosen_on_others(by_rule)
     if args.json:
-        atomic_write_text(args.json, json.dumps({"command": command(), "summary": summary,
+        atomic_write_text(args.json, json.dumps({"command": command(), "summary": summary, "chosen": choices,
                                                  "people": args.people, "seeds": args.seeds}, indent=1) + "\n")
-    emit(markdown(summary, args, (time.perf_counter() - start) / 60), args.write)
+    emit(markdown(summary, args, (time.perf_counter() - start) / 60, choices), args.write)
 
 
 if __name__ == "__main__":

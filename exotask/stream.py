@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -261,17 +262,21 @@ class SwitchRule:
     class's probability by at least ``margin``, at every update for ``dwell_s`` seconds: it becomes the decision at
     the update ``dwell_s · rate`` updates after the first one it led at. The first decision is the first update's
     most probable class. A controller then sees fewer brief false switches at the cost of ``dwell_s`` of delay at a
-    real change. ``dwell_s`` 0 and ``margin`` 0 decide as the plain argmax does. It counts updates, so feed single
+    real change. ``dwell_s`` 0 and ``margin`` 0 decide as the plain argmax does. ``dwell_s`` may also be one dwell
+    per class (by class index): the dwell before switching *into* that class, so that a switch a model makes early
+    (onto stairs, say) waits longer than one it makes late (back to level walking). It counts updates, so feed single
     samples (a block of k samples per update makes the dwell k times as long). Probabilities that are not all finite
     keep the decision as it is and restart the count.
     """
 
-    def __init__(self, dwell_s: float, rate: float, margin: float = 0.0):
-        if not (np.isfinite(dwell_s) and dwell_s >= 0):
+    def __init__(self, dwell_s: float | Sequence[float], rate: float, margin: float = 0.0):
+        dwells = np.atleast_1d(np.asarray(dwell_s, dtype=float))
+        if dwells.ndim != 1 or dwells.size == 0 or not (np.isfinite(dwells).all() and (dwells >= 0).all()):
             raise StreamError(f"switching: minimum dwell must be ≥ 0 s, got {dwell_s!r}")
         if not (np.isfinite(margin) and 0 <= margin < 1):
             raise StreamError(f"switching: probability margin must lie in [0, 1), got {margin!r}")
-        self.need = int(round(dwell_s * rate))
+        #: updates a new class must lead before the decision becomes it: one number, or one per class
+        self.need = [int(round(d * rate)) for d in dwells]
         self.margin = float(margin)
         self.reset()
 
@@ -288,6 +293,8 @@ class SwitchRule:
             return 0 if self.decided is None else self.decided
         best = int(np.argmax(p))
         if self.decided is None:
+            if len(self.need) > 1 and len(self.need) != p.size:
+                raise StreamError(f"switching: {len(self.need)} dwells, one per class, for {p.size} classes")
             self.decided = best
             return best
         if best == self.decided or p[best] - p[self.decided] < self.margin:
@@ -295,14 +302,16 @@ class SwitchRule:
             return self.decided
         self.held = self.held + 1 if best == self.candidate else 1
         self.candidate = best
-        if self.held > self.need:  # led at dwell_s · rate updates after the first: switch now
+        if self.held > self.need[best if len(self.need) > 1 else 0]:  # led dwell_s · rate updates after the first
             self.decided, self.candidate, self.held = best, None, 0
         return self.decided
 
 
 def switch_rules(spec: dict[str, Any] | None, tasks: dict[str, Any], rate: float, where: str) -> dict[str, SwitchRule]:
     """A :class:`SwitchRule` per classification task of ``spec`` (task → dwell seconds, or ``{"dwell_s": …,
-    "margin": …}``); a task without classes is a one-line error naming ``where``."""
+    "margin": …, "dwell_into": {class: seconds}}``, where ``dwell_into`` sets the dwell before switching into the
+    classes it names, ``dwell_s`` staying that of the others); a task without classes, or a class the task does not
+    have, is a one-line error naming ``where``."""
     rules = {}
     for task, value in (spec or {}).items():
         if task not in tasks or tasks[task]["class_names"] is None:
@@ -310,15 +319,25 @@ def switch_rules(spec: dict[str, Any] | None, tasks: dict[str, Any], rate: float
             raise StreamError(f"switching: '{task}' is not a classification task of {where}; those are"
                               f" {', '.join(known) or 'none'}")
         settings = value if isinstance(value, dict) else {"dwell_s": value}
-        unknown = set(settings) - {"dwell_s", "margin"}
+        unknown = set(settings) - {"dwell_s", "margin", "dwell_into"}
         if unknown:
             raise StreamError(f"switching: '{task}' has unknown setting(s) {', '.join(sorted(unknown))};"
-                              " give dwell_s and margin")
+                              " give dwell_s, margin and dwell_into")
+        names = list(tasks[task]["class_names"])
+        into = settings.get("dwell_into") or {}
+        if not isinstance(into, dict):
+            raise StreamError(f"switching: '{task}' dwell_into must map class names to seconds, got {into!r}")
+        strange = [c for c in into if c not in names]
+        if strange:
+            raise StreamError(f"switching: '{task}' has no class {', '.join(map(repr, strange))} (dwell_into); its"
+                              f" classes are {', '.join(names)}")
         try:
             dwell, margin = float(settings.get("dwell_s", 0.0)), float(settings.get("margin", 0.0))
+            dwells = [float(into.get(c, dwell)) for c in names] if into else dwell
         except (TypeError, ValueError):
-            raise StreamError(f"switching: '{task}' needs numbers for dwell_s and margin, got {value!r}") from None
-        rules[task] = SwitchRule(dwell, rate, margin)
+            raise StreamError(f"switching: '{task}' needs numbers for dwell_s, margin and dwell_into, got"
+                              f" {value!r}") from None
+        rules[task] = SwitchRule(dwells, rate, margin)
     return rules
 
 
@@ -339,9 +358,10 @@ class StreamPredictor:
             the per-sample average ``exotask predict --smooth`` computes). Measured on HuGaDB it costs more in
             delay than it gains (docs/results/hugadb.md), so it is off by default.
         switching: per classification task, a minimum dwell in seconds before its decision changes, or
-            ``{"dwell_s": s, "margin": m}`` with a probability margin too (:class:`SwitchRule`; after smoothing,
-            when both are given), e.g. ``{"terrain": 0.3}``: the task's decision (not ``<task>_p``) then holds
-            until a new class has led for that long. Off by default.
+            ``{"dwell_s": s, "margin": m}`` with a probability margin too, and ``"dwell_into": {class: s}`` for
+            the classes whose dwell differs (the dwell before switching into them) (:class:`SwitchRule`; after
+            smoothing, when both are given), e.g. ``{"terrain": 0.3}``: the task's decision (not ``<task>_p``)
+            then holds until a new class has led for that long. Off by default.
         resample: resample a stream whose time stamps come at another rate onto the model's grid.
     """
 

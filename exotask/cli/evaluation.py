@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import List, Optional
+from typing import Any, List, Optional
 
 import typer
 
@@ -32,26 +32,34 @@ SMOOTH_OPTION = typer.Option(None, "--smooth", metavar="TASK=SECONDS", help="cau
                              " classification task's probabilities, e.g. terrain=0.5")
 
 
-def switching(items: list[str] | None) -> dict[str, dict[str, float]]:
-    """``--switch terrain=0.2`` → ``{"terrain": {"dwell_s": 0.2}}``; ``terrain=0.2,0.1`` adds a margin of 0.1."""
-    out = {}
+def switching(items: list[str] | None) -> dict[str, dict[str, Any]]:
+    """``--switch terrain=0.2`` → ``{"terrain": {"dwell_s": 0.2}}``; ``terrain=0.2,0.1`` adds a margin of 0.1;
+    ``terrain=0.5/level_walking:0.1`` waits 0.5 s before switching into any class but level walking, 0.1 s
+    before switching into it (``dwell_into``)."""
+    out: dict[str, dict[str, Any]] = {}
     for pair in items or []:
         task, sep, value = pair.partition("=")
         parts = value.split(",")
+        dwell, *classes = parts[0].split("/")
         try:
-            numbers = [float(x) for x in parts]
+            numbers = [float(dwell)] + [float(x) for x in parts[1:]]
+            into = {c.strip(): float(v) for c, _, v in (x.partition(":") for x in classes)}
         except ValueError:
             sep = ""
-        if not sep or not task.strip() or len(parts) > 2:
-            raise ConfigError(f"--switch {pair!r}: expected TASK=DWELL_SECONDS or TASK=DWELL_SECONDS,MARGIN,"
-                              " e.g. --switch terrain=0.2")
+        if not sep or not task.strip() or len(parts) > 2 or any(not c.partition(":")[0].strip() for c in classes):
+            raise ConfigError(f"--switch {pair!r}: expected TASK=DWELL_SECONDS[,MARGIN], the dwell optionally"
+                              " followed by /CLASS:SECONDS for the classes it differs for, e.g. --switch"
+                              " terrain=0.2 or --switch terrain=0.5/level_walking:0.1")
         out[task.strip()] = dict(zip(("dwell_s", "margin"), numbers))
+        if into:
+            out[task.strip()]["dwell_into"] = into
     return out
 
 
-SWITCH_OPTION = typer.Option(None, "--switch", metavar="TASK=DWELL[,MARGIN]", help="a classification task's"
-                             " decision changes only once a new class has led for DWELL seconds (and by MARGIN in"
-                             " probability), e.g. terrain=0.2; causal, after --smooth")
+SWITCH_OPTION = typer.Option(None, "--switch", metavar="TASK=DWELL[/CLASS:DWELL…][,MARGIN]", help="a classification"
+                             " task's decision changes only once a new class has led for DWELL seconds (and by"
+                             " MARGIN in probability), e.g. terrain=0.2; /CLASS:DWELL sets the dwell before"
+                             " switching into that class, e.g. terrain=0.5/level_walking:0.1; causal, after --smooth")
 
 
 @app.command("evaluate")

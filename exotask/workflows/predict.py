@@ -69,7 +69,8 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
     touches faulty input) and the mask of samples that have a prediction. ``smoothing``: per classification
     task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``).
     ``switching``: per classification task, a minimum dwell in seconds before its decided class changes, or
-    ``{"dwell_s": s, "margin": m}`` (as ``StreamPredictor(switching=)``, after smoothing); the probability
+    ``{"dwell_s": s, "margin": m, "dwell_into": {class: s}}`` (as ``StreamPredictor(switching=)``, after
+    smoothing); the probability
     columns stay the model's."""
     module = loaded.module.eval()
     known = {t: {"class_names": module.tasks[t].class_names()} for t in tasks}

@@ -62,6 +62,32 @@ def test_non_finite_probabilities_hold_the_decision():
     assert (d[:12] == 1).all() and (d[12:] == 0).all()
 
 
+def test_a_dwell_per_class_waits_as_long_as_the_class_switched_into_asks():
+    p = np.tile([0.8, 0.1, 0.1], (200, 1))
+    p[20:40] = [0.1, 0.8, 0.1]  # 20 updates (0.4 s) of class 1: under its 0.5-s dwell, no switch
+    p[60:120] = [0.1, 0.8, 0.1]  # 60 updates of class 1: a switch 25 updates (0.5 s) after the first
+    p[120:] = [0.8, 0.1, 0.1]  # back to class 0, whose dwell is 0.1 s
+    d = np.array([r for r in map(SwitchRule([0.1, 0.5, 0.5], RATE).step, p)])
+    assert (d[:85] == 0).all() and (d[85:125] == 1).all() and (d[125:] == 0).all()
+    symmetric = decisions(p, 0.5)  # one dwell for all: the way back waits 0.5 s too
+    assert (symmetric[85:145] == 1).all() and symmetric[145] == 0
+
+
+def test_dwell_into_names_the_classes_whose_dwell_differs():
+    from exotask.stream import switch_rules
+
+    tasks = {"terrain": {"class_names": ["level_walking", "stair_ascent", "stair_descent"]}}
+    rule = switch_rules({"terrain": {"dwell_s": 0.5, "dwell_into": {"level_walking": 0.1}}}, tasks, RATE, "m")
+    assert rule["terrain"].need == [5, 25, 25]
+    assert switch_rules({"terrain": 0.2}, tasks, RATE, "m")["terrain"].need == [10]
+    with pytest.raises(StreamError, match="no class 'stairs'.*level_walking, stair_ascent"):
+        switch_rules({"terrain": {"dwell_into": {"stairs": 0.5}}}, tasks, RATE, "m")
+    with pytest.raises(StreamError, match="needs numbers"):
+        switch_rules({"terrain": {"dwell_into": {"stair_ascent": "long"}}}, tasks, RATE, "m")
+    with pytest.raises(StreamError, match="2 dwells, one per class, for 3 classes"):
+        SwitchRule([0.1, 0.2], RATE).step([0.2, 0.3, 0.5])
+
+
 def test_bad_settings_are_one_line_errors():
     with pytest.raises(StreamError, match="dwell"):
         SwitchRule(-1.0, RATE)
@@ -127,3 +153,15 @@ def test_offline_prediction_switches_as_the_stream_does(exported, synthetic_set)
             assert out["terrain"] == ruled["terrain"][i]
     with pytest.raises(StreamError, match="not a classification task"):
         predict_recording(loaded, rec, ["gait_phase"], switching={"gait_phase": 0.2})
+
+
+def test_the_command_line_reads_a_dwell_per_class():
+    from exotask.cli.evaluation import switching
+    from exotask.errors import ConfigError
+
+    assert switching(["terrain=0.2"]) == {"terrain": {"dwell_s": 0.2}}
+    assert switching(["terrain=0.5/level_walking:0.1,0.1"]) == {
+        "terrain": {"dwell_s": 0.5, "margin": 0.1, "dwell_into": {"level_walking": 0.1}}}
+    for bad in ("terrain=long", "terrain=0.5/level_walking", "terrain=0.5/:0.1", "=0.2", "terrain=0.1,0.1,0.1"):
+        with pytest.raises(ConfigError, match="expected TASK=DWELL_SECONDS"):
+            switching([bad])
