@@ -31,6 +31,10 @@ A rule may also leave the output **uncertain** (no terrain asserted, the control
 neutral mode) while the largest probability is below a confidence; its switches and delays are then those of the
 asserted terrain, and the share of steady walking left uncertain is reported.
 
+``--joint DIR`` streams the shipped per-user recipe instead: each person's joint backbone (pretrained on gait phase
+and terrain without them and one other person, ``configs/hugadb_tc_calibration.yaml``'s ``experiment.pretrain_dir``),
+its own terrain head as the ``population`` model and that head calibrated on the person's cycles as ``calibrated``.
+
 A dwell may differ by the class switched into (``levelA/stairsB``: A s into level walking, B s into either stairs,
 ``switching={"terrain": {"dwell_s": B, "dwell_into": {"level_walking": A}}}``). The row ``chosen on the others``
 scores each person under the dwell rule chosen on the other people only (:func:`chosen_on_others`), the figure a
@@ -139,6 +143,8 @@ def trained_samples(ckpt: Path, recs) -> dict[str, np.ndarray]:
     loaded = load_model(ckpt)
     record = loaded.meta["tasks"]["terrain"]
     out = {r.recording_id: np.zeros(r.n_samples, dtype=bool) for r in recs}
+    if "split" not in record:  # trained by a fit on other people (a joint backbone's own head)
+        return out
     spec = parse_split(record["split"])
     if getattr(spec, "by", None) != "cycles":
         return out
@@ -329,8 +335,9 @@ def fmt(x, digits=0) -> str:
 
 def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]]) -> list[str]:
     lines = ["# Terrain over time: switch delay, false switches and windows spanning a change, streamed", "",
-             f"`{command()}` ({minutes:.1f} min). People {', '.join(args.people)}, each on the backbone of the"
-             f" leave-one-subject-out fold that never saw them; calibrated on {args.cycles} cycles per terrain, seeds "
+             f"`{command()}` ({minutes:.1f} min). People {', '.join(args.people)}, each on the"
+             + (" joint backbone (gait phase and terrain) of the fold of two" if args.joint else
+                " backbone of the leave-one-subject-out fold") + f" that never saw them; calibrated on {args.cycles} cycles per terrain, seeds "
              f"{', '.join(map(str, args.seeds))}. Every recording streamed through StreamPredictor one sample per"
              " update; the rules decide from the streamed probabilities. Delay: from the first foot strike of the"
              f" recorded leg on the new terrain to the first decision of it that holds {STABLE_S} s (negative: before"
@@ -375,7 +382,12 @@ def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]])
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=Path, required=True, help="leave-one-subject-out run folders (seed*/model.ckpt)")
+    ap.add_argument("--runs", type=Path, default=None, help="leave-one-subject-out run folders (seed*/model.ckpt)")
+    ap.add_argument("--joint", type=Path, default=None,
+                    help="instead of --runs: the joint backbones of the shipped per-user calibration"
+                         " (experiment.pretrain_dir: subjectsA+B/model.ckpt, pretrained on gait phase and terrain"
+                         " without A and B); their own terrain head is the population model, calibrated as the"
+                         " calibrated one")
     ap.add_argument("--data", type=Path, default=None, help="the HuGaDB folder (default: the one the models name)")
     ap.add_argument("--people", default=",".join(PEOPLE))
     ap.add_argument("--seeds", default="0", help="calibration seeds (which cycles per terrain)")
@@ -388,16 +400,22 @@ def main() -> None:
     args.people = args.people.split(",")
     args.seeds = [int(s) for s in args.seeds.split(",")]
     rules = {r: RULES[r] for r in args.rules.split(",")}
-    folds = dict(fold_runs(args.runs))
+    if (args.runs is None) == (args.joint is None):
+        raise SystemExit("give --runs (leave-one-subject-out gait-phase runs) or --joint (joint backbones)")
+    if args.joint is not None:
+        folds = {p: d / "model.ckpt" for d in sorted(args.joint.glob("subjects*")) if (d / "model.ckpt").is_file()
+                 for p in d.name.removeprefix("subjects").split("+")}
+    else:
+        folds = dict(fold_runs(args.runs))
     missing = [p for p in args.people if p not in folds]
     if missing:
-        raise SystemExit(f"no run under {args.runs} tests {', '.join(missing)}")
+        raise SystemExit(f"no model under {args.runs or args.joint} leaves out {', '.join(missing)}")
     start = time.perf_counter()
     scores: dict[str, dict[str, list]] = {"population": {r: [] for r in rules}, "calibrated": {r: [] for r in rules}}
     for person in args.people:
         data = args.data or Path(load_model(folds[person]).meta["data"]["path"])
-        where = args.out / f"subject{person}"
-        pop = population_model(folds[person], person, data, where / "population")
+        where = args.out / ("joint" if args.joint else "") / f"subject{person}"
+        pop = folds[person] if args.joint else population_model(folds[person], person, data, where / "population")
         recs = person_recordings(pop, person, data)
         contact = ContactSettings.model_validate(load_model(folds[person]).meta["tasks"]["gait_phase"]["options"]["contact"])
         window_s = load_model(pop).pipeline.deployed_seconds()
