@@ -142,11 +142,10 @@ def main() -> None:
               "| recording | label | start s | seconds | ratio |", "|---|---|---|---|---|"]
     lines += [f"| {s['recording']} | {s['label']} | {s['start_s']:.1f} | {s['seconds']:.1f} | {s['ratio']:.2f} |"
               for s in odd] or ["| none | | | | |"]
-    if args.ckpt is not None and odd:
-        people = {r.subject for r in recs if r.recording_id in {s["recording"] for s in odd}}
+    people = {r.subject for r in recs if r.recording_id in {s["recording"] for s in odd}}  # of the flagged segments
+    if args.ckpt is not None and people:
         lines += model_check(args.ckpt, recs, people)
-    if args.phase_ckpt is not None and odd:
-        people = {r.subject for r in recs if r.recording_id in {s["recording"] for s in odd}}
+    if args.phase_ckpt is not None and people:
         lines += phase_check(args.phase_ckpt, args.data, people)
     lines[2] = lines[2].replace("{seconds}", f"{time.perf_counter() - start:.0f}")
     emit(lines, args.write)

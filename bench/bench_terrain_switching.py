@@ -77,6 +77,8 @@ CLASSES = ["level_walking", "stair_ascent", "stair_descent"]
 #: people whose left-leg recordings hold all three terrains
 PEOPLE = ["01", "02", "03", "06", "07", "09"]
 STABLE_S = 0.5
+#: the median delay a controller affords (ms): the bar a rule chosen on the other people must keep there
+BAR_MS = 300.0
 SEARCH = (-1.0, 3.0)
 #: switching rules: name → (minimum dwell s, probability margin, smoothing time constant s: the predictor's
 #: ProbabilitySmoother before the rule, as StreamPredictor(smoothing=, switching=) runs them; confidence: below
@@ -310,7 +312,7 @@ def summarise(scores: list[dict]) -> dict:
                             "delay_median": dist(s["delays"], "from_strike_ms")["median"]} for s in scores]}
 
 
-def chosen_on_others(by_rule: dict[str, list[dict]], bar_ms: float = 300.0) -> tuple[dict, list[str]]:
+def chosen_on_others(by_rule: dict[str, list[dict]], bar_ms: float = BAR_MS) -> tuple[dict, list[str]]:
     """Each person's rule chosen on the other people only (leave-one-person-out over the dwell rules: no margin,
     smoothing or uncertain output): of the rules whose pooled median delay on the others is within ``bar_ms``,
     the one with the fewest false switches per minute there (none within it: the one with the shortest delay).
@@ -372,7 +374,7 @@ def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]])
                                                    for q in s["per_person"]) + " |")
         if model in choices:
             lines += ["", f"`{CHOSEN}`: each person scored under the dwell rule chosen on the other people (median"
-                      " delay within 300 ms there, fewest false switches): "
+                      f" delay within {BAR_MS:.0f} ms there, fewest false switches): "
                       + ", ".join(f"{p} {r}" for p, r in zip(args.people, choices[model])) + "."]
         st = summary[model]["none"]["strike_after_label"]
         lines += ["", f"The first foot strike of the recorded leg lies {fmt(st['median'])} ms (median; p90"
@@ -413,11 +415,12 @@ def main() -> None:
     start = time.perf_counter()
     scores: dict[str, dict[str, list]] = {"population": {r: [] for r in rules}, "calibrated": {r: [] for r in rules}}
     for person in args.people:
-        data = args.data or Path(load_model(folds[person]).meta["data"]["path"])
+        fold_meta = load_model(folds[person]).meta
+        data = args.data or Path(fold_meta["data"]["path"])
         where = args.out / ("joint" if args.joint else "") / f"subject{person}"
         pop = folds[person] if args.joint else population_model(folds[person], person, data, where / "population")
         recs = person_recordings(pop, person, data)
-        contact = ContactSettings.model_validate(load_model(folds[person]).meta["tasks"]["gait_phase"]["options"]["contact"])
+        contact = ContactSettings.model_validate(fold_meta["tasks"]["gait_phase"]["options"]["contact"])
         window_s = load_model(pop).pipeline.deployed_seconds()
         models = [("population", pop, where / "population.npz")]
         tag = "" if args.cycles == 5 else f"-k{args.cycles}"
