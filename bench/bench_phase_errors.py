@@ -7,8 +7,9 @@ experiment, each run's model on its own test person.
 For every run folder (``seed*/`` with ``model.ckpt`` and ``metrics.json`` naming its test subjects), every labelled
 sample of the test person's left-leg `walking` and `various` recordings is predicted (one window per sample).
 Errors (model − label, circular, % of the cycle) are pooled over people per terrain and per tenth of the cycle
-(by the label): RMSE and bias (mean signed error). Also per terrain: the median cycle duration and stance
-fraction of the labels, the share of the training people's labelled samples (of the first run), and the RMSE of
+(by the label): RMSE and bias (mean signed error); RMSE per person tested too. Also per terrain: the median cycle
+duration and stance fraction of the labels, the share of each person's error in its worst cycles (and the worst
+descent cycles), the share of the training people's labelled samples (of the first run), and the RMSE of
 the same predictions against labels that run linearly from foot-off to foot-off (no foot-strike anchor at 40 %):
 if the error falls there, it is the foot-strike's place in the cycle the model cannot follow. ``--detector NAME=VALUE``
 labels with a foot-event detector setting changed (``FootEventSettings``; e.g. ``toe_prominence=0``, the detector
@@ -22,6 +23,7 @@ import json
 import sys
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +37,48 @@ from exotask.model.checkpoint import load_model  # noqa: E402
 from exotask.workflows.predict import predict_recording, true_columns  # noqa: E402
 
 TERRAINS = ("level_walking", "stair_ascent", "stair_descent")
+
+
+class Cycle(NamedTuple):
+    """One labelled cycle of a test person within one terrain, and its squared error."""
+
+    subject: str
+    terrain: str
+    recording: str
+    start: int
+    seconds: float
+    stance: float
+    sse: float
+    samples: int
+
+
+def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
+    """Report lines: per person and terrain, the share of its squared error in its worst cycle and in its worst
+    tenth of cycles (an error made of a few cycles points at their labels); then the worst cycles of stair descent."""
+    groups: dict[tuple[str, str], list[Cycle]] = defaultdict(list)
+    for c in cycles:
+        groups[(c.subject, c.terrain)].append(c)
+    people = sorted({p for p, _ in groups})
+    lines = ["", "Share of a person's squared error on a terrain in its worst cycle / its worst tenth of cycles"
+             " (cycles wholly on the terrain):", "",
+             "| terrain | " + " | ".join(people) + " |", "|---|" + "---|" * len(people)]
+    for t in TERRAINS:
+        cells = []
+        for p in people:
+            g = sorted(groups.get((p, t), []), key=lambda c: -c.sse)
+            total = sum(c.sse for c in g)
+            tenth = sum(c.sse for c in g[: max(1, len(g) // 10)])
+            cells.append(f"{100 * g[0].sse / total:.0f} / {100 * tenth / total:.0f} %" if total > 0 else "-")
+        lines.append(f"| {t} | " + " | ".join(cells) + " |")
+    descent = sorted((c for c in cycles if c.terrain == "stair_descent"), key=lambda c: -c.sse)[:top]
+    lines += ["", "The worst cycles of stair descent:", "",
+              "| person | recording | first sample | duration s | stance | RMSE % | share of the person's descent error |",
+              "|---|---|---|---|---|---|---|"]
+    for c in descent:
+        total = sum(x.sse for x in groups[(c.subject, c.terrain)])
+        lines.append(f"| {c.subject} | {c.recording} | {c.start} | {c.seconds:.2f} | {c.stance:.2f} |"
+                     f" {np.sqrt(c.sse / c.samples):.1f} | {100 * c.sse / total:.0f} % |")
+    return lines
 
 
 def relabelled(loaded, contact: ContactSettings, changed: list[str]):
@@ -63,6 +107,8 @@ def main() -> None:
     phases: dict[str, list[np.ndarray]] = defaultdict(list)
     cycles: dict[str, list[tuple[float, float]]] = defaultdict(list)
     samples: dict[str, int] = defaultdict(int)
+    person: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
+    worst: list[Cycle] = []
     runs = sorted(p for p in args.runs.glob("seed*") if (p / "model.ckpt").is_file())
     if not runs:
         raise SystemExit(f"no run folders with model.ckpt under {args.runs}")
@@ -81,13 +127,20 @@ def main() -> None:
                 k = m & (terrain == t)
                 errors[t].append((pred[k] - true[k] + 50.0) % 100.0 - 50.0)
                 phases[t].append(true[k])
+                person[(rec.subject, t)].append(errors[t][-1])
+            person[(rec.subject, "all")].append((pred[m] - true[m] + 50.0) % 100.0 - 50.0)
             cyc = recording_cycles(rec, contact)
             straight = np.full(rec.n_samples, np.nan)
+            err = (pred - true + 50.0) % 100.0 - 50.0
             for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
                 straight[s:e] = 100.0 * np.arange(e - s) / (e - s)
                 t = terrain[s:e]
                 if (t == t[0]).all() and t[0] in TERRAINS:
                     cycles[t[0]].append(((e - s) / rec.rate, (e - f) / (e - s)))
+                    c = err[s:e][m[s:e]]
+                    if c.size:
+                        worst.append(Cycle(rec.subject, t[0], Path(str(rec.source)).name, int(s), (e - s) / rec.rate,
+                                           (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size)))
             for t in TERRAINS:
                 k = m & (terrain == t) & ~np.isnan(straight)
                 linear[t].append((pred[k] - straight[k] + 50.0) % 100.0 - 50.0)
@@ -126,6 +179,16 @@ def main() -> None:
             k = (p >= 10 * i) & (p < 10 * i + 10)
             cells.append(f"{np.sqrt(np.mean(e[k] ** 2)):.1f} ({e[k].mean():+.1f})" if k.any() else "-")
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
+    people = sorted({p for p, _ in person})
+    lines += ["", "RMSE % per person tested (every labelled sample of the person, its fold's model):", "",
+              "| terrain | " + " | ".join(people) + " |", "|---|" + "---|" * len(people)]
+    for t in ("all",) + TERRAINS:
+        cells = []
+        for p in people:
+            e = np.concatenate(person[(p, t)]) if person.get((p, t)) else np.zeros(0)
+            cells.append(f"{np.sqrt(np.mean(e ** 2)):.2f}" if e.size else "-")
+        lines.append(f"| {t} | " + " | ".join(cells) + " |")
+    lines += worst_cycles(worst)
     emit(lines, args.write)
 
 

@@ -69,12 +69,12 @@ def main() -> None:
             hist = " ".join(str(int(c)) for c in np.histogram(v, bins=BINS)[0])
             lines.append(f"| {name} | {terrain} | {v.size} | {q} | {100 * np.mean(v < 0.55):.1f} | {hist} |")
     subjects = sorted({s for st in rows.values() for (_, s) in st})
-    lines += ["", "Median stance per person (cycles):", "",
+    lines += ["", "Median stance per person (cycles; of them below a stance of 0.55):", "",
               "| detector | terrain | " + " | ".join(subjects) + " |", "|---|---|" + "---|" * len(subjects)]
     for name, st in rows.items():
         for terrain in TERRAINS:
-            cells = [f"{np.median(st[(terrain, s)]):.3f} ({len(st[(terrain, s)])})" if st.get((terrain, s)) else "-"
-                     for s in subjects]
+            cells = [f"{np.median(st[(terrain, s)]):.3f} ({len(st[(terrain, s)])}; {int(np.sum(np.array(st[(terrain, s)]) < 0.55))})"
+                     if st.get((terrain, s)) else "-" for s in subjects]
             lines.append(f"| {name} | {terrain} | " + " | ".join(cells) + " |")
     lines += ["", f"({time.perf_counter() - t0:.0f} s)"]
     emit(lines, args.write)

@@ -60,7 +60,9 @@ def landing_foot(rate: float, landing: str, seed: int = 0):
     ``toe``: push-off trough (−6 rad/s) → the swing's peak (+4.5) → a 40-ms dip at −0.3 where the toes land → the heel
     dropping onto the step (+6, taller than the swing) → still, no loading trough: foot-strike is at the dip.
     ``notch``: a swing with two humps (+6, a notch at +3.5, +5.5) that then falls through zero into the loading
-    trough (−3) like any heel strike: foot-strike is where the rate crosses ``fs_fraction`` of that trough."""
+    trough (−3) like any heel strike: foot-strike is where the rate crosses ``fs_fraction`` of that trough.
+    ``humped``: ``toe`` with a swing of two humps (+4.5, a notch at +1.5, +3.5) before the toes land: three
+    peaks, and the landing is the dip between the last two."""
     s = FootEventSettings()
     rng = np.random.default_rng(seed)
     strikes, knots_t, knots_v, t = [], [], [], 0.5
@@ -71,6 +73,10 @@ def landing_foot(rate: float, landing: str, seed: int = 0):
             knots_t += [tr - 0.12, tr, tr + 0.1, tr + 0.24, tr + 0.28, tr + 0.38, tr + 0.5]
             knots_v += [0, -6, 4.5, -0.3, -0.3, 6, 0]
             strikes.append(tr + 0.26)
+        elif landing == "humped":
+            knots_t += [tr - 0.12, tr, tr + 0.09, tr + 0.17, tr + 0.25, tr + 0.33, tr + 0.37, tr + 0.47, tr + 0.6]
+            knots_v += [0, -6, 4.5, 1.5, 3.5, -0.3, -0.3, 6, 0]
+            strikes.append(tr + 0.35)
         else:
             st = tr + 0.38
             knots_t += [tr - 0.12, tr, tr + 0.1, tr + 0.18, tr + 0.26, st - 0.06, st, st + 0.1]

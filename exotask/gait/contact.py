@@ -182,7 +182,9 @@ def recording_contact(recording: Recording, settings: ContactSettings) -> np.nda
     if recording.foot_imu is not None:
         ev = detect(recording.foot_imu[:, :3], recording.foot_imu[:, 3:], recording.rate, settings.foot)
         fo, fs = ev.indices()
-        return contact_from_events(recording.n_samples, fo, fs)
+        # the same minimum durations as a switch's or an FSR's: a lift-off shorter than min_swing_s is no step
+        return debounce(contact_from_events(recording.n_samples, fo, fs), recording.rate, settings.min_stance_s,
+                        settings.min_swing_s)
     raise DataError(f"{recording.source}: no foot-contact source (fsr_heel/fsr_toe, contact or a foot IMU)")
 
 

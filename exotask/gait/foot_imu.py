@@ -21,7 +21,9 @@ algorithm evaluation", IEEE TBME):
    foot stops at contact. When two such peaks (prominence ≥ ``toe_prominence``, height ≥ ``toe_peak_fraction``
    × the mid-swing peak, at most ``toe_gap_s`` apart) lie between the push-off trough and the loading trough,
    and the rate between them falls to ``toe_dip_fraction`` of the lower peak or below, foot-strike is at that
-   dip. Without this rule, on the stair descents of HuGaDB, foot-strike landed either at the dip or at the end
+   dip. A swing may have two humps before the heel's drop (three peaks): of the neighbouring pairs, the one
+   whose dip falls deepest against its lower peak is the landing (taking the first pair, the swing's notch, put
+   some of HuGaDB's descent landings at foot-flat, a labelled stance of 0.40–0.42). Without this rule, on the stair descents of HuGaDB, foot-strike landed either at the dip or at the end
    of the heel's drop (foot-flat), about 150 ms later, from one cycle to the next: the stance fraction was
    bimodal (0.42–0.48 and 0.62–0.68); with it, one mode at 0.62–0.69 (docs/data-hugadb.md). A swing with a
    shallow notch (the dip well above zero) is not a landing and keeps rule 4.
@@ -177,11 +179,15 @@ def _toe_landing(wf: np.ndarray, p: int, reach: int, rate: float, s: FootEventSe
     found, _ = find_peaks(wf[start:end], height=max(s.toe_peak_fraction * wf[p], s.min_peak), prominence=s.toe_prominence)
     if found.size < 2:
         return None
-    a, b = start + int(found[0]), start + int(found[1])
-    dip = a + int(np.argmin(wf[a : b + 1]))
-    if b - a > s.toe_gap_s * rate or wf[dip] > s.toe_dip_fraction * min(wf[a], wf[b]):
-        return None
-    return float(dip)
+    # the swing may have two humps before the heel's drop: of the neighbouring peaks, the pair whose dip falls
+    # deepest (against the lower of the two) is the landing
+    best, depth = None, np.inf
+    for a, b in zip(start + found[:-1], start + found[1:]):
+        dip = a + int(np.argmin(wf[a : b + 1]))
+        ratio = wf[dip] / min(wf[a], wf[b])
+        if b - a <= s.toe_gap_s * rate and ratio <= s.toe_dip_fraction and ratio < depth:
+            best, depth = dip, ratio
+    return None if best is None else float(best)
 
 
 def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEventSettings) -> np.ndarray:

@@ -87,3 +87,25 @@ def test_another_definition_of_the_events_moves_them_and_the_labels():
     assert ok[s] and ph_theirs[s] < ph_ours[s] == pytest.approx(40)
     with pytest.raises(ValueError):
         ContactSettings(foot_strike_shift_s=0.5)  # beyond any definition's distance
+
+
+def test_foot_imu_contact_has_the_same_minimum_swing_as_a_switch(monkeypatch):
+    """A heel's drop read as a swing of its own gives a lift-off of 85 ms between two strikes: no step. The
+    foot-IMU path debounces as the FSR and contact paths do, so that stance stays one and its cycle is labelled
+    from the first strike."""
+    import exotask.gait.contact as contact_module
+    from exotask.gait.foot_imu import FootEvents
+    from exotask.recordings.recording import Recording
+
+    rate, n = 100.0, 400
+    fo, fs = np.array([50.0, 160.0, 250.0]), np.array([10.0, 100.0, 168.5, 300.0])  # 160 → 168.5: the heel's "swing"
+    monkeypatch.setattr(contact_module, "detect", lambda *a, **k: FootEvents(fo, fs, np.zeros(n), np.zeros(3)))
+    rec = Recording(rate=rate, imu=np.zeros((n, 6), np.float32), subject="s", recording_id="r",
+                    foot_imu=np.zeros((n, 6), np.float32))
+    on = contact_module.recording_contact(rec, ContactSettings())
+    assert on[100:250].all() and not on[50:100].any()  # one stance, from the first strike to the next foot-off
+    flp, fsp = contact_events(on)
+    np.testing.assert_array_equal(flp, [50, 250])
+    np.testing.assert_array_equal(fsp, [10, 100])  # the last strike has no foot-off after it: unknown
+    raw = contact_module.recording_contact(rec, ContactSettings(min_swing_s=0.0))
+    assert not raw[160:168].any()  # without the minimum, the 85-ms lift-off stays and splits the stance

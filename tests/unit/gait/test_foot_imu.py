@@ -40,6 +40,18 @@ def test_toe_first_landing_strikes_at_the_dip_not_at_foot_flat(rate):
 
 
 @pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_toe_first_landing_after_a_two_humped_swing_strikes_at_the_landing_dip(rate):
+    """Three peaks before the loading trough (the swing's two humps, the heel's drop): the landing is the dip
+    that falls to the floor, between the last two, not the swing's notch between the first two."""
+    acc, gyro, fs = landing_foot(rate, "humped", seed=int(rate) + 2)
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)
+    off = detect(acc, gyro, rate, FootEventSettings(toe_prominence=0))
+    assert np.all(off.foot_strike - fs > 0.08 * rate)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
 def test_a_notched_swing_is_not_a_toe_landing(rate):
     acc, gyro, fs = landing_foot(rate, "notch", seed=int(rate) + 1)
     ev = detect(acc, gyro, rate)
