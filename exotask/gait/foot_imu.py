@@ -35,6 +35,13 @@ algorithm evaluation", IEEE TBME):
    bout: steps less than 1.6 T apart), the nearest one on each side. Thresholds relative to the walk adapt to a
    slow or shuffling walker, where the fixed ones of rule 2 sit at the edge of the tuning people's range.
 
+7. pivot steps (``pivot_fraction`` > 0): a movement between two still stances with no mid-swing peak, whose
+   angular rate (all axes: the foot turns rather than swings, beside a U-turn or at a walk's end) reaches
+   ``pivot_fraction`` × the recording's median swing peak, is a step; foot-off and foot-strike are its stillness
+   edges moved by the recording's own median offsets between its found events and their stillness edges.
+   Measured on the annotated walks it finds about as many false events as steps, so it is off by default
+   (docs/data-hugadb.md).
+
 Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
 initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
 so shuffles while standing rarely make one (measured in docs/data-hugadb.md).
@@ -81,6 +88,9 @@ class FootEventSettings(BaseModel):
     edge_fraction: float = Field(default=0.0, ge=0, lt=1, description="walk edges: the first and last step of a"
                                  " bout of walking may have a mid-swing peak down to this × the recording's median"
                                  " swing peak, one stride (its median) from the bout (0: rule off)")
+    pivot_fraction: float = Field(default=0.0, ge=0, lt=1, description="pivot steps: a movement between two still"
+                                  " stances with no swing peak, whose angular rate (all axes) reaches this × the"
+                                  " recording's median swing peak, is a step timed from its stillness edges (0: rule off)")
 
 
 @dataclass(frozen=True)
@@ -217,6 +227,49 @@ def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEven
     return np.unique(np.concatenate([peaks, np.array(added, dtype=peaks.dtype)]))
 
 
+def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
+                 fs: list[float], rate: float, s: FootEventSettings) -> tuple[list[float], list[float]]:
+    """Rule 7: steps the foot turns through rather than swings (a pivot, a shuffle at a walk's end).
+
+    Between two still stances, a movement with no mid-swing peak whose angular rate (its norm, every axis) reaches
+    ``pivot_fraction`` × the recording's median swing peak is a step. Its foot-off and foot-strike are the
+    movement's stillness edges moved by the recording's own median offsets: how far the found steps' foot-offs lie
+    after the end of their stance's stillness, and their foot-strikes before the start of the next one."""
+    if peaks.size < 3 or not fo or not fs:
+        return [], []
+    still = stillness(acc, gyro, rate, s)
+    d = np.diff(still.astype(np.int8))
+    starts, stops = np.flatnonzero(d == -1) + 1, np.flatnonzero(d == 1) + 1  # movement starts / stillness starts
+    if starts.size == 0 or stops.size == 0:
+        return [], []
+    fo_a, fs_a = np.array(fo), np.array(fs)
+    # the recording's own offsets of the found events from the stillness edges around them
+    k = np.searchsorted(starts, fo_a) - 1
+    off_fo = fo_a[k >= 0] - starts[k[k >= 0]]
+    j = np.searchsorted(stops, fs_a)
+    off_fs = fs_a[j < stops.size] - stops[j[j < stops.size]]
+    if off_fo.size < 3 or off_fs.size < 3:
+        return [], []
+    lead, lag = float(np.median(off_fo)), float(np.median(off_fs))
+    level = s.pivot_fraction * float(np.median(wf[peaks]))
+    norm = np.linalg.norm(gyro, axis=1)
+    gaps = np.diff(peaks) / rate
+    stride = float(np.median(gaps[gaps < 2.5])) if (gaps < 2.5).sum() >= 2 else 1.0
+    new_fo, new_fs = [], []
+    for a in starts:
+        later = stops[stops > a]
+        if later.size == 0:
+            continue
+        b = int(later[0])
+        if not 0.2 * stride * rate <= b - a <= 1.2 * stride * rate:
+            continue
+        if ((peaks >= a) & (peaks < b)).any() or norm[a:b].max() < level:
+            continue
+        new_fo.append(a + lead)
+        new_fs.append(b + lag)
+    return new_fo, new_fs
+
+
 def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSettings | None = None) -> FootEvents:
     """Foot-off and foot-strike times of a foot IMU (acc m/s², gyro rad/s, any orientation)."""
     s = settings or FootEventSettings()
@@ -247,6 +300,9 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
             x = _foot_strike(wf, p, reach, rate, s)
         if x is not None:
             fs.append(x)
+    if s.pivot_fraction > 0:
+        extra_fo, extra_fs = _pivot_steps(acc, gyro, wf, peaks, fo, fs, rate, s)
+        fo, fs = sorted(fo + extra_fo), sorted(fs + extra_fs)
     return FootEvents(np.array(fo), np.array(fs), w, axis)
 
 

@@ -72,3 +72,28 @@ def test_a_first_step_below_the_fixed_thresholds_is_found_relative_to_the_walk(r
     assert edge.foot_off.size == fo.size and edge.foot_strike.size == fs.size
     np.testing.assert_allclose(edge.foot_off, fo, atol=0.03 * rate)
     np.testing.assert_allclose(edge.foot_strike, fs, atol=0.03 * rate)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
+    """After the walk the foot turns on the spot: 0.5 s of rotation about an axis across the swing's, between two
+    still stances, with no sagittal swing. The fixed rules see nothing there; the pivot rule (relative to the
+    walk's own median swing peak) adds one foot-off and one foot-strike inside the turn, and changes nothing else."""
+    acc, gyro, fo, fs = synthetic_foot(rate, seed=7)
+    walk = detect(acc, gyro, rate)
+    across = np.cross(walk.axis, [1.0, 0.0, 0.0])
+    across /= np.linalg.norm(across)
+    t = np.arange(int(2.5 * rate)) / rate
+    turn = np.interp(t, [1.0, 1.25, 1.5], [0.0, 4.0, 0.0], left=0.0, right=0.0)
+    rng = np.random.default_rng(1)
+    acc2 = np.concatenate([acc, np.tile(acc[-10:].mean(axis=0), (t.size, 1)) + rng.normal(0, 0.05, (t.size, 3))])
+    gyro2 = np.concatenate([gyro, turn[:, None] * across + rng.normal(0, 0.02, (t.size, 3))])
+    start, stop = acc.shape[0] + 1.0 * rate, acc.shape[0] + 1.5 * rate
+    fixed = detect(acc2, gyro2, rate)  # the appended turn moves the bias and the axis by a hair: 0.01 samples
+    np.testing.assert_allclose(fixed.foot_off, walk.foot_off, atol=0.01)
+    np.testing.assert_allclose(fixed.foot_strike, walk.foot_strike, atol=0.01)
+    pivot = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.3))
+    assert pivot.foot_off.size == fo.size + 1 and pivot.foot_strike.size == fs.size + 1
+    np.testing.assert_allclose(pivot.foot_off[:-1], walk.foot_off, atol=0.01)
+    np.testing.assert_allclose(pivot.foot_strike[:-1], walk.foot_strike, atol=0.01)
+    assert start - 0.2 * rate <= pivot.foot_off[-1] < pivot.foot_strike[-1] <= stop + 0.2 * rate
