@@ -23,8 +23,9 @@ algorithm evaluation", IEEE TBME):
    and the rate between them falls to ``toe_dip_fraction`` of the lower peak or below, foot-strike is at that
    dip. A swing may have two humps before the heel's drop (three peaks): of the neighbouring pairs, the one
    whose dip falls deepest against its lower peak is the landing (taking the first pair, the swing's notch, put
-   some of HuGaDB's descent landings at foot-flat, a labelled stance of 0.40–0.42). Without this rule, on the stair descents of HuGaDB, foot-strike landed either at the dip or at the end
-   of the heel's drop (foot-flat), about 150 ms later, from one cycle to the next: the stance fraction was
+   some of HuGaDB's descent landings at foot-flat, a labelled stance of 0.40–0.42). Without this rule, on the
+   stair descents of HuGaDB, foot-strike landed either at the dip or at the end of the heel's drop (foot-flat),
+   about 150 ms later, from one cycle to the next: the stance fraction was
    bimodal (0.42–0.48 and 0.62–0.68); with it, one mode at 0.62–0.69 (docs/data-hugadb.md). A swing with a
    shallow notch (the dip well above zero) is not a landing and keeps rule 4.
 
@@ -243,11 +244,14 @@ def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.nd
     if starts.size == 0 or stops.size == 0:
         return [], []
     fo_a, fs_a = np.array(fo), np.array(fs)
-    # the recording's own offsets of the found events from the stillness edges around them
+    # the recording's own offsets of the found events from the stillness edges around them (those within the
+    # trough search's reach: a stretch with no still stance between two steps says nothing)
+    reach = s.search_s * rate
     k = np.searchsorted(starts, fo_a) - 1
     off_fo = fo_a[k >= 0] - starts[k[k >= 0]]
     j = np.searchsorted(stops, fs_a)
     off_fs = fs_a[j < stops.size] - stops[j[j < stops.size]]
+    off_fo, off_fs = off_fo[np.abs(off_fo) <= reach], off_fs[np.abs(off_fs) <= reach]
     if off_fo.size < 3 or off_fs.size < 3:
         return [], []
     lead, lag = float(np.median(off_fo)), float(np.median(off_fs))
@@ -265,8 +269,13 @@ def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.nd
             continue
         if ((peaks >= a) & (peaks < b)).any() or norm[a:b].max() < level:
             continue
-        new_fo.append(a + lead)
-        new_fs.append(b + lag)
+        if ((fo_a >= a) & (fo_a < b)).any() or ((fs_a >= a) & (fs_a < b)).any():
+            continue  # a step already found there
+        off, strike = a + lead, b + lag
+        if not 0 <= off < strike < wf.size:
+            continue
+        new_fo.append(off)
+        new_fs.append(strike)
     return new_fo, new_fs
 
 

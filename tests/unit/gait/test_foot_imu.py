@@ -97,3 +97,5 @@ def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
     np.testing.assert_allclose(pivot.foot_off[:-1], walk.foot_off, atol=0.01)
     np.testing.assert_allclose(pivot.foot_strike[:-1], walk.foot_strike, atol=0.01)
     assert start - 0.2 * rate <= pivot.foot_off[-1] < pivot.foot_strike[-1] <= stop + 0.2 * rate
+    high = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.9))  # 4 rad/s is under 0.9 × the 6-rad/s swings
+    assert high.foot_off.size == fo.size and high.foot_strike.size == fs.size
