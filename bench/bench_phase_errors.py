@@ -123,15 +123,15 @@ def main() -> None:
             true = true.astype(float)
             terrain = rec.labels.get("terrain", np.full(rec.n_samples, ""))
             m = ~np.isnan(pred) & ~np.isnan(true)
+            err = (pred - true + 50.0) % 100.0 - 50.0  # circular, % of the cycle (NaN where either is)
             for t in TERRAINS:
                 k = m & (terrain == t)
-                errors[t].append((pred[k] - true[k] + 50.0) % 100.0 - 50.0)
+                errors[t].append(err[k])
                 phases[t].append(true[k])
-                person[(rec.subject, t)].append(errors[t][-1])
-            person[(rec.subject, "all")].append((pred[m] - true[m] + 50.0) % 100.0 - 50.0)
+                person[(rec.subject, t)].append(err[k])
+            person[(rec.subject, "all")].append(err[m])
             cyc = recording_cycles(rec, contact)
             straight = np.full(rec.n_samples, np.nan)
-            err = (pred - true + 50.0) % 100.0 - 50.0
             for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
                 straight[s:e] = 100.0 * np.arange(e - s) / (e - s)
                 t = terrain[s:e]

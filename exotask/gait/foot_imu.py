@@ -115,22 +115,38 @@ def stillness(acc: np.ndarray, gyro: np.ndarray, rate: float, s: FootEventSettin
     return uniform_filter1d(raw.astype(float), width, mode="nearest") > 0.99
 
 
-def sagittal_rate(acc: np.ndarray, gyro: np.ndarray, rate: float, s: FootEventSettings) -> tuple[np.ndarray, np.ndarray]:
-    """The angular rate about the foot's medio-lateral axis, signed so that mid-swing is positive."""
+def _stillness_edges(still: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the foot starts to move (a still run ends) and where it comes to rest (one begins): sample indices."""
+    d = np.diff(still.astype(np.int8))
+    return np.flatnonzero(d == -1) + 1, np.flatnonzero(d == 1) + 1
+
+
+def _movements(starts: np.ndarray, stops: np.ndarray) -> list[tuple[int, int]]:
+    """Each movement as (its start, the start of the stillness after it); one that runs to the end is left out."""
+    after = np.searchsorted(stops, starts, side="right")
+    return [(int(a), int(stops[k])) for a, k in zip(starts, after) if k < stops.size]
+
+
+def _median_stride(peaks: np.ndarray, rate: float) -> float | None:
+    """The recording's median stride (s) between its mid-swing peaks, pauses (gaps of 2.5 s or more) left out;
+    None with fewer than two strides."""
+    gaps = np.diff(peaks) / rate
+    strides = gaps[gaps < 2.5]
+    return float(np.median(strides)) if strides.size >= 2 else None
+
+
+def sagittal_rate(acc: np.ndarray, gyro: np.ndarray, rate: float, s: FootEventSettings,
+                  still: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The angular rate about the foot's medio-lateral axis, signed so that mid-swing is positive. ``still``: the
+    recording's :func:`stillness`, when the caller has it already."""
     moving = np.linalg.norm(gyro, axis=1) > 1.0
     g = gyro[moving] if moving.sum() >= 10 else gyro
     _, _, vt = np.linalg.svd(g - g.mean(axis=0), full_matrices=False)
     axis = vt[0]
     w = gyro @ axis
-    still = stillness(acc, gyro, rate, s)
-    d = np.diff(still.astype(np.int8))
-    starts, ends = np.flatnonzero(d == -1) + 1, np.flatnonzero(d == 1) + 1
+    still = stillness(acc, gyro, rate, s) if still is None else still
     votes = []
-    for a in starts:
-        later = ends[ends > a]
-        if later.size == 0:
-            continue
-        b = later[0]
+    for a, b in _movements(*_stillness_edges(still)):
         if 0.2 * rate <= b - a <= 2.5 * rate:
             votes.append(w[a + int(0.3 * (b - a)) : a + int(0.7 * (b - a)) + 1].mean())
     if votes and np.median(votes) < 0:
@@ -205,11 +221,11 @@ def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEven
     """``peaks`` with the first and last step of every bout of walking added where rule 6 finds them."""
     if peaks.size < 3:
         return peaks
-    gaps = np.diff(peaks) / rate
-    strides = gaps[gaps < 2.5]
-    if strides.size < 2:
+    stride = _median_stride(peaks, rate)
+    if stride is None:
         return peaks
-    big, stride = float(np.median(wf[peaks])), float(np.median(strides))
+    gaps = np.diff(peaks) / rate
+    big = float(np.median(wf[peaks]))
     low = s.edge_fraction * big
     cand, _ = find_peaks(wf, height=low, prominence=low, distance=max(int(0.4 * stride * rate), 1))
     cand = np.setdiff1d(cand, peaks)
@@ -228,7 +244,7 @@ def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEven
     return np.unique(np.concatenate([peaks, np.array(added, dtype=peaks.dtype)]))
 
 
-def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
+def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
                  fs: list[float], rate: float, s: FootEventSettings) -> tuple[list[float], list[float]]:
     """Rule 7: steps the foot turns through rather than swings (a pivot, a shuffle at a walk's end).
 
@@ -238,9 +254,7 @@ def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.nd
     after the end of their stance's stillness, and their foot-strikes before the start of the next one."""
     if peaks.size < 3 or not fo or not fs:
         return [], []
-    still = stillness(acc, gyro, rate, s)
-    d = np.diff(still.astype(np.int8))
-    starts, stops = np.flatnonzero(d == -1) + 1, np.flatnonzero(d == 1) + 1  # movement starts / stillness starts
+    starts, stops = _stillness_edges(still)  # movement starts / stillness starts
     if starts.size == 0 or stops.size == 0:
         return [], []
     fo_a, fs_a = np.array(fo), np.array(fs)
@@ -257,14 +271,9 @@ def _pivot_steps(acc: np.ndarray, gyro: np.ndarray, wf: np.ndarray, peaks: np.nd
     lead, lag = float(np.median(off_fo)), float(np.median(off_fs))
     level = s.pivot_fraction * float(np.median(wf[peaks]))
     norm = np.linalg.norm(gyro, axis=1)
-    gaps = np.diff(peaks) / rate
-    stride = float(np.median(gaps[gaps < 2.5])) if (gaps < 2.5).sum() >= 2 else 1.0
+    stride = _median_stride(peaks, rate) or 1.0
     new_fo, new_fs = [], []
-    for a in starts:
-        later = stops[stops > a]
-        if later.size == 0:
-            continue
-        b = int(later[0])
+    for a, b in _movements(starts, stops):
         if not 0.2 * stride * rate <= b - a <= 1.2 * stride * rate:
             continue
         if ((peaks >= a) & (peaks < b)).any() or norm[a:b].max() < level:
@@ -285,7 +294,8 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
     acc, gyro = np.asarray(acc, dtype=np.float64), np.asarray(gyro, dtype=np.float64)
     # gyroscope bias: the median rate of a walk is dominated by the still stance phases
     gyro = gyro - np.median(gyro, axis=0) if gyro.shape[0] else gyro
-    w, axis = sagittal_rate(acc, gyro, rate, s)
+    still = stillness(acc, gyro, rate, s)
+    w, axis = sagittal_rate(acc, gyro, rate, s, still)
     fc = min(s.lowpass_hz, 0.45 * rate)
     b, a = butter(2, fc / (rate / 2))
     wf = filtfilt(b, a, w) if w.size > 12 else w
@@ -310,7 +320,7 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
         if x is not None:
             fs.append(x)
     if s.pivot_fraction > 0:
-        extra_fo, extra_fs = _pivot_steps(acc, gyro, wf, peaks, fo, fs, rate, s)
+        extra_fo, extra_fs = _pivot_steps(gyro, still, wf, peaks, fo, fs, rate, s)
         fo, fs = sorted(fo + extra_fo), sorted(fs + extra_fs)
     return FootEvents(np.array(fo), np.array(fs), w, axis)
 
