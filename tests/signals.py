@@ -54,7 +54,7 @@ def mounted_foot(knots_t: list[float], knots_v: list[float], seconds: float, rat
     return acc, gyro
 
 
-def landing_foot(rate: float, landing: str, seed: int = 0):
+def landing_foot(rate: float, landing: str, seed: int = 0, notch: float | None = None):
     """A foot IMU whose strides land ``toe`` first (stair descent) or swing with a ``notch``, with known strikes.
 
     ``toe``: push-off trough (−6 rad/s) → the swing's peak (+4.5) → a 40-ms dip at −0.3 where the toes land → the heel
@@ -62,7 +62,8 @@ def landing_foot(rate: float, landing: str, seed: int = 0):
     ``notch``: a swing with two humps (+6, a notch at +3.5, +5.5) that then falls through zero into the loading
     trough (−3) like any heel strike: foot-strike is where the rate crosses ``fs_fraction`` of that trough.
     ``humped``: ``toe`` with a swing of two humps (+4.5, a notch at +1.5, +3.5) before the toes land: three
-    peaks, and the landing is the dip between the last two."""
+    peaks, and the landing is the dip between the last two. ``notch``: the swing's notch held for 40 ms at this
+    rate instead, as the landing's dip is (a notch that stops the foot nearly as the toes do)."""
     s = FootEventSettings()
     rng = np.random.default_rng(seed)
     strikes, knots_t, knots_v, t = [], [], [], 0.5
@@ -74,8 +75,9 @@ def landing_foot(rate: float, landing: str, seed: int = 0):
             knots_v += [0, -6, 4.5, -0.3, -0.3, 6, 0]
             strikes.append(tr + 0.26)
         elif landing == "humped":
-            knots_t += [tr - 0.12, tr, tr + 0.09, tr + 0.17, tr + 0.25, tr + 0.33, tr + 0.37, tr + 0.47, tr + 0.6]
-            knots_v += [0, -6, 4.5, 1.5, 3.5, -0.3, -0.3, 6, 0]
+            dip_t, dip_v = ([tr + 0.17], [1.5]) if notch is None else ([tr + 0.15, tr + 0.19], [notch, notch])
+            knots_t += [tr - 0.12, tr, tr + 0.09, *dip_t, tr + 0.25, tr + 0.33, tr + 0.37, tr + 0.47, tr + 0.6]
+            knots_v += [0, -6, 4.5, *dip_v, 3.5, -0.3, -0.3, 6, 0]
             strikes.append(tr + 0.35)
         else:
             st = tr + 0.38

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exotask.gait.foot_imu import FootEventSettings, detect
+from exotask.gait.foot_imu import FootEventSettings, detect, stillness
 from tests.signals import landing_foot, synthetic_foot
 
 
@@ -52,6 +52,17 @@ def test_toe_first_landing_after_a_two_humped_swing_strikes_at_the_landing_dip(r
 
 
 @pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_of_two_dips_that_both_qualify_the_landing_is_the_deeper(rate):
+    """The swing's notch stops the foot for 40 ms (0 rad/s), under the toe rule's dip fraction too: both pairs of
+    neighbouring peaks qualify, and the landing is the pair whose dip falls deeper (the toes' −0.3), not the
+    first."""
+    acc, gyro, fs = landing_foot(rate, "humped", seed=int(rate) + 3, notch=0.0)
+    ev = detect(acc, gyro, rate)
+    assert ev.foot_strike.size == fs.size
+    np.testing.assert_allclose(ev.foot_strike, fs, atol=0.03 * rate)
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
 def test_a_notched_swing_is_not_a_toe_landing(rate):
     acc, gyro, fs = landing_foot(rate, "notch", seed=int(rate) + 1)
     ev = detect(acc, gyro, rate)
@@ -74,20 +85,27 @@ def test_a_first_step_below_the_fixed_thresholds_is_found_relative_to_the_walk(r
     np.testing.assert_allclose(edge.foot_strike, fs, atol=0.03 * rate)
 
 
-@pytest.mark.parametrize("rate", [50.0, 100.0])
-def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
-    """After the walk the foot turns on the spot: 0.5 s of rotation about an axis across the swing's, between two
-    still stances, with no sagittal swing. The fixed rules see nothing there; the pivot rule (relative to the
-    walk's own median swing peak) adds one foot-off and one foot-strike inside the turn, and changes nothing else."""
+def _walk_then_turn(rate: float):
+    """A walk, then 2.5 s in which the foot turns on the spot for 0.5 s (about an axis across the swing's) between
+    two still stances: the walk's acc and gyro, the whole signal's, and the walk's events."""
     acc, gyro, fo, fs = synthetic_foot(rate, seed=7)
-    walk = detect(acc, gyro, rate)
-    across = np.cross(walk.axis, [1.0, 0.0, 0.0])
+    across = np.cross(detect(acc, gyro, rate).axis, [1.0, 0.0, 0.0])
     across /= np.linalg.norm(across)
     t = np.arange(int(2.5 * rate)) / rate
     turn = np.interp(t, [1.0, 1.25, 1.5], [0.0, 4.0, 0.0], left=0.0, right=0.0)
     rng = np.random.default_rng(1)
     acc2 = np.concatenate([acc, np.tile(acc[-10:].mean(axis=0), (t.size, 1)) + rng.normal(0, 0.05, (t.size, 3))])
     gyro2 = np.concatenate([gyro, turn[:, None] * across + rng.normal(0, 0.02, (t.size, 3))])
+    return acc, gyro, acc2, gyro2, fo, fs
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
+    """After the walk the foot turns on the spot: 0.5 s of rotation about an axis across the swing's, between two
+    still stances, with no sagittal swing. The fixed rules see nothing there; the pivot rule (relative to the
+    walk's own median swing peak) adds one foot-off and one foot-strike inside the turn, and changes nothing else."""
+    acc, gyro, acc2, gyro2, fo, fs = _walk_then_turn(rate)
+    walk = detect(acc, gyro, rate)
     start, stop = acc.shape[0] + 1.0 * rate, acc.shape[0] + 1.5 * rate
     fixed = detect(acc2, gyro2, rate)  # the appended turn moves the bias and the axis by a hair: 0.01 samples
     np.testing.assert_allclose(fixed.foot_off, walk.foot_off, atol=0.01)
@@ -99,3 +117,20 @@ def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
     assert start - 0.2 * rate <= pivot.foot_off[-1] < pivot.foot_strike[-1] <= stop + 0.2 * rate
     high = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.9))  # 4 rad/s is under 0.9 × the 6-rad/s swings
     assert high.foot_off.size == fo.size and high.foot_strike.size == fs.size
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_the_pivot_rule_adds_nothing_to_a_foot_that_never_reads_still(rate):
+    """The walk and the turn of the test above, read by an accelerometer at 1.3 g at rest (off by more than
+    ``still_acc``): with no stillness edges to time it from, the pivot rule adds nothing (and does not fail), and
+    the events are those of the fixed rules."""
+    _, _, acc2, gyro2, fo, fs = _walk_then_turn(rate)
+    shaky = 1.3 * acc2
+    assert not stillness(shaky, gyro2 - np.median(gyro2, axis=0), rate, FootEventSettings()).any()
+    fixed = detect(shaky, gyro2, rate)
+    assert fixed.foot_off.size == fo.size and fixed.foot_strike.size == fs.size
+    pivot = detect(shaky, gyro2, rate, FootEventSettings(pivot_fraction=0.3))
+    np.testing.assert_array_equal(pivot.foot_off, fixed.foot_off)
+    np.testing.assert_array_equal(pivot.foot_strike, fixed.foot_strike)
+    still = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.3))  # the same turn, read still: found
+    assert still.foot_off.size == fo.size + 1
