@@ -23,7 +23,7 @@ from scipy.signal import resample_poly
 
 sys.path.insert(0, str(Path(__file__).parent))
 from gait_events_data import data_root, people, trials  # noqa: E402
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.gait.contact import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
 from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
@@ -96,7 +96,7 @@ def label_agreement(feet, factor: int, settings=None, raw: bool = False) -> dict
         u0, u1 = f.uturn
         scored = (counter >= lo) & (counter <= hi) & ~((counter >= u0 - 20) & (counter <= u1 + 20)) & v_ann
         m = scored & v_det
-        errors.append((p_det[m] - p_ann[m] + 50.0) % 100.0 - 50.0)
+        errors.append(phase_error(p_det[m], p_ann[m]))
         annotated += int(scored.sum())
     e = np.concatenate(errors)
     if raw:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit, hugadb_arguments  # noqa: E402
+from report import command, emit, hugadb_arguments, phase_error  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 
@@ -100,7 +100,7 @@ def phase_check(ckpt: Path, data: Path, people: set[str]) -> list[str]:
             true = true_columns(loaded, rec, ["gait_phase"])["gait_phase_true"].astype(float)
             pred = columns["gait_phase"].astype(float)
             m = has & np.isfinite(true) & np.isfinite(pred)
-            e = (pred[m] - true[m] + 50.0) % 100.0 - 50.0
+            e = phase_error(pred[m], true[m])
             terrain = np.asarray(rec.labels["terrain"])[m]
             for t in terrains:
                 errors[t].append(e[terrain == t])

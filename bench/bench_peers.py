@@ -35,7 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from peer_tcn import TCNSettings, parameter_count, predict_tcn, train_tcn  # noqa: E402
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.contracts.registry import discover_estimators  # noqa: E402
@@ -53,12 +53,8 @@ GRID = {
 }
 
 
-def circ(err: np.ndarray) -> np.ndarray:
-    return (err + 50.0) % 100.0 - 50.0
-
-
 def rmse(pred: np.ndarray, true: np.ndarray) -> float:
-    e = circ(pred - true)
+    e = phase_error(pred, true)
     return float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
 
 
@@ -78,7 +74,7 @@ def fit_estimator(registry, name: str, train, phases, tune: bool):
         for rec, ph in zip(train, phases):
             p = est.run(rec)
             k = np.isfinite(p) & np.isfinite(ph)
-            errs.append(circ(p[k] - ph[k]))
+            errs.append(phase_error(p[k], ph[k]))
         e = np.concatenate(errs)
         score = float(np.sqrt(np.mean(e ** 2))) if e.size else float("inf")
         if best is None or score < best[0]:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
@@ -62,7 +62,7 @@ def main() -> None:
             m &= ~np.isnan(pred) & ~np.isnan(true)
             if not m.any():
                 continue
-            err = (pred[m] - true[m] + 50.0) % 100.0 - 50.0
+            err = phase_error(pred[m], true[m])
             lines.append(f"| {rec.recording_id} | {s / rec.rate:.2f}–{e / rec.rate:.2f} | {(e - s) / rec.rate:.2f} |"
                          f" {(e - s) / median:.2f} | {(e - f) / (e - s):.2f} | {np.sqrt(np.mean(err ** 2)):.1f} |")
         shown = shown or (rec, pred, true, cyc)

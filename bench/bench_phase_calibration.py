@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.config import HeadRecipe  # noqa: E402
 from exotask.contracts.reader import open_data  # noqa: E402
@@ -159,11 +159,11 @@ def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) ->
     for name in sorted(set(t) - {""}):
         sel = t == name
         by[name] = circular_mean(e[sel])
-        left[sel] = (e[sel] - by[name] + 50) % 100 - 50
+        left[sel] = phase_error(e[sel], by[name])
         for b in range(10):
             cell = sel & (bins == b)
             if cell.any():
-                warp[cell] = (e[cell] - circular_mean(e[cell]) + 50) % 100 - 50
+                warp[cell] = phase_error(e[cell], circular_mean(e[cell]))
     return {"lead": circular_mean(e), "lead_by_terrain": by, "rmse_without_offsets": float(np.sqrt((left ** 2).mean())),
             "rmse_without_systematic": float(np.sqrt((warp ** 2).mean()))}
 

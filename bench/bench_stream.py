@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.config import DataSettings, parse_config  # noqa: E402
 from exotask.data.pipeline import build_windows  # noqa: E402
@@ -207,7 +207,7 @@ def hugadb_check(data: Path, ckpt: Path, subject: str, tmp: Path) -> list[str]:
             if o is None or bad[i + 1] - bad[max(0, i + 1 - predictor.window)]:  # as predict: no faulty input
                 continue
             if phase_lab.valid[i]:
-                d.append((o["gait_phase"] - true_phase[i] + 50) % 100 - 50)
+                d.append(phase_error(o["gait_phase"], true_phase[i]))
             if terr_lab.valid[i]:
                 confusion[terr_lab.target[i], names.index(o["terrain"])] += 1
     stream_s = time.perf_counter() - t0

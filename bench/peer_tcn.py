@@ -31,6 +31,8 @@ from torch import nn
 from exotask.data.augment import AugmentSettings, augment_windows
 from exotask.data.pipeline import clean_ends
 
+from report import phase_error  # bench/report.py: this module sits beside it (bench_peers.py imports both)
+
 
 @dataclass(frozen=True)
 class TCNSettings:
@@ -216,7 +218,7 @@ if __name__ == "__main__":
         if r.subject == test:
             p = predict_tcn(net, r)
             k = np.isfinite(p) & np.isfinite(ph)
-            errs.append((p[k] - ph[k] + 50) % 100 - 50)
+            errs.append(phase_error(p[k], ph[k]))
     e = np.concatenate(errs)
     r = recs[-1]
     head = Recording(rate=r.rate, imu=r.imu[:300], subject="S", recording_id="head")

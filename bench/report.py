@@ -8,12 +8,20 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from exotask.fileio import atomic_write_text
 
 
 def command() -> str:
     """The command line that ran this script, as it would be typed from the repository root."""
     return " ".join(["python", f"bench/{Path(sys.argv[0]).name}", *sys.argv[1:]])
+
+
+def phase_error(pred, true) -> np.ndarray:
+    """``pred − true`` on the gait cycle's circle, in % of the cycle, within [−50, 50) (NaN where either is): the
+    numpy twin of :func:`exotask.model.metrics.circular_difference`, for every benchmark that scores a phase."""
+    return (np.asarray(pred, dtype=float) - true + 50.0) % 100.0 - 50.0
 
 
 def emit(lines: list[str], write: Path | None) -> str:
