@@ -1,8 +1,8 @@
 """Where in the gait cycle unseen-subject gait-phase errors lie, per terrain: from the runs of a leave-one-subject-out
 experiment, each run's model on its own test person.
 
-    python bench/bench_phase_errors.py --runs results/hugadb-gait-phase-loso/subject [--data ../shared/data/hugadb]
-        [--detector toe_prominence=0 ...] [--write FILE.md]
+    python bench/bench_phase_errors.py --runs results/hugadb-gait-phase-loso/subject [--runs MORE ...]
+        [--data ../shared/data/hugadb] [--detector toe_prominence=0 ...] [--write FILE.md]
 
 For every run folder (``seed*/`` with ``model.ckpt`` and ``metrics.json`` naming its test subjects), every labelled
 sample of the test person's left-leg `walking` and `various` recordings is predicted (one window per sample).
@@ -14,6 +14,10 @@ the same predictions against labels that run linearly from foot-off to foot-off 
 if the error falls there, it is the foot-strike's place in the cycle the model cannot follow. ``--detector NAME=VALUE``
 labels with a foot-event detector setting changed (``FootEventSettings``; e.g. ``toe_prominence=0``, the detector
 before its toe-first landing rule), for every model.
+
+``--runs`` may be given more than once (e.g. the folds of extra seeds). When several runs test the same person (the
+same fold with other seeds), the per-person figures pool their samples, and a last table gives each run's RMSE per
+person, their mean and spread, and the RMSE of the runs' ensemble (the circular mean of their predictions).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_gait_events import detector_settings  # noqa: E402
-from report import command, emit  # noqa: E402
+from report import command, emit, phase_error  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
@@ -81,6 +85,42 @@ def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
     return lines
 
 
+def mean_phase(preds: list[np.ndarray]) -> np.ndarray:
+    """The circular mean of phase predictions (% of the cycle), sample by sample (NaN where any is)."""
+    z = np.mean([np.exp(2j * np.pi * p / 100.0) for p in preds], axis=0)
+    return (np.angle(z) / (2 * np.pi) * 100.0) % 100.0
+
+
+def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
+               ensemble: dict[tuple[str, str], list[np.ndarray]]) -> list[str]:
+    """Report lines: per person tested by several runs, each run's RMSE (per sample) on every terrain, their mean ±
+    std over runs and the RMSE of the runs' ensemble; nothing when every person has one run."""
+    runs: dict[str, list[str]] = defaultdict(list)
+    for subject, run, _ in by_run:
+        if run not in runs[subject]:
+            runs[subject].append(run)
+    several = sorted(p for p, r in runs.items() if len(r) > 1)
+    if not several:
+        return []
+
+    def rmse(parts: list[np.ndarray]) -> float:
+        e = np.concatenate(parts) if parts else np.zeros(0)
+        return float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
+
+    lines = ["", "Per person tested by several runs (seeds of its fold), RMSE % per sample: each run, their mean ± std"
+             " over runs, and the runs' ensemble (the circular mean of their predictions):", "",
+             "| person | terrain | runs | " + "each run | mean ± std | ensemble |", "|---|---|---|---|---|---|"]
+    for p in several:
+        for t in ("all",) + TERRAINS:
+            each = [rmse(by_run.get((p, r, t), [])) for r in runs[p]]
+            if all(np.isnan(each)):
+                continue
+            lines.append(f"| {p} | {t} | {', '.join(r.removeprefix('seed') for r in runs[p])} |"
+                         f" {' / '.join(f'{x:.2f}' for x in each)} | {np.nanmean(each):.2f} ± {np.nanstd(each):.2f} |"
+                         f" {rmse(ensemble.get((p, t), [])):.2f} |")
+    return lines
+
+
 def relabelled(loaded, contact: ContactSettings, changed: list[str]):
     """The model with its gait-phase labels made by ``contact``'s foot-event detector, when settings were changed."""
     if changed:
@@ -92,7 +132,8 @@ def relabelled(loaded, contact: ContactSettings, changed: list[str]):
 def main() -> None:
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "hugadb"
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=Path, required=True, help="folder of seed*/ run folders")
+    ap.add_argument("--runs", type=Path, action="append", required=True,
+                    help="folder of seed*/ run folders; repeatable")
     ap.add_argument("--data", type=Path, default=shared)
     ap.add_argument("--write", type=Path, default=None)
     ap.add_argument("--detector", action="append", default=[], metavar="NAME=VALUE",
@@ -109,9 +150,12 @@ def main() -> None:
     samples: dict[str, int] = defaultdict(int)
     person: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
     worst: list[Cycle] = []
-    runs = sorted(p for p in args.runs.glob("seed*") if (p / "model.ckpt").is_file())
+    runs = sorted(p for folder in args.runs for p in folder.glob("seed*") if (p / "model.ckpt").is_file())
     if not runs:
-        raise SystemExit(f"no run folders with model.ckpt under {args.runs}")
+        raise SystemExit(f"no run folders with model.ckpt under {', '.join(map(str, args.runs))}")
+    by_run: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
+    predicted: dict[str, list[np.ndarray]] = defaultdict(list)  # recording -> every run's predictions of it
+    scored: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # recording -> subject, labels, terrain
     for run in runs:
         tested = json.loads((run / "metrics.json").read_text()).get("test_subjects", [])
         loaded = relabelled(load_model(run / "model.ckpt"), contact, args.detector)
@@ -123,13 +167,17 @@ def main() -> None:
             true = true.astype(float)
             terrain = rec.labels.get("terrain", np.full(rec.n_samples, ""))
             m = ~np.isnan(pred) & ~np.isnan(true)
-            err = (pred - true + 50.0) % 100.0 - 50.0  # circular, % of the cycle (NaN where either is)
+            err = phase_error(pred, true)  # circular, % of the cycle (NaN where either is)
             for t in TERRAINS:
                 k = m & (terrain == t)
                 errors[t].append(err[k])
                 phases[t].append(true[k])
                 person[(rec.subject, t)].append(err[k])
+                by_run[(rec.subject, run.name, t)].append(err[k])
             person[(rec.subject, "all")].append(err[m])
+            by_run[(rec.subject, run.name, "all")].append(err[m])
+            predicted[str(rec.source)].append(pred)
+            scored[str(rec.source)] = (rec.subject, true, terrain)
             cyc = recording_cycles(rec, contact)
             straight = np.full(rec.n_samples, np.nan)
             for s, f, e in zip(cyc.start, cyc.strike, cyc.end):
@@ -143,7 +191,7 @@ def main() -> None:
                                            (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size)))
             for t in TERRAINS:
                 k = m & (terrain == t) & ~np.isnan(straight)
-                linear[t].append((pred[k] - straight[k] + 50.0) % 100.0 - 50.0)
+                linear[t].append(phase_error(pred[k], straight[k]))
     first = json.loads((runs[0] / "metrics.json").read_text()).get("test_subjects", [])
     labeller = relabelled(load_model(runs[0] / "model.ckpt"), contact, args.detector)  # its task's label function: loaded once, not per recording
     for rec in (r for r in recs if r.subject not in first):
@@ -180,7 +228,8 @@ def main() -> None:
             cells.append(f"{np.sqrt(np.mean(e[k] ** 2)):.1f} ({e[k].mean():+.1f})" if k.any() else "-")
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     people = sorted({p for p, _ in person})
-    lines += ["", "RMSE % per person tested (every labelled sample of the person, its fold's model):", "",
+    lines += ["", "RMSE % per person tested (every labelled sample of the person, its fold's model; pooled over the"
+              " fold's runs when several test it):", "",
               "| terrain | " + " | ".join(people) + " |", "|---|" + "---|" * len(people)]
     for t in ("all",) + TERRAINS:
         cells = []
@@ -189,6 +238,15 @@ def main() -> None:
             cells.append(f"{np.sqrt(np.mean(e ** 2)):.2f}" if e.size else "-")
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines += worst_cycles(worst)
+    ensemble: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
+    for source, preds in predicted.items():
+        subject, true, terrain = scored[source]
+        err = phase_error(mean_phase(preds), true)
+        m = ~np.isnan(err)
+        ensemble[(subject, "all")].append(err[m])
+        for t in TERRAINS:
+            ensemble[(subject, t)].append(err[m & (terrain == t)])
+    lines += seed_table(by_run, ensemble)
     emit(lines, args.write)
 
 
