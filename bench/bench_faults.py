@@ -11,12 +11,21 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-
 sys.path.insert(0, str(Path(__file__).parent))
+from exotask_plugins.datasets.hugadb import (  # noqa: E402
+    COLUMNS,
+    LIST_COLUMNS,
+    SENSORS,
+    HugadbReader,
+    base_name,
+    parse_file,
+    read_corrupted_list,
+)
 from report import command, emit, hugadb_arguments  # noqa: E402
-from exotask.recordings.faults import FaultSettings, find_faults  # noqa: E402
-from exotask_plugins.datasets.hugadb import COLUMNS, LIST_COLUMNS, SENSORS, HugadbReader, base_name, parse_file, read_corrupted_list  # noqa: E402
+
 from exotask.recordings.cache import cached  # noqa: E402
+from exotask.recordings.faults import FaultSettings, find_faults  # noqa: E402
+
 
 def main() -> None:
     args = hugadb_arguments(__doc__)

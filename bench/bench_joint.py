@@ -36,8 +36,8 @@ from exotask.config import load_config, parse_config  # noqa: E402
 from exotask.errors import DataError  # noqa: E402
 from exotask.workflows.fit import fit  # noqa: E402
 from exotask.workflows.reports import class_summary  # noqa: E402
-from exotask.workflows.transfer import transfer  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning  # noqa: E402
+from exotask.workflows.transfer import transfer  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "hugadb_joint.yaml"
 TASKS = ["gait_phase", "terrain", "activity"]

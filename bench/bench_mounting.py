@@ -23,6 +23,7 @@ from report import command, emit, hugadb_arguments  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 
+
 def mounting(imu: np.ndarray) -> tuple[float, float] | None:
     acc, gyro = imu[:, :3].astype(np.float64), imu[:, 3:].astype(np.float64)
     moving = gyro[np.linalg.norm(gyro, axis=1) > 0.5]

@@ -39,8 +39,8 @@ from exotask.data.windowset import WindowSet  # noqa: E402
 from exotask.fileio import atomic_write_text  # noqa: E402
 from exotask.gait.contact import ContactSettings  # noqa: E402
 from exotask.model.checkpoint import load_model  # noqa: E402
-from exotask.workflows.transfer import HeadModel, HeadRun, HeadWindows, parse_freeze, score_head, train_head  # noqa: E402
 from exotask.workflows.trainer import quiet_lightning, quiet_messages  # noqa: E402
+from exotask.workflows.transfer import HeadModel, HeadRun, HeadWindows, parse_freeze, score_head, train_head  # noqa: E402
 
 TASK = "gait_phase"
 METRIC = f"{TASK}/rmse"

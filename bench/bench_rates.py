@@ -145,9 +145,9 @@ def main() -> None:
         print(f"{rate:g} Hz: {rows[rate]}", flush=True)
     hugadb_table = ""
     if a.hugadb_ckpt is not None:
-        from exotask.workflows.evaluate import trained_reader
         from exotask.config import DataSettings
         from exotask.contracts.reader import open_data
+        from exotask.workflows.evaluate import trained_reader
         from exotask.workflows.predict import true_columns
 
         h = load_model(a.hugadb_ckpt)

@@ -25,6 +25,7 @@ from report import command, emit, hugadb_arguments  # noqa: E402
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.recordings.recording import IMU_CHANNELS  # noqa: E402
 
+
 def lagged_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> float:
     """Signed correlation of ``a`` and ``b`` at the lag of the largest |correlation| (|lag| ≤ ``max_lag``)."""
     a = (a - a.mean()) / (a.std() + 1e-12)

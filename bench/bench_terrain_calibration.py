@@ -112,7 +112,7 @@ def nested_choice(rows, folds: list[list[str]]) -> tuple[float, list[str]]:
     scores, chosen = [], []
     for fold in folds:
         def outside(s):
-            return np.mean([v for p, v in s["per"].items() if p not in fold])
+            return np.mean([v for p, v in s["per"].items() if p not in fold])  # noqa: B023 (used in this iteration)
         title, s, _ = max(rows, key=lambda row: outside(row[1]))
         chosen.append(title)
         scores += [s["per"][p] for p in fold if p in s["per"]]
@@ -170,7 +170,7 @@ def main() -> None:
              "| variant | balanced accuracy % | worst person | accuracy % | macro-F1 % | "
              + " | ".join(f"recall {c} %" for c in classes) + " | one terrain / change, balanced % |",
              "|---|---|---|---|---|" + "---|" * len(classes) + "---|"]
-    for title, s, secs in rows:
+    for title, s, _ in rows:
         lines.append(f"| {title} | {100 * s['mean']:.1f} ± {100 * s['std']:.1f} | {s['worst'][0]}"
                      f" ({100 * s['worst'][1]:.1f}) | {100 * s['accuracy']:.1f} | {100 * s['macro_f1']:.1f} | "
                      + " | ".join(f"{100 * s['recall'][c]:.1f}" for c in classes)

@@ -24,16 +24,16 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
+from exotask_plugins.gait_phase import GaitPhaseTask
 
-from exotask.model.backbone import Backbone, BackboneSpec
 from exotask.data.augment import AugmentSettings
 from exotask.data.loaders import batch_loader
-from exotask.data.windowset import WindowSet
-from exotask.model.module import MultiTaskModule
-from exotask.workflows.trainer import quiet_lightning
-from exotask.recordings.synth import SynthSettings, generate
 from exotask.data.pipeline import PipelineSettings
-from exotask_plugins.gait_phase import GaitPhaseTask
+from exotask.data.windowset import WindowSet
+from exotask.model.backbone import Backbone, BackboneSpec
+from exotask.model.module import MultiTaskModule
+from exotask.recordings.synth import SynthSettings, generate
+from exotask.workflows.trainer import quiet_lightning
 
 
 def pipeline_throughput(ws: WindowSet, batch: int, n_batches: int, augment=None) -> tuple[float, float]:

@@ -26,12 +26,11 @@ from dataclasses import dataclass
 import lightning as L
 import numpy as np
 import torch
+from report import phase_error  # bench/report.py: this module sits beside it (bench_peers.py imports both)
 from torch import nn
 
 from exotask.data.augment import AugmentSettings, augment_windows
 from exotask.data.pipeline import clean_ends
-
-from report import phase_error  # bench/report.py: this module sits beside it (bench_peers.py imports both)
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ class TaskSettings(_Strict):
                                " maximum before min–max scaling (the offset and range the scaling removes)")
 
     @classmethod
-    def of_record(cls, record: dict[str, Any]) -> "TaskSettings":
+    def of_record(cls, record: dict[str, Any]) -> TaskSettings:
         """The settings a checkpoint's task record (``exotask.tasks.<name>``) was trained with."""
         return cls(attach=record["attach"], loss_weight=record["loss_weight"], options=record["options"],
                    window_scale=record.get("window_scale", False))

@@ -15,8 +15,9 @@ channel per output: each regression value (``gait_phase``), each class probabili
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

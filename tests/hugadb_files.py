@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from exotask_plugins.datasets import hugadb
 from exotask_plugins.datasets.hugadb import COLUMNS
 

@@ -22,8 +22,7 @@ import warnings
 import numpy as np
 import pandas as pd
 from gaitmap.event_detection import FilteredRamppEventDetection, HerzerEventDetection, RamppEventDetection
-from gaitmap.preprocessing.sensor_alignment import (ForwardDirectionSignAlignment, PcaAlignment,
-                                                    align_dataset_to_gravity)
+from gaitmap.preprocessing.sensor_alignment import ForwardDirectionSignAlignment, PcaAlignment, align_dataset_to_gravity
 from gaitmap.stride_segmentation import BarthDtw
 from gaitmap.utils.coordinate_conversion import convert_left_foot_to_fbf, convert_right_foot_to_fbf
 

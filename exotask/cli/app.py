@@ -13,8 +13,8 @@ import inspect
 import logging
 import sys
 import warnings
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Callable, Iterator, List, Optional
 
 import typer
 from rich.console import Console
@@ -63,9 +63,9 @@ LOGGER_OPTION = typer.Option(None, "--logger", help="an experiment tracker besid
 PRECISION_OPTION = typer.Option(None, "--precision", help="override train.precision: 32-true, bf16-mixed, 16-mixed"
                                 " (GPU) or 64-true")
 #: the options of a training command that choose where it runs and what tracks it: name → (type, option)
-HARDWARE_OPTIONS = {"accelerator": (Optional[str], ACCELERATOR_OPTION), "devices": (Optional[str], DEVICES_OPTION),
-                    "strategy": (Optional[str], STRATEGY_OPTION), "precision": (Optional[str], PRECISION_OPTION),
-                    "logger": (Optional[List[str]], LOGGER_OPTION)}
+HARDWARE_OPTIONS = {"accelerator": (str | None, ACCELERATOR_OPTION), "devices": (str | None, DEVICES_OPTION),
+                    "strategy": (str | None, STRATEGY_OPTION), "precision": (str | None, PRECISION_OPTION),
+                    "logger": (list[str] | None, LOGGER_OPTION)}
 
 
 def hardware_options(command: Callable) -> Callable:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -18,10 +17,10 @@ from .overrides import pairs
 @user_errors()
 def synth_cmd(
     out: Path = typer.Option(..., "--out", help="folder to write the CSV recordings into (must not exist)"),
-    subjects: Optional[int] = typer.Option(None, help="number of simulated subjects"),
-    seconds: Optional[float] = typer.Option(None, help="duration of each recording in seconds"),
-    rate: Optional[float] = typer.Option(None, help="sampling rate in Hz"),
-    seed: Optional[int] = typer.Option(None, help="random seed (same seed, same data)"),
+    subjects: int | None = typer.Option(None, help="number of simulated subjects"),
+    seconds: float | None = typer.Option(None, help="duration of each recording in seconds"),
+    rate: float | None = typer.Option(None, help="sampling rate in Hz"),
+    seed: int | None = typer.Option(None, help="random seed (same seed, same data)"),
     foot_imu: bool = typer.Option(False, "--foot-imu", help="simulate an IMU on the foot of the same leg instead of"
                                   " heel/toe FSR (columns foot_acc_x … foot_gyro_z; gait events from the foot-IMU"
                                   " event detector)"),
@@ -59,18 +58,18 @@ def formats_cmd() -> None:
 @user_errors()
 def inspect_cmd(
     path: str = typer.Argument(..., help="folder (or file) of recordings"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    by: Optional[str] = typer.Option(None, "--by", help="label column to count cycles and stance per (default: the"
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    by: str | None = typer.Option(None, "--by", help="label column to count cycles and stance per (default: the"
                                      " recordings' first label column, e.g. terrain)"),
-    plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
-    out: Optional[Path] = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
+    plot: str | None = typer.Option(None, "--plot", help="write a PNG of this recording's foot signal, events and labels"),
+    out: Path | None = typer.Option(None, "--out", help="where --plot writes (default <recording>.png); with no"
                                        " --plot: write the whole report as JSON here"),
     posture: str = typer.Option("activity=standing", "--posture", help="LABEL=VALUE: the known posture in which"
                                 " each person's sensor mounting is estimated (gravity in the sensor frame)"),
     limit: float = typer.Option(20.0, "--mounting-limit", help="degrees: flag a person whose gravity direction in"
                                 " the posture lies further than this from the other people's"),
-    against: Optional[str] = typer.Option(None, "--against", help="a model (model.ckpt, model.onnx or its .json):"
+    against: str | None = typer.Option(None, "--against", help="a model (model.ckpt, model.onnx or its .json):"
                                           " estimate the rotation from this data's sensor frame to the model's (gravity"
                                           " while still, the thigh's swing axis while walking) and print the -o axes=..."
                                           " map that brings the data into it, or say they agree"),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -20,11 +19,11 @@ def export_cmd(
     out: Path = typer.Option(..., "--out", help="the file to write, its format from the suffix: .onnx (the whole"
                              " graph) or .tflite (LiteRT: backbone and heads, for TFLite Micro too; needs"
                              " exotask[litert]; a C header <out>.h beside); its metadata also goes to <out>.json"),
-    rate: Optional[float] = typer.Option(None, "--rate", help="input sampling rate in Hz (default: the training rate)"),
-    window_seconds: Optional[float] = typer.Option(None, "--window-seconds", help="window length T in seconds"
+    rate: float | None = typer.Option(None, "--rate", help="input sampling rate in Hz (default: the training rate)"),
+    window_seconds: float | None = typer.Option(None, "--window-seconds", help="window length T in seconds"
                                                    " (default: the middle of the training window lengths)"),
-    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
-    quantize: Optional[str] = typer.Option(None, "--quantize", help="int8 (onnxruntime static quantization,"
+    tasks: str | None = typer.Option(None, "--tasks", help="comma-separated tasks to export (default: all)"),
+    quantize: str | None = typer.Option(None, "--quantize", help="int8 (onnxruntime static quantization,"
                                            " calibrated on the checkpoint's training data; QDQ or QOperator, whichever"
                                            " is more accurate) or fp16; for .tflite, int8 is full-integer (PT2E,"
                                            " int8 input and outputs) and the model is run by TensorFlow Lite Micro;"
@@ -44,21 +43,21 @@ def export_cmd(
 @user_errors("interrupted")
 def stream_cmd(
     model: Path = typer.Option(..., "--model", help="an ONNX file written by `exotask export`"),
-    data: Optional[str] = typer.Option(None, "--data", help="a recording (file or folder; the first recording is"
+    data: str | None = typer.Option(None, "--data", help="a recording (file or folder; the first recording is"
                                        " played)"),
-    source: Optional[str] = typer.Option(None, "--source", help="instead of --data, a live sensor: lsl:NAME, an LSL"
+    source: str | None = typer.Option(None, "--source", help="instead of --data, a live sensor: lsl:NAME, an LSL"
                                          " stream of 6 IMU channels (needs pylsl: exotask[live])"),
-    publish: Optional[str] = typer.Option(None, "--publish", help="with --source: publish every prediction as an LSL"
+    publish: str | None = typer.Option(None, "--publish", help="with --source: publish every prediction as an LSL"
                                           " outlet of this name (a channel per output, and window_ok)"),
     seconds: float = typer.Option(10.0, "--seconds", min=0.1, help="with --source: how long to run"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
     realtime: bool = typer.Option(False, "--realtime", help="play at the recording's rate (default: as fast as possible)"),
-    recording: Optional[str] = typer.Option(None, "--recording", help="which recording of the folder to play"),
-    ckpt: Optional[Path] = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
+    recording: str | None = typer.Option(None, "--recording", help="which recording of the folder to play"),
+    ckpt: Path | None = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
                                         " (default: the one the model was exported from, if it is there)"),
-    smooth: Optional[List[str]] = SMOOTH_OPTION,
-    switch: Optional[List[str]] = SWITCH_OPTION,
+    smooth: list[str] | None = SMOOTH_OPTION,
+    switch: list[str] | None = SWITCH_OPTION,
 ) -> None:
     """Play a recording sample by sample through a StreamPredictor, showing gait phase and terrain live; then
     print the update latency percentiles and how closely the streamed outputs agree with `exotask predict`.

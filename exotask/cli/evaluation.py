@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, List, Optional
+from typing import Any
 
 import typer
 
@@ -66,11 +66,11 @@ SWITCH_OPTION = typer.Option(None, "--switch", metavar="TASK=DWELL[/CLASS:DWELLâ
 @user_errors()
 def evaluate_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
-    data: Optional[str] = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
+    data: str | None = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
                                        " the checkpoint's own test split"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    out: Optional[Path] = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    out: Path | None = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
 ) -> None:
     """Report every task's test metrics of a checkpoint."""
     from ..config import DataSettings
@@ -90,13 +90,13 @@ def evaluate_cmd(
 def predict_cmd(
     ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
     data: str = typer.Option(..., "--data", help="recordings to run the model on (labels and foot contact optional)"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
     out: Path = typer.Option(..., "--out", help="folder to create: one <recording>.csv (and .png) per recording"),
-    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
+    tasks: str | None = typer.Option(None, "--tasks", help="comma-separated tasks to predict (default: all)"),
     plot: bool = typer.Option(False, "--plot", help="also draw predicted (and true) outputs over time per recording"),
-    smooth: Optional[List[str]] = SMOOTH_OPTION,
-    switch: Optional[List[str]] = SWITCH_OPTION,
+    smooth: list[str] | None = SMOOTH_OPTION,
+    switch: list[str] | None = SWITCH_OPTION,
 ) -> None:
     """Run a trained model on recordings: per sample, every task's decoded output (gait phase in %, terrain
     class and its probabilities, ...), with the recording's labels beside where it has them. Samples before

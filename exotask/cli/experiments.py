@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -20,26 +19,26 @@ KEPT = "interrupted; finished runs are kept in {out}, rerun the same command to 
 @user_errors(KEPT)
 def data_efficiency_cmd(
     config: Path = typer.Option(Path("configs/paper_tc.yaml"), "--config", help="experiment config"),
-    data: Optional[str] = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
+    data: str | None = typer.Option(None, "--data", help="recordings with terrain labels and foot contact;"
                                        " default: the config's (the built-in synthetic set)"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    settings: Optional[List[str]] = SET_OPTION,
-    from_ckpt: Optional[Path] = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    settings: list[str] | None = SET_OPTION,
+    from_ckpt: Path | None = typer.Option(None, "--from", help="reuse this gait-phase checkpoint for Model 1"
                                              " instead of pretraining one per seed"),
     out: Path = typer.Option(Path("results/data-efficiency"), "--out", help="results folder (rerun to resume)"),
-    cycles: Optional[str] = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"
+    cycles: str | None = typer.Option(None, "--cycles", help="training cycles per terrain, e.g. 1,2,5,10,20"
                                          " (--cycles and --models narrow the config's experiment.models_at to the"
                                          " K and models given)"),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
-    models: Optional[str] = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
+    seeds: str | None = typer.Option(None, "--seeds", help="seeds, e.g. 0,1,2,3,4"),
+    models: str | None = typer.Option(None, "--models", help="models to run: pretrained (Model 1), scratch"
                                          " (Model 2), mlp (Model 3); per-user calibration also population,"
                                          " population_calibrated (a head trained on the other people), joint_head,"
                                          " joint_head_calibrated (the backbone's own head, with experiment."
                                          "pretrain_task naming the task); the diagnostics finetuned, pretrained_bn"),
-    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.head.epochs (each model's"
+    epochs: int | None = typer.Option(None, "--epochs", min=1, help="override transfer.head.epochs (each model's"
                                          " training)"),
-    subjects: Optional[str] = typer.Option(None, "--subjects", help="per-user calibration (experiment.protocol"
+    subjects: str | None = typer.Option(None, "--subjects", help="per-user calibration (experiment.protocol"
                                            " per_subject): the people to calibrate, e.g. 06,07"),
 ) -> None:
     """Models 1/2/3 (frozen pretrained blocks up to the task's attach block + a new head, the same from scratch,
@@ -63,15 +62,15 @@ def data_efficiency_cmd(
 @user_errors(KEPT)
 def gait_phase_cmd(
     config: Path = typer.Option(Path("configs/hugadb_gpr_experiment.yaml"), "--config", help="fit config of each run"),
-    data: Optional[str] = typer.Option(None, "--data", help="recordings; default: the config's"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    settings: Optional[List[str]] = SET_OPTION,
+    data: str | None = typer.Option(None, "--data", help="recordings; default: the config's"),
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    settings: list[str] | None = SET_OPTION,
     splits: str = typer.Option("random,recording,subject", "--splits", help="split kinds to run"),
     seeds: str = typer.Option("0,1,2,3,4", "--seeds", help="one run per seed and split"),
     folds: int = typer.Option(5, "--folds", min=2, help="recording/subject splits: leave-groups-out folds (run i tests"
                               " fold i mod N); as many folds as people: leave one subject out"),
-    fold: Optional[int] = typer.Option(None, "--fold", min=0, help="recording/subject splits: every seed tests this"
+    fold: int | None = typer.Option(None, "--fold", min=0, help="recording/subject splits: every seed tests this"
                                        " fold (the spread over seeds of one fold)"),
     out: Path = typer.Option(Path("results/gait-phase"), "--out", help="results folder (rerun to resume)"),
 ) -> None:

@@ -8,14 +8,14 @@ is ``--set train.epochs=3`` for ``exotask fit`` and ``--set transfer.head.epochs
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import yaml
 
 from ..errors import ConfigError
-
 
 log = logging.getLogger(__name__)
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -26,22 +25,22 @@ def task_names(tasks: str) -> list[str]:
 @user_errors()
 @hardware_options
 def fit_cmd(
-    tasks: Optional[str] = typer.Option(None, "--tasks", help="comma-separated task names, trained jointly (see"
+    tasks: str | None = typer.Option(None, "--tasks", help="comma-separated task names, trained jointly (see"
                                         " `exotask tasks`)"),
-    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (configs/*.yaml, configs/README.md);"
+    config: Path | None = typer.Option(None, "--config", help="YAML config (configs/*.yaml, configs/README.md);"
                                           " defaults otherwise"),
-    data: Optional[str] = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    settings: Optional[List[str]] = SET_OPTION,
-    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
-    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
-    split: Optional[str] = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
-    resume: Optional[Path] = typer.Option(None, "--resume", help="continue the interrupted fit whose --out was"
+    data: str | None = typer.Option(None, "--data", help="folder of recordings; default: built-in synthetic data"),
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    settings: list[str] | None = SET_OPTION,
+    out: Path | None = typer.Option(None, "--out", help="run folder to create (default runs/<tasks>-<time>)"),
+    epochs: int | None = typer.Option(None, "--epochs", min=1, help="override train.epochs"),
+    seed: int | None = typer.Option(None, "--seed", help="override the seed (splits, init, shuffling)"),
+    split: str | None = typer.Option(None, "--split", help="override split.kind: random, recording or subject"),
+    resume: Path | None = typer.Option(None, "--resume", help="continue the interrupted fit whose --out was"
                                           " this folder, from its last finished epoch, with its own tasks and"
                                           " settings (running the same command again does the same)"),
-    hardware: Optional[dict] = None,
+    hardware: dict | None = None,
 ) -> None:
     """Train a model for the given tasks and write a run folder: model.ckpt, config.yaml, metrics.json,
     logs/metrics.csv and PNG plots. While it trains, the folder is <out>.partial; an interrupted fit (Ctrl-C,
@@ -86,20 +85,20 @@ def fit_cmd(
 def transfer_cmd(
     from_ckpt: Path = typer.Option(..., "--from", help="checkpoint written by `exotask fit` (any task set)"),
     task: str = typer.Option(..., "--task", help="the new task to add (see `exotask tasks`)"),
-    config: Optional[Path] = typer.Option(None, "--config", help="YAML config (e.g. configs/paper_tc.yaml): the"
+    config: Path | None = typer.Option(None, "--config", help="YAML config (e.g. configs/paper_tc.yaml): the"
                                           " task's options, training and transfer settings"),
-    data: Optional[str] = typer.Option(None, "--data", help="recordings with labels for the task, read with the"
+    data: str | None = typer.Option(None, "--data", help="recordings with labels for the task, read with the"
                                        " config's reader options (its format and subject filters are its data.path's);"
                                        " default: the config's data.path, else the checkpoint's own data"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
-    train_cycles: Optional[int] = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    out: Path | None = typer.Option(None, "--out", help="run folder to create (default runs/<task>-transfer-<time>)"),
+    train_cycles: int | None = typer.Option(None, "--train-cycles", min=1, help="K gait cycles per class train"
                                                " (transfer.shots.cycles, default 5; needs foot contact)"),
-    train_seconds: Optional[float] = typer.Option(None, "--train-seconds", min=0.01, help="instead: S seconds per class"
+    train_seconds: float | None = typer.Option(None, "--train-seconds", min=0.01, help="instead: S seconds per class"
                                                   " train, in contiguous stretches (transfer.shots.seconds; no foot"
                                                   " sensor needed)"),
-    freeze: Optional[str] = typer.Option(None, "--freeze", help="blocks kept fixed: all (default), none, N, or"
+    freeze: str | None = typer.Option(None, "--freeze", help="blocks kept fixed: all (default), none, N, or"
                                          " block1,block2 (transfer.head.freeze)"),
     update_bn_stats: bool = typer.Option(False, "--update-bn-stats", help="let BatchNorm statistics of frozen blocks"
                                          " adapt (transfer.head.bn_fixed false; changes the old tasks' outputs)"),
@@ -112,13 +111,13 @@ def transfer_cmd(
     calibrate: bool = typer.Option(False, "--calibrate", help="per-user calibration: train the checkpoint's own head"
                                    " of --task further on these recordings (e.g. one trained on other people), with"
                                    " its attach block and options, instead of a new head"),
-    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override transfer.head.epochs"),
-    settings: Optional[List[str]] = SET_OPTION,
-    held_back: Optional[int] = typer.Option(None, "--held-back-cycles", min=0, help="hold this many of the K cycles"
+    epochs: int | None = typer.Option(None, "--epochs", min=1, help="override transfer.head.epochs"),
+    settings: list[str] | None = SET_OPTION,
+    held_back: int | None = typer.Option(None, "--held-back-cycles", min=0, help="hold this many of the K cycles"
                                             " per class back to choose the epoch count (up to --epochs), then train on"
                                             " all K for it (transfer.shots.held_back; default 0: --epochs)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
-    hardware: Optional[dict] = None,
+    seed: int | None = typer.Option(None, "--seed", help="override the seed (which cycles train, init, order)"),
+    hardware: dict | None = None,
 ) -> None:
     """Add a task to a trained model by frozen-backbone transfer, from a few labelled gait cycles per class.
     The new checkpoint serves every task it now has; the old heads are left untouched."""
@@ -149,24 +148,24 @@ def calibrate_cmd(
     data: str = typer.Option(..., "--data", help="the new wearer's labelled recordings (a folder or one file), any"
                              " format: a folder of the head's training-data format is read with the checkpoint's"
                              " reader options, another format with its own defaults; --option over either"),
-    task: Optional[str] = typer.Option(None, "--task", help="the task whose head to calibrate; default: the"
+    task: str | None = typer.Option(None, "--task", help="the task whose head to calibrate; default: the"
                                        " checkpoint's newest transferred head, or its only task"),
-    cycles: Optional[int] = typer.Option(None, "--cycles", min=1, help="K gait cycles per class train (default 5;"
+    cycles: int | None = typer.Option(None, "--cycles", min=1, help="K gait cycles per class train (default 5;"
                                          " a task without classes, e.g. gait_phase: K in all; needs foot contact:"
                                          " FSR, a contact column or a foot IMU)"),
-    seconds: Optional[float] = typer.Option(None, "--seconds", min=0.01, help="instead: S seconds per class train,"
+    seconds: float | None = typer.Option(None, "--seconds", min=0.01, help="instead: S seconds per class train,"
                                             " in contiguous stretches (no foot sensor needed)"),
     balanced: bool = typer.Option(False, "--balanced", help="instead: every labelled window trains, classes"
                                   " balanced (test on other recordings with `exotask evaluate --data`)"),
-    data_format: Optional[str] = FORMAT_OPTION,
-    option: Optional[List[str]] = READER_OPTION,
-    settings: Optional[List[str]] = SET_OPTION,
-    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
+    data_format: str | None = FORMAT_OPTION,
+    option: list[str] | None = READER_OPTION,
+    settings: list[str] | None = SET_OPTION,
+    epochs: int | None = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (excluded by default)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="override the seed (which cycles train, order)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="run folder to create (default runs/<task>-calibrate-<time>)"),
-    hardware: Optional[dict] = None,
+    seed: int | None = typer.Option(None, "--seed", help="override the seed (which cycles train, order)"),
+    out: Path | None = typer.Option(None, "--out", help="run folder to create (default runs/<task>-calibrate-<time>)"),
+    hardware: dict | None = None,
 ) -> None:
     """Calibrate a model for a new wearer: train its head of a task further on K gait cycles per class of the
     wearer's recordings (the rest of them test), with the recipe stored beside the head (attach block, learning

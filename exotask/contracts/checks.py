@@ -6,8 +6,9 @@ a plugin's method into one line naming the plugin."""
 from __future__ import annotations
 
 import inspect
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 from pydantic import BaseModel
 

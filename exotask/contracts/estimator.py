@@ -15,7 +15,8 @@ at ``strike_percent`` (40 % by default), 100 % at the next foot-off.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Mapping
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel
@@ -45,7 +46,7 @@ class PhaseEstimator(ABC):
             options = options.model_dump()
         self.options = self.Options.model_validate(dict(options or {}))
 
-    def fit(self, recordings: list, phases: list[np.ndarray]) -> None:
+    def fit(self, recordings: list, phases: list[np.ndarray]) -> None:  # noqa: B027 (optional: nothing to fit by default)
         """Fit the estimator's parameters on training recordings and their phase labels (``(n,)`` in %, NaN where
         unlabelled). Default: nothing to fit."""
 

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import difflib
 import os
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import EntryPoint, entry_points
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from ..errors import ConfigError, PluginError, format_validation_error
 

@@ -11,7 +11,8 @@ See ``docs/how-to/write-a-loss-weighting.md``.
 from __future__ import annotations
 
 from abc import ABCMeta, abstractmethod
-from typing import Any, ClassVar, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import torch
 from pydantic import BaseModel

@@ -31,7 +31,7 @@ class Intervals:
     def __len__(self) -> int:
         return int(self.start.size)
 
-    def take(self, idx: np.ndarray) -> "Intervals":
+    def take(self, idx: np.ndarray) -> Intervals:
         order = np.argsort(self.start[idx], kind="stable")
         idx = np.asarray(idx)[order]
         return Intervals(self.start[idx], self.end[idx], self.cls[idx])

@@ -8,7 +8,7 @@ never materialises all its windows: :class:`exotask.data.windowset.WindowSet` ca
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator

@@ -7,7 +7,7 @@ knows how to cut its split from a window set (``make``) and how to describe itse
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
@@ -96,7 +96,7 @@ class FewShotSpec(BaseModel):
                                      " by: cycles draws are found")
 
     @model_validator(mode="after")
-    def _consistent(self) -> "FewShotSpec":
+    def _consistent(self) -> FewShotSpec:
         if self.by is None:
             self.by = "seconds" if self.seconds is not None else "cycles"
         if self.by == "seconds" and self.seconds is None:
@@ -115,7 +115,7 @@ class FewShotSpec(BaseModel):
             return None
         return pieces_per_class(self.seconds, self.piece_seconds) if self.by == "seconds" else self.cycles
 
-    def split(self, seed: int, held_back: int | None = None) -> "FewShotSplit":
+    def split(self, seed: int, held_back: int | None = None) -> FewShotSplit:
         """The seeded split this spec asks for (``held_back``: instead of the spec's own, e.g. fewer where K is
         smaller than it)."""
         held = self.held_back if held_back is None else held_back
@@ -192,7 +192,7 @@ class AllWindows(_Spec):
         return "every window"
 
 
-SplitSpec = Annotated[Union[RandomSplit, GroupSplit, FewShotSplit, AllWindows], Field(discriminator="kind")]
+SplitSpec = Annotated[RandomSplit | GroupSplit | FewShotSplit | AllWindows, Field(discriminator="kind")]
 _ADAPTER: TypeAdapter = TypeAdapter(SplitSpec)
 
 

@@ -7,8 +7,8 @@ batch is being assembled (:func:`exotask.data.pipeline.build_inputs`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 import torch

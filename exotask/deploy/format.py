@@ -29,7 +29,7 @@ def flat_metadata(meta: dict) -> dict[str, str]:
         "tasks": " ".join(spec["outputs"]["decoded"] for spec in meta["tasks"].values()),
         "frame": " ".join(repr(float(v)) for key in ("acc_matrix", "gyro_matrix") for row in frame[key] for v in row),
     }
-    for task, spec in meta["tasks"].items():
+    for spec in meta["tasks"].values():
         if spec.get("class_names") is not None:
             flat[f"classes.{spec['outputs']['decoded']}"] = ",".join(spec["class_names"])
     return {FLAT_PREFIX + k: v for k, v in flat.items()}

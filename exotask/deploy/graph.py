@@ -7,7 +7,7 @@ pipeline is part of the graph and gives training's numbers.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

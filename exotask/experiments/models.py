@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import copy
 import difflib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
 
 from ..config import ExotaskConfig
 from ..errors import ConfigError

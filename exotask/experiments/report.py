@@ -4,8 +4,9 @@ over seeds and people, paired differences on the same cycles), ``results.md`` an
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -124,7 +125,7 @@ def markdown(results, models, cycles) -> str:
             if m not in block:
                 continue
             e = block[m]
-            pct = lambda key: f"{100 * e[key]['mean']:.2f} ± {100 * e[key]['std']:.2f}"  # noqa: E731
+            pct = lambda key: f"{100 * e[key]['mean']:.2f} ± {100 * e[key]['std']:.2f}"  # noqa: E731, B023 (used at once)
             lines.append(f"| {title(m)} | {pct('accuracy')} | {pct('balanced_accuracy')} | {pct('macro_f1')} |"
                          f" {e['cross_entropy']['mean']:.4f} ± {e['cross_entropy']['std']:.4f} | {e['seeds']} |")
         if block:

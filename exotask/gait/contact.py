@@ -164,7 +164,7 @@ class ContactSettings(BaseModel):
                                        " sensor finds the heel's contact")
 
     @model_validator(mode="after")
-    def _order(self) -> "ContactSettings":
+    def _order(self) -> ContactSettings:
         if not self.fsr_off < self.fsr_on:
             raise ValueError(f"fsr_off ({self.fsr_off}) must be below fsr_on ({self.fsr_on})")
         return self

@@ -8,7 +8,7 @@ up to the deepest block anyone asked for.
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import torch
 from torch import nn

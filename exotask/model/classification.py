@@ -4,7 +4,7 @@ exported graph), so a plugin writes only its ``labels``. Public as ``exotask.api
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import torch

@@ -11,7 +11,8 @@ after ``trainer.test`` :meth:`MultiTaskModule.epoch_values` gives every value of
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import lightning as L
 import torch

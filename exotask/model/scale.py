@@ -10,7 +10,7 @@ sees both. The backbone and every other head are unchanged.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F

@@ -4,7 +4,8 @@ strategy named: the module sums the tasks' losses itself."""
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from ..contracts.registry import PluginRegistry, discover_weightings
 from ..contracts.weighting import LossWeighting

@@ -16,8 +16,9 @@ axis map to pass is ``-o axes=`` :func:`~exotask.recordings.frame.axes_text` ``(
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ class FrameSignature:
                  ("gravity_still", self.gravity_still))}
 
     @classmethod
-    def of_record(cls, record: dict[str, Any]) -> "FrameSignature":
+    def of_record(cls, record: dict[str, Any]) -> FrameSignature:
         still = record.get("gravity_still")
         return cls(tuple(record["gravity_walking"]), tuple(record["swing_axis"]), None if still is None else tuple(still))
 

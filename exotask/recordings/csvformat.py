@@ -18,8 +18,9 @@ from __future__ import annotations
 import csv
 import io
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -178,11 +179,11 @@ class _Signals(NamedTuple):
             parts.append(self.contact[:, None].astype(np.float64))
         return np.concatenate(parts, axis=1)
 
-    def rows(self, keep: np.ndarray) -> "_Signals":
+    def rows(self, keep: np.ndarray) -> _Signals:
         return _Signals(*(None if v is None else v[keep] for v in self[:4]),
                         {k: v[keep] for k, v in self.labels.items()})
 
-    def with_numeric(self, values: np.ndarray, nearest: np.ndarray) -> "_Signals":
+    def with_numeric(self, values: np.ndarray, nearest: np.ndarray) -> _Signals:
         """These signals on another grid: numeric ``values`` (columns as :meth:`numeric`), labels from the samples
         ``nearest``."""
         imu, k = values[:, :6], 6

@@ -114,7 +114,7 @@ class SensorFrame(BaseModel):
         return axes
 
     @model_validator(mode="after")
-    def _scales(self) -> "SensorFrame":
+    def _scales(self) -> SensorFrame:
         for kind in ("acc", "gyro"):
             unit, scale = getattr(self, f"{kind}_unit"), getattr(self, f"{kind}_scale")
             if unit == "counts" and scale is None:

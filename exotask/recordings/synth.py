@@ -24,10 +24,9 @@ Deterministic for a seed; ``exotask data synth`` writes it as the generic CSV fo
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d

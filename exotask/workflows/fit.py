@@ -5,26 +5,35 @@ from __future__ import annotations
 import logging
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import lightning as L
 
 from ..config import ExotaskConfig
-from ..errors import ConfigError
 from ..contracts.registry import discover_tasks
 from ..data.loaders import WindowDataModule
 from ..data.windowset import WindowSet
+from ..errors import ConfigError
 from ..model.checkpoint import annotate_checkpoint, describe
 from ..model.module import MultiTaskModule
 from ..model.weighting import build_weighting
+from .ranks import is_rank_zero
 from .recordings import describe_data, frame_reference, load_recordings
 from .reports import grouped_test_metrics, label_counts, report_labels
-from .ranks import is_rank_zero
 from .rundir import RunFolder, RunResult
 from .tasks import resolve_tasks
-from .trainer import (TrainerOptions, check_loggers, fit_or_interrupt, flat_settings, make_trainer,
-                      merge_resumed_log, quiet_lightning, resume_point, test_phase)
+from .trainer import (
+    TrainerOptions,
+    check_loggers,
+    fit_or_interrupt,
+    flat_settings,
+    make_trainer,
+    merge_resumed_log,
+    quiet_lightning,
+    resume_point,
+    test_phase,
+)
 
 log = logging.getLogger(__name__)
 

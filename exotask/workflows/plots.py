@@ -11,6 +11,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
 from matplotlib.figure import Figure
 

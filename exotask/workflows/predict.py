@@ -13,9 +13,10 @@ import csv
 import io
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -160,7 +161,7 @@ def plot_predictions(path: Path, rec: Recording, columns: dict[str, np.ndarray],
 
         def series(col):
             v = columns[col][:n]
-            return np.array([lookup.get(x, np.nan) if x is not None else np.nan for x in v]) if names else v
+            return np.array([lookup.get(x, np.nan) if x is not None else np.nan for x in v]) if names else v  # noqa: B023
 
         if f"{name}_true" in columns:
             ax.plot(t, series(f"{name}_true"), color="k", lw=1.6, label="true")

@@ -4,7 +4,8 @@ per any label column), and how each task's labels came out over the data."""
 from __future__ import annotations
 
 import logging
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch

@@ -9,10 +9,11 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -25,7 +26,6 @@ from ..fileio import atomic_folder, atomic_write_text, check_new_folder
 from ..model.module import MultiTaskModule
 from . import plots
 from .ranks import is_rank_zero
-
 
 PARTIAL = ".partial"  # suffix of an interrupted fit's folder
 RESUME_STATE = "resume.json"  # what it trains (tasks, config)

@@ -3,8 +3,9 @@ validated options, its attach block and loss weight, and the record a checkpoint
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from ..config import ExotaskConfig, TaskSettings
 from ..contracts.registry import PluginRegistry

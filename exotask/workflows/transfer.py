@@ -23,9 +23,10 @@ from __future__ import annotations
 import copy
 import logging
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import lightning as L
 import numpy as np
@@ -43,13 +44,20 @@ from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
 from ..model.specs import OptimSettings
 from .frozen import FeatureFit, blocks_read, frozen_for, train_head_on_features
+from .ranks import is_rank_zero
 from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import metrics_of_windows, report_labels
-from .ranks import is_rank_zero
 from .rundir import RunFolder, RunResult
 from .tasks import ResolvedTask, resolve_task
-from .trainer import (TrainerOptions, check_loggers, fit_or_interrupt, make_trainer, quiet_lightning, quiet_messages,
-                      test_phase)
+from .trainer import (
+    TrainerOptions,
+    check_loggers,
+    fit_or_interrupt,
+    make_trainer,
+    quiet_lightning,
+    quiet_messages,
+    test_phase,
+)
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +123,7 @@ class HeadModel:
 
     @classmethod
     def new(cls, module: MultiTaskModule, head: ResolvedTask, frozen: Sequence[str], bn_fixed: bool,
-            state: Mapping[str, Any] | None = None) -> "HeadModel":
+            state: Mapping[str, Any] | None = None) -> HeadModel:
         """A new head of ``head`` (its attach block, loss weight, window scale) on ``module``, whose blocks
         ``frozen`` and every existing head are frozen; from random weights (drawn now, from the global seed) or
         from ``state`` (a head's weights, e.g. one trained on other people). The module must not have the task."""
@@ -126,7 +134,7 @@ class HeadModel:
         return cls(module, head.name, keep_eval)
 
     @classmethod
-    def own(cls, module: MultiTaskModule, task: str, frozen: Sequence[str], bn_fixed: bool) -> "HeadModel":
+    def own(cls, module: MultiTaskModule, task: str, frozen: Sequence[str], bn_fixed: bool) -> HeadModel:
         """The module's own head of ``task`` (trained with its backbone), the blocks ``frozen`` and the other heads
         frozen."""
         keep_eval = freeze(module, list(frozen), bn_fixed, [t for t in module.tasks if t != task])
@@ -154,7 +162,7 @@ class HeadWindows:
     groups: Mapping[str, np.ndarray] | None = None
 
     @classmethod
-    def of_split(cls, windows: WindowSet, split) -> "HeadWindows":
+    def of_split(cls, windows: WindowSet, split) -> HeadWindows:
         """A few-shot split's windows: its train and val (held-back) ends, every window of its test ends."""
         test = windows.windows_of(split.test) if split.test.size else None
         return cls(windows, split.train, split.val, test)

@@ -15,7 +15,17 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field
 from torch import nn
 
-from exotask.api import CONTACT, CircularRMSE, ContactSettings, Recording, Task, TaskLabels, mlp_head, phase_labels, recording_cycles
+from exotask.api import (
+    CONTACT,
+    CircularRMSE,
+    ContactSettings,
+    Recording,
+    Task,
+    TaskLabels,
+    mlp_head,
+    phase_labels,
+    recording_cycles,
+)
 
 
 def phase_to_vector(phase: np.ndarray | torch.Tensor):

@@ -16,7 +16,7 @@ batch, already multiplied by that task's ``tasks.<name>.loss_weight``:
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import torch
 from pydantic import BaseModel, ConfigDict, Field

@@ -14,9 +14,9 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import pytest
 import torch
@@ -37,7 +37,7 @@ class Case:
     id: str
     area: str
     what: str  # the input, as the table says it
-    build: Callable[["Setup"], list[str]]  # prepares the inputs in the case's folder, returns the command's arguments
+    build: Callable[[Setup], list[str]]  # prepares the inputs in the case's folder, returns the command's arguments
     plugins: tuple[str, ...] = ()  # fixture plugin folders on the path
     interrupt: Callable | None = None  # (monkeypatch) -> None: simulates a Ctrl-C (or a refusal) at a point of the command
     kept: tuple[str, ...] = ()  # what the command rightly leaves (an interrupted fit's resumable state)
@@ -466,7 +466,7 @@ RESUME_ROW = ("ctrl-c-fit-later", "interruption", "Ctrl-C after an epoch of `exo
 
 def table(rows) -> str:
     lines = ["| # | area | input | the one-line error (stderr) | exit | test |", "|---|---|---|---|---|---|"]
-    for i, (cid, area, what, error, code, test) in enumerate(rows, 1):
+    for i, (_cid, area, what, error, code, test) in enumerate(rows, 1):
         cell = f"`{error}`".replace("|", "\\|") if error else "(none: stderr stays empty)"
         lines.append(f"| {i} | {area} | {what} | {cell} | {code} | `{test}` |")
     return "\n".join(lines) + "\n"

@@ -7,11 +7,20 @@ import math
 
 import numpy as np
 import pytest
-
-from exotask.api import (ContactSettings, DataError, PhaseEstimator, Recording, SynthSettings, estimator_violations,
-                         generate, phase_labels, recording_cycles)
-from exotask.contracts.registry import discover_estimators
 from exotask_baselines import AdaptiveOscillator, FootStrikeTimer, circular_mean, stride_seconds
+
+from exotask.api import (
+    ContactSettings,
+    DataError,
+    PhaseEstimator,
+    Recording,
+    SynthSettings,
+    estimator_violations,
+    generate,
+    phase_labels,
+    recording_cycles,
+)
+from exotask.contracts.registry import discover_estimators
 
 
 def labels(rec) -> np.ndarray:

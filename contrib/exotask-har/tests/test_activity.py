@@ -16,11 +16,10 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from exotask_har import HUGADB_ACTIVITIES, ActivityTask
 
 from exotask.api import Recording, contract_violations
 from exotask.testing import run
-
-from exotask_har import HUGADB_ACTIVITIES, ActivityTask
 
 ACTIVITY_OF_TERRAIN = {"level_walking": "walking", "stair_ascent": "going_up", "stair_descent": "going_down"}
 

@@ -51,7 +51,7 @@ def test_export_predict_and_stream_from_the_command_line(exported, tmp_path, cli
 def test_data_inspect_flags_a_sensor_that_sits_turned(tmp_path, private_cache, cli):
     """`exotask data inspect` on HuGaDB files: gravity while standing, per person; the turned thigh sensor is named."""
     c, s = np.cos(np.radians(49.0)), np.sin(np.radians(49.0))
-    for i, subject in enumerate(("01", "02", "03", "04")):
+    for subject in ("01", "02", "03", "04"):
         turned = {"acc_lt_x": int(16384 * c), "acc_lt_y": int(16384 * s)} if subject == "04" else {}
         write_hugadb(tmp_path / f"HuGaDB_v1_standing_{subject}_00.txt", rows_with(act=8, **turned), acts=(8,))
     result = cli("data", "inspect", tmp_path, env={"COLUMNS": "200"})

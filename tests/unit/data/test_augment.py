@@ -4,6 +4,7 @@ reproducible, and that only training batches get it."""
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.gait_phase import GaitPhaseTask
 
 from exotask.config import parse_config
 from exotask.data.augment import AugmentSettings, augment_windows, batch_rng, rotations
@@ -12,7 +13,6 @@ from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
 from exotask.errors import ConfigError
 from exotask.recordings.synth import SynthSettings, generate
-from exotask_plugins.gait_phase import GaitPhaseTask
 
 
 def test_rotations_are_proper_and_within_the_largest_angle():

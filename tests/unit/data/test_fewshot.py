@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.config import ExotaskConfig, parse_config
 from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows, piece_intervals
@@ -14,7 +15,6 @@ from exotask.data.windowset import WindowSet
 from exotask.errors import CheckpointError, ConfigError, DataError
 from exotask.gait.contact import ContactSettings
 from exotask.recordings.recording import Recording
-from exotask_plugins.terrain import TerrainTask
 from tests.helpers import small_config as config
 
 

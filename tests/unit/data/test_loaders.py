@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch.utils.data import DistributedSampler, RandomSampler
 
-from exotask.data.loaders import EpochSampler, ShardSampler, epoch_order, balanced_weights
+from exotask.data.loaders import EpochSampler, ShardSampler, balanced_weights, epoch_order
 
 
 def test_one_process_draws_exactly_what_a_seeded_random_sampler_draws_epoch_after_epoch():

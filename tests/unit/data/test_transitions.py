@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.data.fewshot import fewshot_split, one_class_windows
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.specs import FewShotSpec
 from exotask.data.windowset import WindowSet
-from exotask_plugins.terrain import TerrainTask
 
 
 @pytest.fixture(scope="module")

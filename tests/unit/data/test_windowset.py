@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from exotask_plugins.gait_phase import GaitPhaseTask
 
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
 from exotask.errors import DataError
 from exotask.recordings.synth import SynthSettings, generate
-from exotask_plugins.gait_phase import GaitPhaseTask
 
 
 @pytest.fixture

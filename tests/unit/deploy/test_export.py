@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.gait_phase import vector_to_phase
 
 from exotask.config import parse_config
 from exotask.data.pipeline import build_windows
@@ -16,7 +17,6 @@ from exotask.errors import ConfigError
 from exotask.model.checkpoint import load_model
 from exotask.stream import StreamError, StreamPredictor, read_metadata
 from exotask.workflows.transfer import transfer
-from exotask_plugins.gait_phase import vector_to_phase
 from tests.helpers import PHASE_TOL, PROB_TOL, circular
 
 pytest.importorskip("onnxruntime", reason="install exotask[deploy] for the deployment tests")
@@ -47,7 +47,6 @@ def test_onnx_outputs_match_the_checkpoint_on_the_same_windows(exported, synthet
 def test_graph_decoding_equals_training_decoding_across_the_wrap(tmp_path):
     """The gait-phase decoding inside an ONNX graph against training's, for vectors on both sides of 0 %."""
     import onnxruntime as ort
-
     from exotask_plugins.gait_phase import GaitPhaseTask
 
     class Decode(torch.nn.Module):

@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.config import ExotaskConfig, merge_settings, parse_config
 from exotask.contracts.registry import discover_tasks
@@ -21,7 +22,6 @@ from exotask.experiments.settings import experiment_settings, narrow_models_at
 from exotask.model.checkpoint import load_model
 from exotask.recordings.synth import SynthSettings, generate
 from exotask.workflows.tasks import resolve_task
-from exotask_plugins.terrain import TerrainTask
 from tests.helpers import LEGACY, SYNTH3, TINY_SYNTH
 from tests.helpers import small_config as config
 

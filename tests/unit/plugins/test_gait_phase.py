@@ -4,10 +4,10 @@ contact, a linear head."""
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.gait_phase import GaitPhaseTask, PhaseRMSE, phase_to_vector, vector_to_phase
 
 from exotask.model.metrics import CircularRMSE, circular_difference, circular_rmse
 from exotask.recordings.recording import Recording
-from exotask_plugins.gait_phase import GaitPhaseTask, PhaseRMSE, phase_to_vector, vector_to_phase
 
 
 def test_vector_phase_round_trip():

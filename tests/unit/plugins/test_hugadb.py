@@ -9,13 +9,13 @@ import os
 
 import numpy as np
 import pytest
+from exotask_plugins.datasets import hugadb
+from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
 
 from exotask.contracts.reader import open_data, read_data
 from exotask.errors import DataError
 from exotask.gait.contact import ContactSettings, recording_cycles
 from exotask.recordings.recording import Recording
-from exotask_plugins.datasets import hugadb
-from exotask_plugins.datasets.hugadb import COLUMNS, HugadbReader
 from tests.helpers import HUGADB, needs_hugadb
 from tests.hugadb_files import rows_with, write_hugadb
 from tests.signals import synthetic_foot
@@ -76,9 +76,10 @@ def test_both_sides_give_two_recordings_with_the_right_side_mirrored(tmp_path):
 
 
 def test_recording_split_keeps_both_sides_of_a_walk_together():
+    from exotask_plugins.gait_phase import GaitPhaseTask
+
     from exotask.data.pipeline import PipelineSettings
     from exotask.data.windowset import WindowSet
-    from exotask_plugins.gait_phase import GaitPhaseTask
 
     acc, gyro, _, _ = synthetic_foot(58.8, seed=1)
     foot = np.concatenate([acc, gyro], axis=1).astype(np.float32)

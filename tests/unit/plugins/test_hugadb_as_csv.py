@@ -4,12 +4,12 @@ column) gives the same windows and labels as the HuGaDB reader: a team's own rec
 import importlib.util
 
 import numpy as np
+from exotask_plugins.gait_phase import GaitPhaseTask
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.contracts.reader import open_data
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
-from exotask_plugins.gait_phase import GaitPhaseTask
-from exotask_plugins.terrain import TerrainTask
 from tests.helpers import HUGADB, ROOT, needs_hugadb
 
 _spec = importlib.util.spec_from_file_location("hugadb_csv", ROOT / "bench" / "hugadb_csv.py")

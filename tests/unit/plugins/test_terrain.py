@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
 from exotask.recordings.recording import Recording
-from exotask_plugins.terrain import TerrainTask
 
 
 def test_terrain_labels_mask_other_and_unknown_terrains():

@@ -3,12 +3,12 @@ samples filled or masked."""
 
 import numpy as np
 import pytest
+from exotask_plugins.gait_phase import GaitPhaseTask
 
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.windowset import WindowSet
 from exotask.errors import DataError
 from exotask.recordings.csvformat import read_folder, read_recording, write_folder
-from exotask_plugins.gait_phase import GaitPhaseTask
 
 HEADER = "time,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z,fsr_heel,fsr_toe"
 

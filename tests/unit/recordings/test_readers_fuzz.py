@@ -120,7 +120,7 @@ COLUMNS = ([f"{k}_{s}_{a}" for s in ("rf", "rs", "rt", "lf", "ls", "lt") for k i
 def hugadb_text() -> str:
     rng = np.random.default_rng(0)
     rows = []
-    for i in range(N):
+    for _ in range(N):
         cells = [int(v) for v in rng.normal(0, 300, 36)]
         for s in range(6):  # acc z of every sensor about 1 g in counts
             cells[s * 6 + 2] = 16384 + int(rng.normal(0, 50))

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.config import load_config, parse_config
 from exotask.data.pipeline import PipelineSettings
@@ -19,7 +20,6 @@ from exotask.model.checkpoint import load_model
 from exotask.recordings.recording import Recording
 from exotask.workflows import trainer as trainer_module
 from exotask.workflows.fit import fit
-from exotask_plugins.terrain import TerrainTask
 from tests.helpers import RUN_TRAIN, leftovers, run_config, tiny_config
 from tests.helpers import small_config as config
 
@@ -109,11 +109,12 @@ def test_a_fit_keeps_the_strategy_state_in_the_checkpoint(tmp_path, strategy):
 def test_balance_by_a_label_column_of_the_data(tmp_path, messages):
     """train.balance may name a label column (terrain) when no terrain task is fitted: each terrain is drawn as
     often; a name that is neither a task nor a column is one line naming both."""
+    from exotask_plugins.gait_phase import GaitPhaseTask
+
     from exotask.data.pipeline import PipelineSettings
     from exotask.data.windowset import WindowSet
     from exotask.recordings.synth import SynthSettings, generate
     from exotask.workflows.fit import fit
-    from exotask_plugins.gait_phase import GaitPhaseTask
 
     recs = generate(SynthSettings(subjects=1, cadences=[100], seconds=6, seed=0))
     ws = WindowSet(recs, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=4))

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from exotask.recordings.synth import SynthSettings, generate
 from exotask.config import DataSettings
+from exotask.recordings.synth import SynthSettings, generate
 from exotask.workflows.predict import PredictOptions, predict
 
 

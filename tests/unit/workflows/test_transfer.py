@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from exotask_plugins.terrain import TerrainTask
 
 from exotask.config import HeadRecipe, load_config, merge_settings, parse_config
 from exotask.contracts.registry import discover_tasks
@@ -29,7 +30,6 @@ from exotask.workflows.frozen import FeatureFit, frozen_for, train_head_on_featu
 from exotask.workflows.reports import class_summary
 from exotask.workflows.tasks import resolve_task
 from exotask.workflows.transfer import HeadModel, HeadRun, HeadWindows, score_head, train_head, transfer
-from exotask_plugins.terrain import TerrainTask
 from tests.helpers import small_config
 
 
