@@ -54,6 +54,7 @@ class Cycle(NamedTuple):
     stance: float
     sse: float
     samples: int
+    run: str = ""
 
 
 def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
@@ -76,11 +77,11 @@ def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     descent = sorted((c for c in cycles if c.terrain == "stair_descent"), key=lambda c: -c.sse)[:top]
     lines += ["", "The worst cycles of stair descent:", "",
-              "| person | recording | first sample | duration s | stance | RMSE % | share of the person's descent error |",
-              "|---|---|---|---|---|---|---|"]
-    for c in descent:
+              "| person | run | recording | first sample | duration s | stance | RMSE % | share of the person's descent"
+              " error |", "|---|---|---|---|---|---|---|---|"]
+    for c in descent:  # a person tested by several runs: its error pooled over them, each cycle once per run
         total = sum(x.sse for x in groups[(c.subject, c.terrain)])
-        lines.append(f"| {c.subject} | {c.recording} | {c.start} | {c.seconds:.2f} | {c.stance:.2f} |"
+        lines.append(f"| {c.subject} | {c.run} | {c.recording} | {c.start} | {c.seconds:.2f} | {c.stance:.2f} |"
                      f" {np.sqrt(c.sse / c.samples):.1f} | {100 * c.sse / total:.0f} % |")
     return lines
 
@@ -188,7 +189,7 @@ def main() -> None:
                     c = err[s:e][m[s:e]]
                     if c.size:
                         worst.append(Cycle(rec.subject, t[0], Path(str(rec.source)).name, int(s), (e - s) / rec.rate,
-                                           (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size)))
+                                           (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size), run.name))
             for t in TERRAINS:
                 k = m & (terrain == t) & ~np.isnan(straight)
                 linear[t].append(phase_error(pred[k], straight[k]))
