@@ -109,7 +109,7 @@ def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
         return float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
 
     lines = ["", "Per person tested by several runs (seeds of its fold), RMSE % per sample: each run, their mean ± std"
-             " over runs, and the runs' ensemble (the circular mean of their predictions):", "",
+             " over runs (sample std), and the runs' ensemble (the circular mean of their predictions):", "",
              "| person | terrain | runs | " + "each run | mean ± std | ensemble |", "|---|---|---|---|---|---|"]
     for p in several:
         for t in ("all",) + TERRAINS:
@@ -117,7 +117,7 @@ def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
             if all(np.isnan(each)):
                 continue
             lines.append(f"| {p} | {t} | {', '.join(r.removeprefix('seed') for r in runs[p])} |"
-                         f" {' / '.join(f'{x:.2f}' for x in each)} | {np.nanmean(each):.2f} ± {np.nanstd(each):.2f} |"
+                         f" {' / '.join(f'{x:.2f}' for x in each)} | {np.nanmean(each):.2f} ± {np.nanstd(each, ddof=1):.2f} |"
                          f" {rmse(ensemble.get((p, t), [])):.2f} |")
     return lines
 
@@ -151,7 +151,11 @@ def main() -> None:
     samples: dict[str, int] = defaultdict(int)
     person: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
     worst: list[Cycle] = []
-    runs = sorted(p for folder in args.runs for p in folder.glob("seed*") if (p / "model.ckpt").is_file())
+    # each run once, however it is reached (a folder of links to other folders' runs, or the same folder twice)
+    runs = sorted({p.resolve(): p for folder in args.runs for p in folder.glob("seed*")
+                   if (p / "model.ckpt").is_file()}.values())
+    names = [r.name for r in runs]
+    label = {r: r.name if names.count(r.name) == 1 else str(r) for r in runs}  # seed0 of two experiments: their paths
     if not runs:
         raise SystemExit(f"no run folders with model.ckpt under {', '.join(map(str, args.runs))}")
     by_run: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
@@ -174,10 +178,12 @@ def main() -> None:
                 errors[t].append(err[k])
                 phases[t].append(true[k])
                 person[(rec.subject, t)].append(err[k])
-                by_run[(rec.subject, run.name, t)].append(err[k])
+                by_run[(rec.subject, label[run], t)].append(err[k])
             person[(rec.subject, "all")].append(err[m])
-            by_run[(rec.subject, run.name, "all")].append(err[m])
+            by_run[(rec.subject, label[run], "all")].append(err[m])
             predicted[str(rec.source)].append(pred)
+            if str(rec.source) in scored and not np.array_equal(scored[str(rec.source)][1], true, equal_nan=True):
+                raise SystemExit(f"{rec.source}: the runs label it differently; an ensemble needs the same labels")
             scored[str(rec.source)] = (rec.subject, true, terrain)
             cyc = recording_cycles(rec, contact)
             straight = np.full(rec.n_samples, np.nan)
@@ -189,7 +195,7 @@ def main() -> None:
                     c = err[s:e][m[s:e]]
                     if c.size:
                         worst.append(Cycle(rec.subject, t[0], Path(str(rec.source)).name, int(s), (e - s) / rec.rate,
-                                           (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size), run.name))
+                                           (e - f) / (e - s), float(np.sum(c ** 2)), int(c.size), label[run]))
             for t in TERRAINS:
                 k = m & (terrain == t) & ~np.isnan(straight)
                 linear[t].append(phase_error(pred[k], straight[k]))
@@ -203,7 +209,9 @@ def main() -> None:
         for t in TERRAINS:
             samples[t] += int((~np.isnan(true.astype(float)) & (terrain == t)).sum())
     total = sum(samples.values()) or 1
-    lines = [f"Measured with `{command()}` ({len(runs)} runs).", "",
+    tested = [p for r in runs for p in json.loads((r / "metrics.json").read_text()).get("test_subjects", [])]
+    again = " People tested by several runs count once per run in the tables above the last." if len(set(tested)) < len(tested) else ""
+    lines = [f"Measured with `{command()}` ({len(runs)} runs).{again}", "",
              "| terrain | test samples | RMSE % | bias % | RMSE against foot-off-to-foot-off labels % | cycles |"
              " median duration s | median stance | share of training samples (first run) |",
              "|---|---|---|---|---|---|---|---|---|"]

@@ -62,8 +62,9 @@ def landing_foot(rate: float, landing: str, seed: int = 0, notch: float | None =
     ``notch``: a swing with two humps (+6, a notch at +3.5, +5.5) that then falls through zero into the loading
     trough (−3) like any heel strike: foot-strike is where the rate crosses ``fs_fraction`` of that trough.
     ``humped``: ``toe`` with a swing of two humps (+4.5, a notch at +1.5, +3.5) before the toes land: three
-    peaks, and the landing is the dip between the last two. ``notch``: the swing's notch held for 40 ms at this
-    rate instead, as the landing's dip is (a notch that stops the foot nearly as the toes do)."""
+    peaks, and the landing is the dip between the last two. ``notch`` (``humped`` only): the swing's dip between
+    its humps held for 40 ms at this angular rate (rad/s) instead, as the landing's dip is (it stops the foot
+    nearly as the toes do)."""
     s = FootEventSettings()
     rng = np.random.default_rng(seed)
     strikes, knots_t, knots_v, t = [], [], [], 0.5
