@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from report import command, emit, phase_error  # noqa: E402
+from report import circular_mean, command, emit, phase_error  # noqa: E402
 
 from exotask.config import HeadRecipe  # noqa: E402
 from exotask.contracts.reader import open_data  # noqa: E402
@@ -140,12 +140,6 @@ def signed_errors(module, windows: WindowSet, idx: np.ndarray) -> tuple[np.ndarr
     return np.concatenate(errs), np.concatenate(labels), np.concatenate(labelled)
 
 
-def circular_mean(e: np.ndarray) -> float:
-    """The circular mean of errors in % of the cycle."""
-    a = e * 2 * math.pi / 100
-    return float(math.atan2(np.sin(a).mean(), np.cos(a).mean()) * 100 / (2 * math.pi))
-
-
 def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) -> dict:
     """The mean signed error (lead) overall and per terrain, and two oracles computed on the test windows
     themselves: the RMSE left if each terrain's constant offset were removed, and if the mean error of every
@@ -158,13 +152,13 @@ def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) ->
     by = {}
     for name in sorted(set(t) - {""}):
         sel = t == name
-        by[name] = circular_mean(e[sel])
+        by[name] = float(circular_mean(e[sel]))
         left[sel] = phase_error(e[sel], by[name])
         for b in range(10):
             cell = sel & (bins == b)
             if cell.any():
                 warp[cell] = phase_error(e[cell], circular_mean(e[cell]))
-    return {"lead": circular_mean(e), "lead_by_terrain": by, "rmse_without_offsets": float(np.sqrt((left ** 2).mean())),
+    return {"lead": float(circular_mean(e)), "lead_by_terrain": by, "rmse_without_offsets": float(np.sqrt((left ** 2).mean())),
             "rmse_without_systematic": float(np.sqrt((warp ** 2).mean()))}
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_gait_events import detector_settings  # noqa: E402
-from report import command, emit, phase_error  # noqa: E402
+from report import circular_mean, command, emit, phase_error  # noqa: E402
 
 from exotask.contracts.reader import open_data  # noqa: E402
 from exotask.gait.contact import ContactSettings, recording_cycles  # noqa: E402
@@ -84,12 +84,6 @@ def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
         lines.append(f"| {c.subject} | {c.run} | {c.recording} | {c.start} | {c.seconds:.2f} | {c.stance:.2f} |"
                      f" {np.sqrt(c.sse / c.samples):.1f} | {100 * c.sse / total:.0f} % |")
     return lines
-
-
-def mean_phase(preds: list[np.ndarray]) -> np.ndarray:
-    """The circular mean of phase predictions (% of the cycle), sample by sample (NaN where any is)."""
-    z = np.mean([np.exp(2j * np.pi * p / 100.0) for p in preds], axis=0)
-    return (np.angle(z) / (2 * np.pi) * 100.0) % 100.0
 
 
 def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
@@ -161,8 +155,10 @@ def main() -> None:
     by_run: dict[tuple[str, str, str], list[np.ndarray]] = defaultdict(list)
     predicted: dict[str, list[np.ndarray]] = defaultdict(list)  # recording -> every run's predictions of it
     scored: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # recording -> subject, labels, terrain
+    tested_by_run = []  # every run's test people, for the note on people tested more than once
     for run in runs:
         tested = json.loads((run / "metrics.json").read_text()).get("test_subjects", [])
+        tested_by_run += tested
         loaded = relabelled(load_model(run / "model.ckpt"), contact, args.detector)
         for rec in (r for r in recs if r.subject in tested):
             true = true_columns(loaded, rec, ["gait_phase"]).get("gait_phase_true")
@@ -209,8 +205,8 @@ def main() -> None:
         for t in TERRAINS:
             samples[t] += int((~np.isnan(true.astype(float)) & (terrain == t)).sum())
     total = sum(samples.values()) or 1
-    tested = [p for r in runs for p in json.loads((r / "metrics.json").read_text()).get("test_subjects", [])]
-    again = " People tested by several runs count once per run in the tables above the last." if len(set(tested)) < len(tested) else ""
+    again = (" People tested by several runs count once per run in the tables above the last."
+             if len(set(tested_by_run)) < len(tested_by_run) else "")
     lines = [f"Measured with `{command()}` ({len(runs)} runs).{again}", "",
              "| terrain | test samples | RMSE % | bias % | RMSE against foot-off-to-foot-off labels % | cycles |"
              " median duration s | median stance | share of training samples (first run) |",
@@ -250,7 +246,7 @@ def main() -> None:
     ensemble: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
     for source, preds in predicted.items():
         subject, true, terrain = scored[source]
-        err = phase_error(mean_phase(preds), true)
+        err = phase_error(circular_mean(np.stack(preds), axis=0) % 100.0, true)  # the runs' ensemble
         m = ~np.isnan(err)
         ensemble[(subject, "all")].append(err[m])
         for t in TERRAINS:

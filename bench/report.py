@@ -24,6 +24,13 @@ def phase_error(pred, true) -> np.ndarray:
     return (np.asarray(pred, dtype=float) - true + 50.0) % 100.0 - 50.0
 
 
+def circular_mean(phases, axis: int | None = None):
+    """The circular mean of phases or phase errors in % of the cycle, within [−50, 50] (a phase: take it
+    ``% 100``), over ``axis`` (all values when None; NaN where any averaged value is)."""
+    a = np.asarray(phases, dtype=float) * (2 * np.pi / 100.0)
+    return np.arctan2(np.sin(a).mean(axis=axis), np.cos(a).mean(axis=axis)) * (100.0 / (2 * np.pi))
+
+
 def emit(lines: list[str], write: Path | None) -> str:
     report = "\n".join(lines) + "\n"
     print(report)
