@@ -18,6 +18,9 @@ before its toe-first landing rule), for every model.
 ``--runs`` may be given more than once (e.g. the folds of extra seeds). When several runs test the same person (the
 same fold with other seeds), the per-person figures pool their samples, and a last table gives each run's RMSE per
 person, their mean and spread, and the RMSE of the runs' ensemble (the circular mean of their predictions).
+``--exported`` also exports each such person's runs as one ONNX graph (``exotask export --ckpt A --ckpt B ...``, the
+ensemble as the robot runs it) and scores that graph's output on the same samples (the recordings must be in the
+models' sensor frame, as HuGaDB's are).
 """
 
 from __future__ import annotations
@@ -87,9 +90,11 @@ def worst_cycles(cycles: list[Cycle], top: int = 8) -> list[str]:
 
 
 def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
-               ensemble: dict[tuple[str, str], list[np.ndarray]]) -> list[str]:
+               ensemble: dict[tuple[str, str], list[np.ndarray]],
+               graph: dict[tuple[str, str], list[np.ndarray]] | None = None) -> list[str]:
     """Report lines: per person tested by several runs, each run's RMSE (per sample) on every terrain, their mean ±
-    std over runs and the RMSE of the runs' ensemble; nothing when every person has one run."""
+    std over runs and the RMSE of the runs' ensemble (and of the exported ensemble graph, ``graph``); nothing when
+    every person has one run."""
     runs: dict[str, list[str]] = defaultdict(list)
     for subject, run, _ in by_run:
         if run not in runs[subject]:
@@ -104,7 +109,8 @@ def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
 
     lines = ["", "Per person tested by several runs (seeds of its fold), RMSE % per sample: each run, their mean ± std"
              " over runs (sample std), and the runs' ensemble (the circular mean of their predictions):", "",
-             "| person | terrain | runs | " + "each run | mean ± std | ensemble |", "|---|---|---|---|---|---|"]
+             "| person | terrain | runs | each run | mean ± std | ensemble |" + (" exported graph |" if graph else ""),
+             "|---|---|---|---|---|---|" + ("---|" if graph else "")]
     for p in several:
         for t in ("all",) + TERRAINS:
             each = [rmse(by_run.get((p, r, t), [])) for r in runs[p]]
@@ -112,8 +118,49 @@ def seed_table(by_run: dict[tuple[str, str, str], list[np.ndarray]],
                 continue
             lines.append(f"| {p} | {t} | {', '.join(r.removeprefix('seed') for r in runs[p])} |"
                          f" {' / '.join(f'{x:.2f}' for x in each)} | {np.nanmean(each):.2f} ± {np.nanstd(each, ddof=1):.2f} |"
-                         f" {rmse(ensemble.get((p, t), [])):.2f} |")
+                         f" {rmse(ensemble.get((p, t), [])):.2f} |"
+                         + (f" {rmse(graph.get((p, t), [])):.2f} |" if graph else ""))
     return lines
+
+
+def exported_ensembles(testers: dict[str, list[Path]], scored: dict[str, tuple], recs: dict[str, object],
+                       ensemble_pred: dict[str, np.ndarray]) -> tuple[dict[tuple[str, str], list[np.ndarray]], float]:
+    """Per person tested by several runs: their checkpoints exported as one ONNX graph and run on the window that
+    ends at every sample of the person's recordings; its errors where the runs' ensemble has a prediction (per
+    person and terrain), and the largest difference from that ensemble's phase (%, circular)."""
+    import tempfile
+
+    from exotask.deploy.export import export_model
+    from exotask.stream import StreamPredictor
+
+    errors: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
+    largest = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for subject, runs in sorted(testers.items()):
+            if len(runs) < 2:
+                continue
+            path = Path(tmp) / f"{subject}.onnx"
+            export_model([r / "model.ckpt" for r in runs], path)
+            predictor = StreamPredictor(path, threads=2)
+            n = predictor.window
+            phase_at = list(predictor.tasks).index("gait_phase")
+            for source, (who, true, terrain) in scored.items():
+                if who != subject:
+                    continue
+                rec = recs[source]
+                windows = np.lib.stride_tricks.sliding_window_view(rec.imu.astype(np.float32), (n, 6))[:, 0]
+                pred = np.full(rec.n_samples, np.nan)
+                for at in range(0, len(windows), 4096):
+                    pred[n - 1 + at : n - 1 + at + 4096] = predictor.predict_windows(windows[at : at + 4096])[phase_at]
+                have = ~np.isnan(ensemble_pred[source]) & ~np.isnan(true)
+                if not have.any():
+                    continue
+                err = np.where(have, phase_error(pred, true), np.nan)
+                largest = max(largest, float(np.nanmax(np.abs(phase_error(pred[have], ensemble_pred[source][have])))))
+                errors[(subject, "all")].append(err[have])
+                for t in TERRAINS:
+                    errors[(subject, t)].append(err[have & (terrain == t)])
+    return errors, largest
 
 
 def relabelled(loaded, contact: ContactSettings, changed: list[str]):
@@ -133,6 +180,8 @@ def main() -> None:
     ap.add_argument("--write", type=Path, default=None)
     ap.add_argument("--detector", action="append", default=[], metavar="NAME=VALUE",
                     help="a foot-event detector setting to label with (FootEventSettings); repeatable")
+    ap.add_argument("--exported", action="store_true",
+                    help="also export each person's runs as one ensemble ONNX graph and score it on the same samples")
     args = ap.parse_args()
     contact = ContactSettings(foot=detector_settings(args.detector))
     if not args.data.is_dir():
@@ -156,9 +205,12 @@ def main() -> None:
     predicted: dict[str, list[np.ndarray]] = defaultdict(list)  # recording -> every run's predictions of it
     scored: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # recording -> subject, labels, terrain
     tested_by_run = []  # every run's test people, for the note on people tested more than once
+    testers: dict[str, list[Path]] = defaultdict(list)  # person -> the runs that test them
     for run in runs:
         tested = json.loads((run / "metrics.json").read_text()).get("test_subjects", [])
         tested_by_run += tested
+        for subject in tested:
+            testers[subject].append(run)
         loaded = relabelled(load_model(run / "model.ckpt"), contact, args.detector)
         for rec in (r for r in recs if r.subject in tested):
             true = true_columns(loaded, rec, ["gait_phase"]).get("gait_phase_true")
@@ -244,14 +296,25 @@ def main() -> None:
         lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines += worst_cycles(worst)
     ensemble: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
+    ensemble_pred: dict[str, np.ndarray] = {}
     for source, preds in predicted.items():
         subject, true, terrain = scored[source]
-        err = phase_error(circular_mean(np.stack(preds), axis=0) % 100.0, true)  # the runs' ensemble
+        ensemble_pred[source] = circular_mean(np.stack(preds), axis=0) % 100.0  # the runs' ensemble
+        err = phase_error(ensemble_pred[source], true)
         m = ~np.isnan(err)
         ensemble[(subject, "all")].append(err[m])
         for t in TERRAINS:
             ensemble[(subject, t)].append(err[m & (terrain == t)])
-    lines += seed_table(by_run, ensemble)
+    graph = None
+    if args.exported:
+        graph, largest = exported_ensembles(testers, scored, {str(r.source): r for r in recs}, ensemble_pred)
+        if graph:
+            print(f"The exported graphs against the runs' ensemble: at most {largest:.3g} % apart (circular)")
+    lines += seed_table(by_run, ensemble, graph)
+    if graph:
+        lines += ["", f"Exported graph: each person's runs as one ONNX file (`exotask export --ckpt` of every run),"
+                  f" run on the window ending at every sample; at most {largest:.2g} % from the runs' ensemble"
+                  " on the same samples."]
     emit(lines, args.write)
 
 

@@ -15,7 +15,10 @@ from .training import task_names
 @app.command("export")
 @user_errors("interrupted; nothing was written")
 def export_cmd(
-    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    ckpt: list[Path] = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask"
+                                    " transfer`; repeat it (--ckpt A --ckpt B ...) for an ensemble: one ONNX graph"
+                                    " that runs every checkpoint and combines each task's outputs (mean class"
+                                    " probabilities, circular mean of gait phase)"),
     out: Path = typer.Option(..., "--out", help="the file to write, its format from the suffix: .onnx (the whole"
                              " graph) or .tflite (LiteRT: backbone and heads, for TFLite Micro too; needs"
                              " exotask[litert]; a C header <out>.h beside); its metadata also goes to <out>.json"),
@@ -33,10 +36,12 @@ def export_cmd(
     """Export a model as one self-contained ONNX file: input `imu` (batch, N, 6) raw samples, oldest first;
     the input pipeline, one backbone pass and every head with its decoding inside the graph. With
     `--out model.tflite`: a LiteRT flatbuffer of the backbone and heads for a small board or a microcontroller,
-    the pipeline and decodings described in its metadata (run by StreamPredictor or examples/mcu)."""
+    the pipeline and decodings described in its metadata (run by StreamPredictor or examples/mcu). Several
+    `--ckpt` (models of the same tasks, pipeline and sensor, e.g. seeds of one fit) make an ensemble: the same
+    input and outputs, each member's backbone run on it."""
     from ..deploy.export import export_model
 
-    export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)
+    export_model(ckpt[0] if len(ckpt) == 1 else ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)
 
 
 @app.command("stream")

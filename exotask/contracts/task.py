@@ -99,6 +99,19 @@ class Task(ABC):
         """
         return output
 
+    def combine(self, outputs: torch.Tensor) -> torch.Tensor:
+        """Raw head outputs of several models of this task, stacked ``(members, batch, ...)`` → one raw output
+        ``(batch, ...)`` whose :meth:`export_decode` is the ensemble's value (``exotask export --ckpt A --ckpt B``),
+        **in torch operations** (they become part of the exported graph).
+
+        Default: the mean over members, right when the raw output is the value itself (a regression of a
+        number). Override it when averaging raw outputs is not averaging what they stand for (class logits: the
+        class probabilities are averaged; an angle as (cos, sin): unit vectors), or raise
+        ``NotImplementedError`` when the task's outputs cannot be combined: exporting an ensemble then refuses
+        with your message.
+        """
+        return outputs.mean(dim=0)
+
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         """Turn targets (as made by :meth:`labels`) into the same form as :meth:`decode` (default: decode them)."""
         return self.decode(target)

@@ -27,25 +27,36 @@ from typing import Any
 import torch
 from torch import nn
 
-from .graph import DeployGraph
+from .graph import DeployGraph, EnsembleGraph
 
 
-def parameters(graph: DeployGraph) -> dict[str, int]:
-    """Parameters per part the graph runs: ``backbone`` (the blocks its attach blocks depend on) and each task."""
-    backbone = graph.module.backbone
-    used = set().union(*(backbone.depends_on(a) for a in graph.attach.values()))
-    index = {str(backbone.names.index(b)) for b in used}
-    blocks = sum(p.numel() for name, p in backbone.named_parameters() if name.split(".")[1] in index)
-    heads = {t: sum(p.numel() for p in graph.module.heads[t].parameters()) for t in graph.tasks}
+def _members(graph: DeployGraph | EnsembleGraph) -> list[DeployGraph]:
+    return list(graph.members) if isinstance(graph, EnsembleGraph) else [graph]
+
+
+def parameters(graph: DeployGraph | EnsembleGraph) -> dict[str, int]:
+    """Parameters per part the graph runs: ``backbone`` (the blocks its attach blocks depend on) and each task;
+    an ensemble's summed over its members."""
+    blocks, heads = 0, dict.fromkeys(graph.tasks, 0)
+    for member in _members(graph):
+        backbone = member.module.backbone
+        used = set().union(*(backbone.depends_on(a) for a in member.attach.values()))
+        index = {str(backbone.names.index(b)) for b in used}
+        blocks += sum(p.numel() for name, p in backbone.named_parameters() if name.split(".")[1] in index)
+        for t in graph.tasks:
+            heads[t] += sum(p.numel() for p in member.module.heads[t].parameters())
     return {"backbone": int(blocks), **{t: int(n) for t, n in heads.items()}, "total": int(blocks + sum(heads.values()))}
 
 
-def macs(graph: DeployGraph) -> dict[str, int]:
-    """Multiply-accumulates of one update: the pipeline's resampling product, the backbone, each head."""
+def macs(graph: DeployGraph | EnsembleGraph) -> dict[str, int]:
+    """Multiply-accumulates of one update: the pipeline's resampling product (once, in an ensemble too), the
+    backbone, each head (an ensemble's summed over its members)."""
     counts: dict[str, int] = {}
-    owner = {id(m): "backbone" for m in graph.module.backbone.modules()}
-    for t in graph.tasks:
-        owner.update({id(m): t for m in graph.module.heads[t].modules()})
+    owner: dict[int, str] = {}
+    for member in _members(graph):
+        owner.update({id(m): "backbone" for m in member.module.backbone.modules()})
+        for t in graph.tasks:
+            owner.update({id(m): t for m in member.module.heads[t].modules()})
 
     def hook(module: nn.Module, _inputs, output) -> None:
         if isinstance(module, nn.Conv1d):
@@ -117,6 +128,6 @@ def measured_costs(path: Path, updates: int = 300) -> dict[str, Any]:
         return {}
 
 
-def describe_costs(graph: DeployGraph) -> dict[str, Any]:
+def describe_costs(graph: DeployGraph | EnsembleGraph) -> dict[str, Any]:
     """The costs that need only the graph (parameters, MACs); file size, memory and latency come after writing."""
     return {"parameters": parameters(graph), "macs_per_update": macs(graph)}

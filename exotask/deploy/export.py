@@ -24,13 +24,16 @@ from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
 from .costs import describe_costs, measured_costs
 from .format import FORMAT, METADATA_KEY, flat_metadata
-from .graph import DeployGraph
+from .graph import DeployGraph, EnsembleGraph
 from .quantize import check_precision
 
 FORMAT_VERSION = 1
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
 
 log = logging.getLogger(__name__)
+
+#: the pipeline settings that make the deployed input (the training stride does not): an ensemble's members share them
+DEPLOYED_PIPELINE = ("window_seconds", "length", "smoothing")
 
 
 def training_rate(meta: dict[str, Any]) -> float | None:
@@ -111,6 +114,36 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
     }
 
 
+def check_members(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None:
+    """That checkpoints can be one ensemble: each has ``tasks``, with the same classes, and the same input
+    pipeline, training rate and sensor frame as the first; else a one-line error naming the checkpoint."""
+    first = members[0]
+    frame = deployed_frame(first.meta).matrices()
+    for m in members[1:]:
+        m.tasks_named(tasks)
+        why = None
+        if any(m.meta["pipeline"].get(k) != first.meta["pipeline"].get(k) for k in DEPLOYED_PIPELINE):
+            why = "another input pipeline (" + ", ".join(
+                f"{k} {m.meta['pipeline'].get(k)}" for k in DEPLOYED_PIPELINE) + ")"
+        elif training_rate(m.meta) != training_rate(first.meta):
+            why = f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
+        elif not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(), frame)):
+            why = "another sensor frame (reader options axes, mirror or units)"
+        else:
+            for t in tasks:
+                if m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
+                    why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
+                    break
+        if why:
+            raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
+
+
+def describe_ensemble(members: Sequence[LoadedModel]) -> dict[str, Any]:
+    """The ``ensemble`` section of an export's metadata: each member's checkpoint and its own test metrics."""
+    return {"members": [{"checkpoint": str(m.path.resolve()), "test": checkpoint_metrics(m)} for m in members],
+            "combine": "per task, the task plugin's combine() of the members' raw outputs, then its decoding"}
+
+
 def _require_deploy_extra() -> None:
     import importlib.util
 
@@ -172,18 +205,35 @@ def cost_line(costs: dict[str, Any]) -> str:
     return "Costs: " + "; ".join(parts)
 
 
-def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | None = None,
-                 window_seconds: float | None = None, tasks: Sequence[str] | None = None,
+def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str | os.PathLike,
+                 rate: float | None = None, window_seconds: float | None = None, tasks: Sequence[str] | None = None,
                  quantize: str | None = None) -> dict[str, Any]:
-    """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it."""
+    """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it.
+
+    ``ckpt`` is one checkpoint, or several: an ensemble, one graph that runs every member on the same input and
+    combines each task's outputs by the task's own rule (:meth:`~exotask.contracts.task.Task.combine`: the mean
+    of class probabilities, the circular mean of gait phase). Its members must share tasks, classes, input
+    pipeline, rate and sensor frame; an ensemble is exported as ONNX in fp32 (not quantized, not LiteRT)."""
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"--rate must be a positive number of Hz, got {rate:g}")
     if window_seconds is not None and not (np.isfinite(window_seconds) and window_seconds > 0):
         raise ConfigError(f"--window-seconds must be a positive number of seconds, got {window_seconds:g}")
     out = Path(out)
+    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(dict.fromkeys(ckpt))
+    if not paths:
+        raise ConfigError("give a checkpoint to export (--ckpt)")
+    if len(paths) > 1 and out.suffix == ".tflite":
+        raise ConfigError(f"--out {out}: an ensemble of {len(paths)} checkpoints is exported as ONNX (.onnx), not"
+                          " LiteRT")
+    if len(paths) > 1 and quantize is not None:
+        raise ConfigError(f"--quantize takes one checkpoint, not an ensemble of {len(paths)}")
     _require_deploy_extra()
-    loaded = load_model(ckpt)
+    members = [load_model(p) for p in paths]
+    loaded = members[0]
     names = loaded.tasks_named(tasks)
+    if len(members) > 1:
+        check_members(members, names)
+        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
     trained_at = training_rate(loaded.meta)
     rate = rate or trained_at
     if rate is None:
@@ -195,8 +245,17 @@ def export_model(ckpt: str | os.PathLike, out: str | os.PathLike, rate: float | 
                           f" ({trained_at:g} Hz): export at that rate, not {rate:g} Hz")
     seconds = window_seconds or loaded.pipeline.deployed_seconds()
     n = loaded.pipeline.window_samples(rate, seconds)
-    graph = DeployGraph(loaded.module, loaded.pipeline, n, names).eval()
+    graphs = [DeployGraph(m.module, m.pipeline, n, names).eval() for m in members]
+    graph = graphs[0] if len(graphs) == 1 else EnsembleGraph(graphs).eval()
+    if len(graphs) > 1:
+        try:  # a task whose outputs cannot be averaged says so in its combine()
+            with torch.no_grad():
+                graph(torch.zeros(1, n, len(IMU_CHANNELS)))
+        except NotImplementedError as exc:
+            raise ConfigError(f"an ensemble of {', '.join(names)} cannot be exported: {exc}") from None
     meta = describe_export(loaded, names, float(rate), float(seconds), n)
+    if len(members) > 1:  # no test of its own: each member's is in the ensemble section
+        meta.update(ensemble=describe_ensemble(members), test={}, checkpoint=None)
     meta["costs"] = describe_costs(graph)
     if out.suffix == ".tflite":  # the backbone and heads as a LiteRT flatbuffer (the litert extra)
         from .litert import export_litert

@@ -62,3 +62,39 @@ class DeployGraph(nn.Module):
             raw = head(feats[self.attach[t]], scale) if t in self.module.window_scale else head(feats[self.attach[t]])
             out += [self.module.tasks[t].export_decode(raw), raw]
         return tuple(out)
+
+
+class EnsembleGraph(nn.Module):
+    """Several models of the same tasks as one graph: the input pipeline once (the members share it), each
+    member's backbone and heads, then per task the task's own :meth:`~exotask.contracts.task.Task.combine` of
+    the members' raw outputs, decoded as one model's are. Inputs and outputs are a :class:`DeployGraph`'s."""
+
+    def __init__(self, members: Sequence[DeployGraph]):
+        super().__init__()
+        if len(members) < 2:
+            raise ValueError("an ensemble needs at least two members")
+        first = members[0]
+        self.members = nn.ModuleList(members)
+        self.tasks = list(first.tasks)
+        self.n_samples = first.n_samples
+        self.combiners = {t: first.module.tasks[t] for t in self.tasks}
+
+    @property
+    def window_map_t(self) -> torch.Tensor:
+        """The shared input pipeline's matrix (the first member's)."""
+        return self.members[0].window_map_t
+
+    def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        x, scale = self.members[0].inputs(imu)
+        raws: dict[str, list[torch.Tensor]] = {t: [] for t in self.tasks}
+        for member in self.members:
+            feats = member.module.backbone(x, set(member.attach.values()))
+            for t in self.tasks:
+                head = member.module.heads[t]
+                at = feats[member.attach[t]]
+                raws[t].append(head(at, scale) if t in member.module.window_scale else head(at))
+        out: list[torch.Tensor] = []
+        for t in self.tasks:
+            raw = self.combiners[t].combine(torch.stack(raws[t]))
+            out += [self.combiners[t].export_decode(raw), raw]
+        return tuple(out)

@@ -4,6 +4,7 @@ exported graph), so a plugin writes only its ``labels``. Public as ``exotask.api
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -59,6 +60,11 @@ class ClassificationTask(Task):
     def export_decode(self, output: torch.Tensor) -> torch.Tensor:
         """Logits → class probabilities (softmax), in ``class_names()`` order."""
         return torch.softmax(output, dim=-1)
+
+    def combine(self, outputs: torch.Tensor) -> torch.Tensor:
+        """Members' logits ``(members, batch, classes)`` → the log of their mean class probabilities: logits
+        whose softmax is the members' average probability of each class."""
+        return torch.logsumexp(torch.log_softmax(outputs, dim=-1), dim=0) - math.log(outputs.shape[0])
 
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         return np.array(self.options.classes)[target.cpu().numpy()]

@@ -126,7 +126,7 @@ def play(model: Path, data: DataSettings, playback: Playback = Playback(), conso
     pct["max"] = float(used.max() * 1e3) if used.size else float("nan")
     log.info(f"Update latency over {used.size} updates (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in pct.items()))
     report: dict[str, Any] = {"recording": rec.recording_id, "updates": int(used.size), "latency_ms": pct}
-    ckpt = playback.ckpt or Path(predictor.meta.get("checkpoint", ""))
+    ckpt = playback.ckpt or Path(predictor.meta.get("checkpoint") or "")
     if ckpt and ckpt.is_file():
         from ..model.checkpoint import load_model
         from .predict import predict_recording
@@ -141,6 +141,9 @@ def play(model: Path, data: DataSettings, playback: Playback = Playback(), conso
                     f"{k.replace('_', ' ')} {v:.4g}" for k, v in a.items()))
         else:
             log.info("Not compared with offline prediction: the recording's rate differs from the model's")
+    elif predictor.meta.get("ensemble"):
+        log.info(f"Not compared with offline prediction: the model is an ensemble of"
+                 f" {len(predictor.meta['ensemble']['members'])} checkpoints (`exotask predict` runs one)")
     else:
         log.info("Not compared with offline prediction: pass --ckpt (the checkpoint the model was exported from)")
     return report
