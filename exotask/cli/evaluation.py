@@ -88,7 +88,9 @@ def evaluate_cmd(
 @app.command("predict")
 @user_errors()
 def predict_cmd(
-    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask transfer`"),
+    ckpt: list[Path] = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` or `exotask"
+                                    " transfer`; repeat it for an ensemble (each task's outputs combined, as"
+                                    " `exotask export --ckpt A --ckpt B` combines them)"),
     data: str = typer.Option(..., "--data", help="recordings to run the model on (labels and foot contact optional)"),
     data_format: str | None = FORMAT_OPTION,
     option: list[str] | None = READER_OPTION,
@@ -104,7 +106,7 @@ def predict_cmd(
     from ..config import DataSettings
     from ..workflows.predict import PredictOptions, predict
 
-    predict(ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
+    predict(ckpt[0] if len(ckpt) == 1 else ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
             PredictOptions(tasks=task_names(tasks) if tasks else None, plot=plot, smoothing=smoothing(smooth),
                            switching=switching(switch)))
     say(f"Predictions: {out}")

@@ -19,7 +19,7 @@ import torch
 from .. import __version__
 from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
-from ..model.checkpoint import LoadedModel, load_model
+from ..model.checkpoint import LoadedModel, check_ensemble, load_model
 from ..recordings.frame import SensorFrame, split_frame
 from ..recordings.recording import IMU_CHANNELS
 from .costs import describe_costs, measured_costs
@@ -31,9 +31,6 @@ FORMAT_VERSION = 1
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
 
 log = logging.getLogger(__name__)
-
-#: the pipeline settings that make the deployed input (the training stride does not): an ensemble's members share them
-DEPLOYED_PIPELINE = ("window_seconds", "length", "smoothing")
 
 
 def training_rate(meta: dict[str, Any]) -> float | None:
@@ -115,27 +112,19 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
 
 
 def check_members(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None:
-    """That checkpoints can be one ensemble: each has ``tasks``, with the same classes, and the same input
-    pipeline, training rate and sensor frame as the first; else a one-line error naming the checkpoint."""
+    """That checkpoints can be one exported ensemble: :func:`~exotask.model.checkpoint.check_ensemble`, and the
+    training rate and sensor frame of the first."""
     first = members[0]
     frame = deployed_frame(first.meta).matrices()
-    for m in members[1:]:
-        m.tasks_named(tasks)
-        why = None
-        if any(m.meta["pipeline"].get(k) != first.meta["pipeline"].get(k) for k in DEPLOYED_PIPELINE):
-            why = "another input pipeline (" + ", ".join(
-                f"{k} {m.meta['pipeline'].get(k)}" for k in DEPLOYED_PIPELINE) + ")"
-        elif training_rate(m.meta) != training_rate(first.meta):
-            why = f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
-        elif not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(), frame)):
-            why = "another sensor frame (reader options axes, mirror or units)"
-        else:
-            for t in tasks:
-                if m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
-                    why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
-                    break
-        if why:
-            raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
+
+    def deployed(m: LoadedModel) -> str | None:
+        if training_rate(m.meta) != training_rate(first.meta):
+            return f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
+        if not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(), frame)):
+            return "another sensor frame (reader options axes, mirror or units)"
+        return None
+
+    check_ensemble(members, tasks, deployed)
 
 
 def describe_ensemble(members: Sequence[LoadedModel]) -> dict[str, Any]:

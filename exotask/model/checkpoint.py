@@ -71,6 +71,29 @@ class LoadedModel:
         return list(dict.fromkeys(tasks))
 
 
+#: the pipeline settings that make a deployed window (the training stride does not): an ensemble's members share them
+DEPLOYED_PIPELINE = ("window_seconds", "length", "smoothing")
+
+
+def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=None) -> None:
+    """That models can run as one ensemble of ``tasks``: each has them, with the classes and the deployed input
+    pipeline of the first; ``more(member) -> str | None`` may add a reason of its own (another rate, another
+    sensor frame). A member that differs is a one-line error naming it and why."""
+    first = members[0]
+    for m in members[1:]:
+        m.tasks_named(tasks)
+        why = None
+        if any(m.meta["pipeline"].get(k) != first.meta["pipeline"].get(k) for k in DEPLOYED_PIPELINE):
+            why = "another input pipeline (" + ", ".join(
+                f"{k} {m.meta['pipeline'].get(k)}" for k in DEPLOYED_PIPELINE) + ")"
+        for t in tasks:
+            if why is None and m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
+                why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
+        why = why or (more(m) if more is not None else None)
+        if why:
+            raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
+
+
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     """The raw checkpoint dict, loaded safely; errors name the file and the cause."""
     p = Path(path)

@@ -27,7 +27,7 @@ from ..contracts.task import Task
 from ..data.pipeline import build_inputs, clean_ends
 from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
-from ..model.checkpoint import LoadedModel, load_model
+from ..model.checkpoint import LoadedModel, check_ensemble, load_model
 from ..recordings.recording import Recording
 from ..stream import ProbabilitySmoother, switch_rules
 from . import plots
@@ -63,20 +63,24 @@ def switched_decisions(values: np.ndarray, rule) -> np.ndarray:
     return np.array([rule.step(v) for v in values], dtype=np.int64)
 
 
-def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str], batch_size: int = 2048,
-                      smoothing: dict[str, float] | None = None,
+def predict_recording(loaded: LoadedModel | Sequence[LoadedModel], rec: Recording, tasks: Sequence[str],
+                      batch_size: int = 2048, smoothing: dict[str, float] | None = None,
                       switching: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Decoded columns (one value per sample; NaN/None before the first full window and where the window
-    touches faulty input) and the mask of samples that have a prediction. ``smoothing``: per classification
+    touches faulty input) and the mask of samples that have a prediction. ``loaded`` may be several models (an
+    ensemble, checked with :func:`~exotask.model.checkpoint.check_ensemble`): each task's raw outputs are then
+    joined by the task's :meth:`~exotask.contracts.task.Task.combine` before decoding, as in the exported
+    ensemble's graph. ``smoothing``: per classification
     task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``).
     ``switching``: per classification task, a minimum dwell in seconds before its decided class changes, or
     ``{"dwell_s": s, "margin": m, "dwell_into": {class: s}}`` (as ``StreamPredictor(switching=)``, after
     smoothing); the probability
     columns stay the model's."""
-    module = loaded.module.eval()
+    members = [loaded] if isinstance(loaded, LoadedModel) else list(loaded)
+    module = members[0].module.eval()
     known = {t: {"class_names": module.tasks[t].class_names()} for t in tasks}
     rules = switch_rules(switching, known, rec.rate, "the model's tasks to predict")
-    pipeline = loaded.pipeline
+    pipeline = members[0].pipeline
     span = pipeline.window_samples(rec.rate)
     ends = np.arange(span - 1, rec.n_samples)
     ends = ends[clean_ends(rec.input_valid, ends, span)]
@@ -86,9 +90,10 @@ def predict_recording(loaded: LoadedModel, rec: Recording, tasks: Sequence[str],
         for i in range(0, ends.size, batch_size):
             e = ends[i : i + batch_size]
             x, scale = build_inputs(signal, e, np.full(e.size, span), pipeline)
-            raw = module(torch.from_numpy(x), list(tasks), torch.from_numpy(scale))
+            raws = [m.module.eval()(torch.from_numpy(x), list(tasks), torch.from_numpy(scale)) for m in members]
             for t in tasks:
-                parts[t].append(module.tasks[t].export_decode(raw[t]).numpy())
+                raw = raws[0][t] if len(raws) == 1 else module.tasks[t].combine(torch.stack([r[t] for r in raws]))
+                parts[t].append(module.tasks[t].export_decode(raw).numpy())
     has = np.zeros(rec.n_samples, dtype=bool)
     has[ends] = True
     columns: dict[str, np.ndarray] = {}
@@ -190,21 +195,30 @@ class PredictOptions:
     switching: dict[str, Any] = field(default_factory=dict)
 
 
-def predict(ckpt: str | Path, data: DataSettings, out: str | Path,
+def predict(ckpt: str | Path | Sequence[str | Path], data: DataSettings, out: str | Path,
             options: PredictOptions = PredictOptions()) -> dict[str, Any]:
     """Write one ``<recording>.csv`` (and with ``options.plot`` a ``<recording>.png``) per recording of ``data``
-    (its path, format and reader options) into ``out``."""
+    (its path, format and reader options) into ``out``. Several checkpoints in ``ckpt``: their ensemble (each
+    task's outputs joined by the task's ``combine``, as ``exotask export`` joins them)."""
     out = check_new_folder(out)
-    loaded = load_model(ckpt)
+    paths = [ckpt] if isinstance(ckpt, (str, Path)) else list(dict.fromkeys(ckpt))
+    members = [load_model(p) for p in paths]
+    loaded = members[0]
     names = loaded.tasks_named(options.tasks)
+    if len(members) > 1:
+        check_ensemble(members, names)
+        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
     smoothing, plot = options.smoothing, options.plot
     recordings, reader = open_data(data.path, data.format, data.options)
     start = time.perf_counter()
     samples = 0
     with atomic_folder(out) as tmp:
         for rec in recordings:
-            columns, _ = predict_recording(loaded, rec, names, smoothing=smoothing or None,
-                                           switching=options.switching or None)
+            try:
+                columns, _ = predict_recording(members, rec, names, smoothing=smoothing or None,
+                                               switching=options.switching or None)
+            except NotImplementedError as exc:  # a task whose outputs cannot be averaged says so in its combine()
+                raise ConfigError(f"an ensemble of {', '.join(names)} cannot predict: {exc}") from None
             columns.update(true_columns(loaded, rec, names))
             stem = rec.recording_id.replace("/", "_").replace(":", "_")
             write_csv(tmp / f"{stem}.csv", rec, columns)

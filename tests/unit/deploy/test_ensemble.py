@@ -156,3 +156,25 @@ def test_export_and_stream_an_ensemble_from_the_command_line(members, tmp_path, 
     res = cli("stream", "--model", tmp_path / "e.onnx", "--data", tmp_path / "d")
     assert res.returncode == 0, res.stderr
     assert "Update latency over" in res.stdout and "the model is an ensemble of 3 checkpoints" in res.stdout
+    res = cli("predict", *[a for c in ckpts[:2] for a in ("--ckpt", c)], "--data", tmp_path / "d", "--out", tmp_path / "p")
+    assert res.returncode == 0 and "An ensemble of 2 checkpoints" in res.stdout, res.stdout + res.stderr
+    header = next(iter((tmp_path / "p").glob("*.csv"))).read_text().splitlines()[0].split(",")
+    assert {"gait_phase", "terrain", "terrain_p_stair_ascent", "gait_phase_true"} <= set(header)
+
+
+def test_offline_prediction_of_an_ensemble_is_the_exported_graph(members, synthetic_set):
+    from exotask.model.checkpoint import load_model
+    from exotask.workflows.predict import predict_recording
+
+    ckpts, _, ensemble, _ = members
+    rec = synthetic_set[5]
+    columns, has = predict_recording([load_model(c) for c in ckpts], rec, ["gait_phase", "terrain"])
+    predictor = StreamPredictor(ensemble)
+    n = predictor.window
+    ends = np.flatnonzero(has)[::5]
+    phase, terrain = predictor.predict_windows(np.stack([rec.imu[e - n + 1 : e + 1] for e in ends]))
+    assert circular(columns["gait_phase"][ends].astype(float), phase).max() < PHASE_TOL
+    names = predictor.tasks["terrain"]["class_names"]
+    offline = np.stack([columns[f"terrain_p_{c}"][ends].astype(float) for c in names], 1)
+    assert np.abs(offline - terrain).max() < PROB_TOL
+
