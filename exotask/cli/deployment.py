@@ -60,7 +60,8 @@ def stream_cmd(
     realtime: bool = typer.Option(False, "--realtime", help="play at the recording's rate (default: as fast as possible)"),
     recording: str | None = typer.Option(None, "--recording", help="which recording of the folder to play"),
     ckpt: Path | None = typer.Option(None, "--ckpt", help="checkpoint to compare with offline prediction"
-                                        " (default: the one the model was exported from, if it is there)"),
+                                        " (default: the one the model was exported from, or an ensemble's"
+                                        " members, if they are there)"),
     smooth: list[str] | None = SMOOTH_OPTION,
     switch: list[str] | None = SWITCH_OPTION,
 ) -> None:

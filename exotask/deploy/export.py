@@ -129,7 +129,8 @@ def check_members(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None:
 
 def describe_ensemble(members: Sequence[LoadedModel]) -> dict[str, Any]:
     """The ``ensemble`` section of an export's metadata: each member's checkpoint and its own test metrics."""
-    return {"members": [{"checkpoint": str(m.path.resolve()), "test": checkpoint_metrics(m)} for m in members],
+    return {"members": [{"checkpoint": str(m.path.resolve()), "test": checkpoint_metrics(m),
+                         "attach": {t: m.meta["tasks"][t]["attach"] for t in m.meta["tasks"]}} for m in members],
             "combine": "per task, the task plugin's combine() of the members' raw outputs, then its decoding"}
 
 
@@ -208,7 +209,7 @@ def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str
     if window_seconds is not None and not (np.isfinite(window_seconds) and window_seconds > 0):
         raise ConfigError(f"--window-seconds must be a positive number of seconds, got {window_seconds:g}")
     out = Path(out)
-    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(dict.fromkeys(ckpt))
+    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(ckpt)
     if not paths:
         raise ConfigError("give a checkpoint to export (--ckpt)")
     if len(paths) > 1 and out.suffix == ".tflite":
@@ -236,12 +237,6 @@ def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str
     n = loaded.pipeline.window_samples(rate, seconds)
     graphs = [DeployGraph(m.module, m.pipeline, n, names).eval() for m in members]
     graph = graphs[0] if len(graphs) == 1 else EnsembleGraph(graphs).eval()
-    if len(graphs) > 1:
-        try:  # a task whose outputs cannot be averaged says so in its combine()
-            with torch.no_grad():
-                graph(torch.zeros(1, n, len(IMU_CHANNELS)))
-        except NotImplementedError as exc:
-            raise ConfigError(f"an ensemble of {', '.join(names)} cannot be exported: {exc}") from None
     meta = describe_export(loaded, names, float(rate), float(seconds), n)
     if len(members) > 1:  # no test of its own: each member's is in the ensemble section
         meta.update(ensemble=describe_ensemble(members), test={}, checkpoint=None)

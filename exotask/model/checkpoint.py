@@ -15,11 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from .. import __version__
 from ..contracts.registry import PluginRegistry, discover_tasks
-from ..data.pipeline import PipelineSettings
+from ..contracts.task import Task
+from ..data.pipeline import PipelineSettings, build_inputs
 from ..errors import CheckpointError, ConfigError, PluginError
 from ..fileio import atomic_path
 from .backbone import BackboneSpec
@@ -76,22 +78,53 @@ DEPLOYED_PIPELINE = ("window_seconds", "length", "smoothing")
 
 
 def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=None) -> None:
-    """That models can run as one ensemble of ``tasks``: each has them, with the classes and the deployed input
-    pipeline of the first; ``more(member) -> str | None`` may add a reason of its own (another rate, another
-    sensor frame). A member that differs is a one-line error naming it and why."""
+    """That models can run as one ensemble of ``tasks``: each has them, from the same task plugin with the same
+    classes, and the deployed input pipeline of the first; ``more(member) -> str | None`` may add a reason of its
+    own (another rate, another sensor frame); and each task's plugin can combine the members' outputs (its
+    :meth:`~exotask.contracts.task.Task.combine`, tried on one window). Anything else is a one-line error naming
+    the checkpoint or the task and why."""
     first = members[0]
+    seen: dict[Path, Path] = {}
+    for m in members:
+        if m.path.resolve() in seen:
+            raise ConfigError(f"--ckpt {m.path}: the same checkpoint as {seen[m.path.resolve()]}; an ensemble's"
+                              " members are given once each")
+        seen[m.path.resolve()] = m.path
     for m in members[1:]:
-        m.tasks_named(tasks)
-        why = None
-        if any(m.meta["pipeline"].get(k) != first.meta["pipeline"].get(k) for k in DEPLOYED_PIPELINE):
+        missing = [t for t in tasks if t not in m.module.tasks]
+        why = f"no task {missing[0]}" if missing else None
+        if why is None and any(m.meta["pipeline"].get(k) != first.meta["pipeline"].get(k) for k in DEPLOYED_PIPELINE):
             why = "another input pipeline (" + ", ".join(
                 f"{k} {m.meta['pipeline'].get(k)}" for k in DEPLOYED_PIPELINE) + ")"
         for t in tasks:
-            if why is None and m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
+            if why is not None:
+                break
+            ours, theirs = first.meta["tasks"][t].get("class"), m.meta["tasks"][t].get("class")
+            if ours != theirs:
+                why = f"{t} from another plugin ({theirs}, not {ours})"
+            elif m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
                 why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
         why = why or (more(m) if more is not None else None)
         if why:
             raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
+    pipeline = first.pipeline
+    span = pipeline.window_samples(50.0)
+    x, scale = build_inputs(np.zeros((span, 6), np.float32), np.array([span - 1]), np.array([span]), pipeline)
+    with torch.no_grad():
+        raws = [m.module.eval()(torch.from_numpy(x), list(tasks), torch.from_numpy(scale)) for m in members]
+        for t in tasks:
+            task = first.module.tasks[t]
+            if task.class_names() is not None and type(task).combine is Task.combine:
+                raise ConfigError(f"task '{t}' ({type(task).__name__}) has classes but its plugin does not say how"
+                                  " to combine them (Task.combine would average logits): it cannot join an ensemble")
+            try:
+                task.combine(torch.stack([r[t] for r in raws]))
+            except NotImplementedError as exc:
+                raise ConfigError(f"task '{t}' cannot be combined into an ensemble: {exc}") from None
+            except RuntimeError:
+                shapes = ", ".join(str(tuple(r[t].shape[1:])) for r in raws)
+                raise ConfigError(f"task '{t}': the members' outputs differ in shape ({shapes}); they cannot be"
+                                  " combined") from None
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import logging
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -195,13 +196,15 @@ class PredictOptions:
     switching: dict[str, Any] = field(default_factory=dict)
 
 
-def predict(ckpt: str | Path | Sequence[str | Path], data: DataSettings, out: str | Path,
+def predict(ckpt: str | os.PathLike | Sequence[str | os.PathLike], data: DataSettings, out: str | Path,
             options: PredictOptions = PredictOptions()) -> dict[str, Any]:
     """Write one ``<recording>.csv`` (and with ``options.plot`` a ``<recording>.png``) per recording of ``data``
     (its path, format and reader options) into ``out``. Several checkpoints in ``ckpt``: their ensemble (each
     task's outputs joined by the task's ``combine``, as ``exotask export`` joins them)."""
     out = check_new_folder(out)
-    paths = [ckpt] if isinstance(ckpt, (str, Path)) else list(dict.fromkeys(ckpt))
+    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(ckpt)
+    if not paths:
+        raise ConfigError("give a checkpoint to predict with (--ckpt)")
     members = [load_model(p) for p in paths]
     loaded = members[0]
     names = loaded.tasks_named(options.tasks)
@@ -214,11 +217,8 @@ def predict(ckpt: str | Path | Sequence[str | Path], data: DataSettings, out: st
     samples = 0
     with atomic_folder(out) as tmp:
         for rec in recordings:
-            try:
-                columns, _ = predict_recording(members, rec, names, smoothing=smoothing or None,
-                                               switching=options.switching or None)
-            except NotImplementedError as exc:  # a task whose outputs cannot be averaged says so in its combine()
-                raise ConfigError(f"an ensemble of {', '.join(names)} cannot predict: {exc}") from None
+            columns, _ = predict_recording(members, rec, names, smoothing=smoothing or None,
+                                           switching=options.switching or None)
             columns.update(true_columns(loaded, rec, names))
             stem = rec.recording_id.replace("/", "_").replace(":", "_")
             write_csv(tmp / f"{stem}.csv", rec, columns)

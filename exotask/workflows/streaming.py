@@ -82,7 +82,7 @@ def agreement(predictor: StreamPredictor, outputs: list, offline: dict[str, np.n
 class Playback:
     """How ``exotask stream`` plays a recording: at its own rate (``realtime``) or as fast as possible; which
     ``recording`` of the folder (None: the first); the checkpoint to compare with offline prediction (``ckpt``;
-    None: the one the model was exported from, if it is there); per classification task the time constant (s) of
+    None: the one the model was exported from, or an ensemble's members, if they are there); per classification task the time constant (s) of
     its causal probability average (``smoothing``) and the minimum dwell before its decision changes
     (``switching``, as ``StreamPredictor(switching=)``)."""
 
@@ -126,24 +126,27 @@ def play(model: Path, data: DataSettings, playback: Playback = Playback(), conso
     pct["max"] = float(used.max() * 1e3) if used.size else float("nan")
     log.info(f"Update latency over {used.size} updates (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in pct.items()))
     report: dict[str, Any] = {"recording": rec.recording_id, "updates": int(used.size), "latency_ms": pct}
-    ckpt = playback.ckpt or Path(predictor.meta.get("checkpoint") or "")
-    if ckpt and ckpt.is_file():
+    # offline prediction by the checkpoint(s) the model was exported from: one, or an ensemble's members
+    members = [Path(m["checkpoint"]) for m in (predictor.meta.get("ensemble") or {}).get("members", [])]
+    ckpts = [playback.ckpt] if playback.ckpt else members or [Path(predictor.meta.get("checkpoint") or "")]
+    if all(c.is_file() for c in ckpts):
         from ..model.checkpoint import load_model
         from .predict import predict_recording
 
-        loaded = load_model(ckpt)
+        loaded = [load_model(c) for c in ckpts]
+        named = str(ckpts[0]) if len(ckpts) == 1 else f"the ensemble of {len(ckpts)} checkpoints"
         if abs(rec.rate - predictor.rate) <= 1e-6 * predictor.rate:
             offline, _ = predict_recording(loaded, rec, list(predictor.tasks), smoothing=smoothing,
                                            switching=switching)
             report["agreement"] = agreement(predictor, outputs, offline)
             for name, a in report["agreement"].items():
-                log.info(f"Against `exotask predict` ({ckpt}), {name}: " + ", ".join(
+                log.info(f"Against `exotask predict` ({named}), {name}: " + ", ".join(
                     f"{k.replace('_', ' ')} {v:.4g}" for k, v in a.items()))
         else:
             log.info("Not compared with offline prediction: the recording's rate differs from the model's")
-    elif predictor.meta.get("ensemble"):
-        log.info(f"Not compared with offline prediction: the model is an ensemble of"
-                 f" {len(predictor.meta['ensemble']['members'])} checkpoints (`exotask predict` runs one)")
+    elif members:
+        log.info(f"Not compared with offline prediction: the ensemble's checkpoints are not all there"
+                 f" ({', '.join(str(c) for c in members if not c.is_file())})")
     else:
         log.info("Not compared with offline prediction: pass --ckpt (the checkpoint the model was exported from)")
     return report

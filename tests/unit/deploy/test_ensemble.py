@@ -33,11 +33,17 @@ def changed_copy(ckpt, path, seed: int, meta=None):
 
 
 @pytest.fixture(scope="module")
-def members(two_task_ckpt, tmp_path_factory):
-    """Three models of gait phase and terrain (the shared one and two moved copies), each exported alone, and
-    their ensemble: (checkpoints, the members' ONNX files, the ensemble's file, its metadata)."""
+def members(gpr, two_task_ckpt, tmp_path_factory):
+    """Three models of gait phase and terrain (the shared one, a moved copy, and a terrain head on block 2 of
+    another moved copy), each exported alone, and their ensemble: (checkpoints, the members' ONNX files, the
+    ensemble's file, its metadata)."""
+    from exotask.workflows.transfer import transfer
+    from tests.helpers import small_config
+
     tmp = tmp_path_factory.mktemp("ensemble")
-    ckpts = [two_task_ckpt] + [changed_copy(two_task_ckpt, tmp / f"m{k}.ckpt", k) for k in (1, 2)]
+    transfer(changed_copy(gpr, tmp / "gpr2.ckpt", 2), "terrain",
+             small_config(tasks={"terrain": {"attach": "block2"}}, transfer={"head": {"epochs": 2}}), tmp / "block2")
+    ckpts = [two_task_ckpt, changed_copy(two_task_ckpt, tmp / "m1.ckpt", 1), tmp / "block2" / "model.ckpt"]
     alone = [tmp / f"alone{k}.onnx" for k in range(3)]
     for c, a in zip(ckpts, alone):
         export_model(c, a)
@@ -66,14 +72,17 @@ def test_the_ensemble_says_what_it_is_and_what_it_costs(members):
     ckpts, alone, ensemble, meta = members
     assert [m["checkpoint"] for m in meta["ensemble"]["members"]] == [str(c.resolve()) for c in ckpts]
     assert meta["test"] == {} and meta["checkpoint"] is None
-    assert all("gait_phase/rmse" in m["test"] for m in meta["ensemble"]["members"][:1])
+    assert all("gait_phase/rmse" in m["test"] for m in meta["ensemble"]["members"])
+    assert [m["attach"]["terrain"] for m in meta["ensemble"]["members"]] == ["block4", "block4", "block2"]
     one = StreamPredictor(alone[0]).meta["costs"]
     costs = meta["costs"]
-    for part in ("backbone", "gait_phase", "terrain", "total"):
+    for part in ("backbone", "gait_phase"):  # block 9 for gait phase: every member runs its whole backbone
         assert costs["parameters"][part] == 3 * one["parameters"][part]
     macs, one_macs = costs["macs_per_update"], one["macs_per_update"]
     assert macs["resampling"] == one_macs["resampling"]  # the input pipeline runs once
     assert macs["backbone"] == 3 * one_macs["backbone"]
+    assert costs["parameters"]["terrain"] == sum(StreamPredictor(a).meta["costs"]["parameters"]["terrain"] for a in alone)
+    assert costs["parameters"]["terrain"] != 3 * one["parameters"]["terrain"]  # block 2's head reads another shape
 
 
 def test_an_ensemble_streams_sample_by_sample_as_one_model(members, synthetic_set):
@@ -89,7 +98,10 @@ def test_an_ensemble_streams_sample_by_sample_as_one_model(members, synthetic_se
     assert streamed[-1]["terrain"] in meta["tasks"]["terrain"]["class_names"]
 
 
-def test_members_that_cannot_join_are_one_line_errors(members, two_task_ckpt, tmp_path, cli):
+def test_members_that_cannot_join_are_one_line_errors(members, gpr, two_task_ckpt, tmp_path, cli):
+    from exotask.config import DataSettings
+    from exotask.workflows.predict import predict
+
     ckpts, *_ = members
 
     def other_classes(meta):
@@ -98,8 +110,11 @@ def test_members_that_cannot_join_are_one_line_errors(members, two_task_ckpt, tm
     def other_smoothing(meta):
         meta["pipeline"]["smoothing"] = 3
 
+    def other_rate(meta):
+        meta["data"]["rates"] = [100.0]
+
     for change, says in ((other_classes, "other classes of terrain (flat, up, down)"),
-                         (other_smoothing, "another input pipeline")):
+                         (other_smoothing, "another input pipeline"), (other_rate, "another training rate")):
         odd = changed_copy(two_task_ckpt, tmp_path / f"{change.__name__}.ckpt", 3, change)
         with pytest.raises(ConfigError, match=rf"--ckpt {re.escape(str(odd))}: cannot join an ensemble with .*{re.escape(says)}"):
             export_model([two_task_ckpt, odd], tmp_path / "x.onnx")
@@ -108,7 +123,14 @@ def test_members_that_cannot_join_are_one_line_errors(members, two_task_ckpt, tm
     assert "Traceback" not in proc.stderr
     with pytest.raises(ConfigError, match="exported as ONNX"):
         export_model(ckpts[:2], tmp_path / "x.tflite")
-    assert not list(tmp_path.glob("x.*"))
+    with pytest.raises(ConfigError, match="cannot join an ensemble with .*: it has no task terrain"):
+        export_model([two_task_ckpt, gpr], tmp_path / "x.onnx")
+    with pytest.raises(ConfigError, match="the same checkpoint as .*given once each"):
+        export_model([ckpts[0], ckpts[1], ckpts[0].parent / ".." / ckpts[0].parent.name / "model.ckpt"],
+                     tmp_path / "x.onnx")
+    with pytest.raises(ConfigError, match="the same checkpoint as"):
+        predict([ckpts[0], ckpts[0]], DataSettings(path="x"), tmp_path / "p")
+    assert not list(tmp_path.glob("x.*")) and not (tmp_path / "p").exists()
 
 
 def test_a_task_that_cannot_be_combined_refuses_with_its_own_words(members, monkeypatch, tmp_path):
@@ -119,7 +141,16 @@ def test_a_task_that_cannot_be_combined_refuses_with_its_own_words(members, monk
 
     monkeypatch.setattr(GaitPhaseTask, "combine", refuse)
     ckpts, *_ = members
-    with pytest.raises(ConfigError, match="cannot be exported: gait phase of several models is not averaged here"):
+    with pytest.raises(ConfigError, match="task 'gait_phase' cannot be combined into an ensemble: gait phase of"
+                                          " several models is not averaged here"):
+        export_model(ckpts[:2], tmp_path / "x.onnx")
+    # a classification plugin that does not say how to combine its classes is not averaged by its logits
+    from exotask.api import Task
+    from exotask.model.classification import ClassificationTask
+
+    monkeypatch.undo()
+    monkeypatch.setattr(ClassificationTask, "combine", Task.combine)
+    with pytest.raises(ConfigError, match="task 'terrain' .* has classes but its plugin does not say how to combine"):
         export_model(ckpts[:2], tmp_path / "x.onnx")
     assert not list(tmp_path.iterdir())
 
@@ -155,7 +186,7 @@ def test_export_and_stream_an_ensemble_from_the_command_line(members, tmp_path, 
     assert "An ensemble of 3 checkpoints" in res.stdout and "input imu (batch, 80, 6)" in res.stdout
     res = cli("stream", "--model", tmp_path / "e.onnx", "--data", tmp_path / "d")
     assert res.returncode == 0, res.stderr
-    assert "Update latency over" in res.stdout and "the model is an ensemble of 3 checkpoints" in res.stdout
+    assert "Update latency over" in res.stdout and "(the ensemble of 3 checkpoints), terrain: samples 171, same class 1," in res.stdout
     res = cli("predict", *[a for c in ckpts[:2] for a in ("--ckpt", c)], "--data", tmp_path / "d", "--out", tmp_path / "p")
     assert res.returncode == 0 and "An ensemble of 2 checkpoints" in res.stdout, res.stdout + res.stderr
     header = next(iter((tmp_path / "p").glob("*.csv"))).read_text().splitlines()[0].split(",")
