@@ -8,7 +8,9 @@ same windows (bench/peer_tcn.py).
         [--json FILE] [--write FILE.md]
 
 ``--variant NAME=DIR``: another exotask recipe's leave-one-subject-out runs (the same people as folds), scored
-beside the first as method NAME. ``--runs``: the run folders (``seed*/`` with ``model.ckpt`` and ``metrics.json``) of a leave-one-subject-out
+beside the first as method NAME; ``NAME=DIR,DIR2,...`` (folders of other seeds of the same folds): where several
+runs test the same person, their ensemble (``exotask predict --ckpt A --ckpt B ...``, each task's outputs combined
+as the exported ensemble graph combines them). ``--runs``: the run folders (``seed*/`` with ``model.ckpt`` and ``metrics.json``) of a leave-one-subject-out
 ``exotask experiment gait-phase``; each fold's split is the one its exotask model was trained on. Per fold, every
 estimator is fit on that fold's training people only (with the model's own gait-phase labels); with tuning (the
 default) its main settings are picked from a small grid (``GRID``) by its RMSE on those training people (nothing is
@@ -109,10 +111,11 @@ def main() -> None:
         vname, sep, vdir = pair.partition("=")
         if not sep or not vname:
             raise SystemExit(f"--variant {pair!r}: expected NAME=DIR")
-        found = {}
-        for run in Path(vdir).glob("seed*"):
-            if (run / "model.ckpt").is_file():
-                found[tuple(json.loads((run / "metrics.json").read_text()).get("test_subjects", []))] = run
+        found: dict[tuple, list[Path]] = defaultdict(list)
+        for folder in vdir.split(","):
+            for run in sorted(Path(folder).glob("seed*")):
+                if (run / "model.ckpt").is_file() and run.resolve() not in {r.resolve() for rs in found.values() for r in rs}:
+                    found[tuple(json.loads((run / "metrics.json").read_text()).get("test_subjects", []))].append(run)
         if not found:
             raise SystemExit(f"--variant {vname}: no run folders with model.ckpt under {vdir}")
         variants[vname] = found
@@ -149,7 +152,8 @@ def main() -> None:
         for vname, found in variants.items():
             if tuple(tested) not in found:
                 raise SystemExit(f"--variant {vname}: no run tested on {'+'.join(tested)}")
-            other = load_model(found[tuple(tested)] / "model.ckpt")
+            other = [load_model(r / "model.ckpt") for r in found[tuple(tested)]]  # several: their ensemble
+            fold.setdefault("variant_runs", {})[vname] = [str(r) for r in found[tuple(tested)]]
             t0 = time.perf_counter()
             for rec in test:
                 preds[vname].append(predict_recording(other, rec, ["gait_phase"])[0]["gait_phase"].astype(float))
@@ -276,6 +280,12 @@ def build_report(per_sample, methods, folds, runs, args, seconds):
             cands = "; ".join(", ".join(f"{k} {v:g}" for k, v in o.items()) for o in GRID.get(n, []))
             lines.append(f"| {n} | {cands} | " + " | ".join(
                 ", ".join(f"{v:g}" for v in f["options"].get(n, {}).values()) for f in folds) + " |")
+    several = sorted({v for f in folds for v, rs in f.get("variant_runs", {}).items() if len(rs) > 1})
+    if several:
+        lines += ["", "Variants of several runs per fold, scored as their ensemble (each task's outputs combined as"
+                  " `exotask export --ckpt A --ckpt B ...` combines them): " + "; ".join(
+                      f"{v}: " + ", ".join(f"{'+'.join(f['test_subjects'])} {len(f['variant_runs'][v])} runs"
+                                           for f in folds if v in f.get("variant_runs", {})) for v in several) + "."]
     if folds and "tcn" in folds[0]:
         t = folds[0]["tcn"]
         lines += ["", f"TCN: {t['parameters']} parameters, receptive field {t['receptive_field']} samples,"
