@@ -74,6 +74,7 @@ nav:
       - HuGaDB: results/hugadb.md
       - Benchmarks: results/benchmarks.md
       - Streaming benchmark: results/bench-stream.md
+      - "Streaming on HuGaDB: a person never seen": results/bench-stream-hugadb.md
       - Graph latency: results/bench-graph.md
       - LiteRT and microcontrollers: results/bench-litert.md
       - Beside the field's estimators: results/peers.md
