@@ -99,7 +99,7 @@ class Task(ABC):
         """
         return output
 
-    def combine(self, outputs: torch.Tensor) -> torch.Tensor:
+    def average(self, outputs: torch.Tensor) -> torch.Tensor:
         """Raw head outputs of several models of this task, stacked ``(members, batch, ...)`` → one raw output
         ``(batch, ...)`` whose :meth:`export_decode` is the ensemble's value (``exotask export --ckpt A --ckpt B``),
         **in torch operations** (they become part of the exported graph).

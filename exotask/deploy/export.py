@@ -131,7 +131,7 @@ def describe_ensemble(members: Sequence[LoadedModel]) -> dict[str, Any]:
     """The ``ensemble`` section of an export's metadata: each member's checkpoint and its own test metrics."""
     return {"members": [{"checkpoint": str(m.path.resolve()), "test": checkpoint_metrics(m),
                          "attach": {t: m.meta["tasks"][t]["attach"] for t in m.meta["tasks"]}} for m in members],
-            "combine": "per task, the task plugin's combine() of the members' raw outputs, then its decoding"}
+            "average": "per task, the task plugin's average() of the members' raw outputs, then its decoding"}
 
 
 def _require_deploy_extra() -> None:
@@ -201,7 +201,7 @@ def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str
     """Write ``out`` (ONNX, weights inside) and ``out`` with suffix ``.json`` (the same metadata); returns it.
 
     ``ckpt`` is one checkpoint, or several: an ensemble, one graph that runs every member on the same input and
-    combines each task's outputs by the task's own rule (:meth:`~exotask.contracts.task.Task.combine`: the mean
+    combines each task's outputs by the task's own rule (:meth:`~exotask.contracts.task.Task.average`: the mean
     of class probabilities, the circular mean of gait phase). Its members must share tasks, classes, input
     pipeline, rate and sensor frame; an ensemble is exported as ONNX in fp32 (not quantized, not LiteRT)."""
     if rate is not None and not (np.isfinite(rate) and rate > 0):

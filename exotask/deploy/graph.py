@@ -66,7 +66,7 @@ class DeployGraph(nn.Module):
 
 class EnsembleGraph(nn.Module):
     """Several models of the same tasks as one graph: the input pipeline once (the members share it), each
-    member's backbone and heads, then per task the task's own :meth:`~exotask.contracts.task.Task.combine` of
+    member's backbone and heads, then per task the task's own :meth:`~exotask.contracts.task.Task.average` of
     the members' raw outputs, decoded as one model's are. Inputs and outputs are a :class:`DeployGraph`'s."""
 
     def __init__(self, members: Sequence[DeployGraph]):
@@ -95,6 +95,6 @@ class EnsembleGraph(nn.Module):
                 raws[t].append(head(at, scale) if t in member.module.window_scale else head(at))
         out: list[torch.Tensor] = []
         for t in self.tasks:
-            raw = self.combiners[t].combine(torch.stack(raws[t]))
+            raw = self.combiners[t].average(torch.stack(raws[t]))
             out += [self.combiners[t].export_decode(raw), raw]
         return tuple(out)

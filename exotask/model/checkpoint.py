@@ -81,7 +81,7 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=No
     """That models can run as one ensemble of ``tasks``: each has them, from the same task plugin with the same
     classes, and the deployed input pipeline of the first; ``more(member) -> str | None`` may add a reason of its
     own (another rate, another sensor frame); and each task's plugin can combine the members' outputs (its
-    :meth:`~exotask.contracts.task.Task.combine`, tried on one window). Anything else is a one-line error naming
+    :meth:`~exotask.contracts.task.Task.average`, tried on one window). Anything else is a one-line error naming
     the checkpoint or the task and why."""
     first = members[0]
     seen: dict[Path, Path] = {}
@@ -114,11 +114,11 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=No
         raws = [m.module.eval()(torch.from_numpy(x), list(tasks), torch.from_numpy(scale)) for m in members]
         for t in tasks:
             task = first.module.tasks[t]
-            if task.class_names() is not None and type(task).combine is Task.combine:
+            if task.class_names() is not None and type(task).average is Task.average:
                 raise ConfigError(f"task '{t}' ({type(task).__name__}) has classes but its plugin does not say how"
-                                  " to combine them (Task.combine would average logits): it cannot join an ensemble")
+                                  " to combine them (Task.average would average logits): it cannot join an ensemble")
             try:
-                task.combine(torch.stack([r[t] for r in raws]))
+                task.average(torch.stack([r[t] for r in raws]))
             except NotImplementedError as exc:
                 raise ConfigError(f"task '{t}' cannot be combined into an ensemble: {exc}") from None
             except RuntimeError:

@@ -61,7 +61,7 @@ class ClassificationTask(Task):
         """Logits → class probabilities (softmax), in ``class_names()`` order."""
         return torch.softmax(output, dim=-1)
 
-    def combine(self, outputs: torch.Tensor) -> torch.Tensor:
+    def average(self, outputs: torch.Tensor) -> torch.Tensor:
         """Members' logits ``(members, batch, classes)`` → the log of their mean class probabilities: logits
         whose softmax is the members' average probability of each class."""
         return torch.logsumexp(torch.log_softmax(outputs, dim=-1), dim=0) - math.log(outputs.shape[0])

@@ -70,7 +70,7 @@ def predict_recording(loaded: LoadedModel | Sequence[LoadedModel], rec: Recordin
     """Decoded columns (one value per sample; NaN/None before the first full window and where the window
     touches faulty input) and the mask of samples that have a prediction. ``loaded`` may be several models (an
     ensemble, checked with :func:`~exotask.model.checkpoint.check_ensemble`): each task's raw outputs are then
-    joined by the task's :meth:`~exotask.contracts.task.Task.combine` before decoding, as in the exported
+    joined by the task's :meth:`~exotask.contracts.task.Task.average` before decoding, as in the exported
     ensemble's graph. ``smoothing``: per classification
     task, the time constant (s) of the causal average of its probabilities (as ``StreamPredictor(smoothing=)``).
     ``switching``: per classification task, a minimum dwell in seconds before its decided class changes, or
@@ -93,7 +93,7 @@ def predict_recording(loaded: LoadedModel | Sequence[LoadedModel], rec: Recordin
             x, scale = build_inputs(signal, e, np.full(e.size, span), pipeline)
             raws = [m.module.eval()(torch.from_numpy(x), list(tasks), torch.from_numpy(scale)) for m in members]
             for t in tasks:
-                raw = raws[0][t] if len(raws) == 1 else module.tasks[t].combine(torch.stack([r[t] for r in raws]))
+                raw = raws[0][t] if len(raws) == 1 else module.tasks[t].average(torch.stack([r[t] for r in raws]))
                 parts[t].append(module.tasks[t].export_decode(raw).numpy())
     has = np.zeros(rec.n_samples, dtype=bool)
     has[ends] = True
@@ -200,7 +200,7 @@ def predict(ckpt: str | os.PathLike | Sequence[str | os.PathLike], data: DataSet
             options: PredictOptions = PredictOptions()) -> dict[str, Any]:
     """Write one ``<recording>.csv`` (and with ``options.plot`` a ``<recording>.png``) per recording of ``data``
     (its path, format and reader options) into ``out``. Several checkpoints in ``ckpt``: their ensemble (each
-    task's outputs joined by the task's ``combine``, as ``exotask export`` joins them)."""
+    task's outputs joined by the task's ``average``, as ``exotask export`` joins them)."""
     out = check_new_folder(out)
     paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(ckpt)
     if not paths:

@@ -89,7 +89,7 @@ class GaitPhaseTask(Task):
         """(cos, sin) → phase in % [0, 100), with atan2: the same function in training, predict and the graph."""
         return vector_to_phase(output)
 
-    def combine(self, outputs: torch.Tensor) -> torch.Tensor:
+    def average(self, outputs: torch.Tensor) -> torch.Tensor:
         """Members' (cos, sin) → the mean of their unit vectors: its angle is the circular mean of the members'
         phases (each member counts alike, however long its vector)."""
         return (outputs / outputs.norm(dim=-1, keepdim=True).clamp_min(1e-12)).mean(dim=0)

@@ -139,7 +139,7 @@ def test_a_task_that_cannot_be_combined_refuses_with_its_own_words(members, monk
     def refuse(self, outputs):
         raise NotImplementedError("gait phase of several models is not averaged here")
 
-    monkeypatch.setattr(GaitPhaseTask, "combine", refuse)
+    monkeypatch.setattr(GaitPhaseTask, "average", refuse)
     ckpts, *_ = members
     with pytest.raises(ConfigError, match="task 'gait_phase' cannot be combined into an ensemble: gait phase of"
                                           " several models is not averaged here"):
@@ -149,7 +149,7 @@ def test_a_task_that_cannot_be_combined_refuses_with_its_own_words(members, monk
     from exotask.model.classification import ClassificationTask
 
     monkeypatch.undo()
-    monkeypatch.setattr(ClassificationTask, "combine", Task.combine)
+    monkeypatch.setattr(ClassificationTask, "average", Task.average)
     with pytest.raises(ConfigError, match="task 'terrain' .* has classes but its plugin does not say how to combine"):
         export_model(ckpts[:2], tmp_path / "x.onnx")
     assert not list(tmp_path.iterdir())
@@ -162,16 +162,16 @@ def test_the_combining_rules_in_torch():
     from exotask.model.classification import ClassificationTask
 
     logits = torch.randn(4, 5, 3, generator=torch.Generator().manual_seed(0))
-    probs = torch.softmax(ClassificationTask.combine(None, logits), -1)
+    probs = torch.softmax(ClassificationTask.average(None, logits), -1)
     assert torch.allclose(probs, torch.softmax(logits, -1).mean(0), atol=1e-6)
     phases = np.array([[98.0, 1.0, 3.0], [10.0, 20.0, 30.0]])  # per window, three members
     vectors = torch.from_numpy(phase_to_vector(phases.T).astype(np.float32))  # (members, windows, 2)
     scaled = vectors * torch.tensor([1.0, 5.0, 0.2])[:, None, None]  # a vector's length is no vote
-    got = vector_to_phase(GaitPhaseTask().combine(scaled)).numpy()
+    got = vector_to_phase(GaitPhaseTask().average(scaled)).numpy()
     a = phases * (2 * np.pi / 100)
     want = np.arctan2(np.sin(a).mean(1), np.cos(a).mean(1)) * (100 / (2 * np.pi)) % 100
     assert circular(got, want).max() < 1e-3 and circular(got, np.array([0.67, 20.0])).max() < 0.01
-    assert torch.equal(Task.combine(None, torch.arange(6.0).reshape(3, 2)), torch.tensor([2.0, 3.0]))
+    assert torch.equal(Task.average(None, torch.arange(6.0).reshape(3, 2)), torch.tensor([2.0, 3.0]))
 
 
 def test_export_and_stream_an_ensemble_from_the_command_line(members, tmp_path, cli):
