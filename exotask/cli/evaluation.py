@@ -65,7 +65,9 @@ SWITCH_OPTION = typer.Option(None, "--switch", metavar="TASK=DWELL[/CLASS:DWELLâ
 @app.command("evaluate")
 @user_errors()
 def evaluate_cmd(
-    ckpt: Path = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt)"),
+    ckpt: list[Path] = typer.Option(..., "--ckpt", help="checkpoint written by `exotask fit` (model.ckpt); repeat"
+                                    " it for an ensemble (each task's outputs averaged, as `exotask export --ckpt A"
+                                    " --ckpt B` averages them; needs --data)"),
     data: str | None = typer.Option(None, "--data", help="evaluate on every window of this data instead of"
                                        " the checkpoint's own test split"),
     data_format: str | None = FORMAT_OPTION,
@@ -78,7 +80,7 @@ def evaluate_cmd(
     from ..workflows.evaluate import evaluate
 
     new = DataSettings(path=data, format=data_format, options=pairs(option)) if data is not None else None
-    result = evaluate(ckpt, new, progress=progress())
+    result = evaluate(ckpt[0] if len(ckpt) == 1 else ckpt, new, progress=progress())
     if out is not None:
         atomic_write_text(out, json.dumps(result, indent=2) + "\n")
     for k, v in result["test"].items():

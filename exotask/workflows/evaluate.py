@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import logging
+import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +15,9 @@ from ..contracts.registry import discover_readers
 from ..data.loaders import batch_loader
 from ..data.specs import AllWindows, parse_split
 from ..data.windowset import WindowSet
-from ..errors import DataError
-from ..model.checkpoint import load_model
+from ..errors import ConfigError, DataError
+from ..model.checkpoint import check_ensemble, load_model
+from ..model.ensemble import EnsembleModule
 from ..recordings.recording import Recording
 from .recordings import describe_data, load_recordings, recordings_from_desc
 from .reports import grouped_test_metrics, test_results
@@ -38,12 +41,26 @@ def trained_reader(meta: dict[str, Any], data: DataSettings) -> DataSettings:
     return data.model_copy(update={"format": fmt, "options": merge_settings(trained["options"], data.options)})
 
 
-def evaluate(ckpt_path: Path, new: DataSettings | None = None, progress: bool = False) -> dict[str, Any]:
+def evaluate(ckpt_path: Path | Sequence[Path], new: DataSettings | None = None, progress: bool = False) -> dict[str, Any]:
     """Test metrics of every task of a checkpoint: each on its own test split and data (no ``new`` data: the split
     recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on every
-    window of the recordings ``new`` names (its path, format and reader options)."""
-    loaded = load_model(ckpt_path)
+    window of the recordings ``new`` names (its path, format and reader options). Several checkpoints: their
+    ensemble (each task's outputs averaged by the task's ``average``, as the exported ensemble graph does), on
+    ``new`` data only (each member was tested on a split of its own)."""
+    paths = [Path(ckpt_path)] if isinstance(ckpt_path, (str, os.PathLike)) else [Path(p) for p in ckpt_path]
+    if not paths:
+        raise ConfigError("give a checkpoint to evaluate (--ckpt)")
+    if len(paths) > 1 and new is None:
+        raise ConfigError(f"an ensemble of {len(paths)} checkpoints is evaluated on new data: give --data (each"
+                          " member's own test split is its own, and the others may have trained on it)")
+    members = [load_model(p) for p in paths]
+    loaded = members[0]
     meta, module = loaded.meta, loaded.module
+    if len(members) > 1:
+        check_ensemble(members, list(module.tasks))
+        module = EnsembleModule([m.module for m in members])
+        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(p) for p in paths)}")
+    ckpt_path = paths[0]
     config = stored_config(meta["config"], f"{ckpt_path}: the stored config")
     data_path = new.path if new is not None else None
     if new is not None:
@@ -93,4 +110,7 @@ def evaluate(ckpt_path: Path, new: DataSettings | None = None, progress: bool = 
     if not parts:
         raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
                         + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))
-    return {"checkpoint": str(ckpt_path), "parts": parts, "test": dict(sorted(results.items()))}
+    out = {"checkpoint": str(ckpt_path), "parts": parts, "test": dict(sorted(results.items()))}
+    if len(members) > 1:
+        out.update(checkpoint=None, ensemble=[str(p) for p in paths])
+    return out

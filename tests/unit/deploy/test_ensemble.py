@@ -209,3 +209,34 @@ def test_offline_prediction_of_an_ensemble_is_the_exported_graph(members, synthe
     offline = np.stack([columns[f"terrain_p_{c}"][ends].astype(float) for c in names], 1)
     assert np.abs(offline - terrain).max() < PROB_TOL
 
+
+
+def test_evaluate_an_ensemble_on_new_data(members, tmp_path, cli):
+    from exotask.config import DataSettings
+    from exotask.model.checkpoint import load_model
+    from exotask.model.ensemble import EnsembleModule
+    from exotask.recordings.csvformat import write_folder
+    from exotask.recordings.synth import SynthSettings, generate
+    from exotask.workflows.evaluate import evaluate
+
+    ckpts, *_ = members
+    write_folder(generate(SynthSettings(subjects=1, cadences=[100], seconds=6, seed=11)), tmp_path / "d")
+    with pytest.raises(ConfigError, match="is evaluated on new data: give --data"):
+        evaluate(ckpts)
+    both = evaluate(ckpts, DataSettings(path=str(tmp_path / "d")))
+    alone = [evaluate(c, DataSettings(path=str(tmp_path / "d")))["test"] for c in ckpts]
+    assert both["ensemble"] == [str(c) for c in ckpts] and both["checkpoint"] is None
+    for key in ("gait_phase/rmse", "terrain/balanced_accuracy"):
+        assert np.isfinite(both["test"][key]) and all(both["test"][key] != a[key] for a in alone)
+    # its forward is the members' outputs averaged by each task's own rule
+    loaded = [load_model(c) for c in ckpts]
+    module = EnsembleModule([m.module for m in loaded])
+    x, scale = torch.randn(4, 6, 200, generator=torch.Generator().manual_seed(1)), torch.randn(4, 12)
+    with torch.no_grad():
+        got, outs = module(x, None, scale), [m.module(x, None, scale) for m in loaded]
+    for t in ("gait_phase", "terrain"):
+        assert torch.allclose(got[t], loaded[0].module.tasks[t].average(torch.stack([o[t] for o in outs])))
+    res = cli("evaluate", *[a for c in ckpts[:2] for a in ("--ckpt", c)], "--data", tmp_path / "d")
+    assert res.returncode == 0 and "An ensemble of 2 checkpoints" in res.stdout and "gait_phase/rmse" in res.stdout
+    res = cli("evaluate", "--ckpt", ckpts[0], "--ckpt", ckpts[1])
+    assert res.returncode != 0 and "give --data" in res.stderr and "Traceback" not in res.stderr
