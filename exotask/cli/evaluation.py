@@ -74,7 +74,7 @@ def evaluate_cmd(
     option: list[str] | None = READER_OPTION,
     out: Path | None = typer.Option(None, "--out", help="also write the metrics as JSON to this file"),
 ) -> None:
-    """Report every task's test metrics of a checkpoint."""
+    """Report every task's test metrics of a checkpoint (or of an ensemble of several, on --data)."""
     from ..config import DataSettings
     from ..fileio import atomic_write_text
     from ..workflows.evaluate import evaluate

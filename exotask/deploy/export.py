@@ -19,8 +19,7 @@ import torch
 from .. import __version__
 from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
-from ..model.checkpoint import LoadedModel, check_ensemble, load_model
-from ..recordings.frame import SensorFrame, split_frame
+from ..model.checkpoint import LoadedModel, check_ensemble, deployed_frame, load_model, training_rate
 from ..recordings.recording import IMU_CHANNELS
 from .costs import describe_costs, measured_costs
 from .format import FORMAT, METADATA_KEY, flat_metadata
@@ -31,28 +30,6 @@ FORMAT_VERSION = 1
 UNITS = ("m/s^2",) * 3 + ("rad/s",) * 3
 
 log = logging.getLogger(__name__)
-
-
-def training_rate(meta: dict[str, Any]) -> float | None:
-    """The sampling rate the checkpoint's model was trained at (None when its description does not say)."""
-    data = meta.get("data", {})
-    rates = data.get("rates")
-    if rates and len(set(rates)) == 1:
-        return float(rates[0])
-    if data.get("kind") == "synthetic":
-        return float(data["synth"]["rate"])
-    rate = data.get("options", {}).get("rate_hz")
-    return float(rate) if rate else None
-
-
-def deployed_frame(meta: dict[str, Any]) -> SensorFrame:
-    """The sensor frame of the data the model's newest head was trained on (a per-user calibration's, when the
-    model was calibrated; else the fit's): the reader options ``axes``, ``mirror``, ``acc_unit``, ... that
-    brought those recordings into the model's frame. The robot's samples come from that sensor."""
-    history = [h.get("transfer") for h in meta.get("history", []) if h.get("transfer") in meta.get("tasks", {})]
-    data = meta["tasks"][history[-1]].get("data", meta.get("data", {})) if history else meta.get("data", {})
-    frame, _ = split_frame(dict(data.get("options") or {}) if data.get("kind") == "path" else {})
-    return SensorFrame.model_validate(frame)
 
 
 def checkpoint_metrics(loaded: LoadedModel) -> dict[str, float]:
@@ -109,22 +86,6 @@ def describe_export(loaded: LoadedModel, tasks: Sequence[str], rate: float, seco
         "test": checkpoint_metrics(loaded),
         "checkpoint": str(loaded.path.resolve()),
     }
-
-
-def check_members(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None:
-    """That checkpoints can be one exported ensemble: :func:`~exotask.model.checkpoint.check_ensemble`, and the
-    training rate and sensor frame of the first."""
-    first = members[0]
-    frame = deployed_frame(first.meta).matrices()
-
-    def deployed(m: LoadedModel) -> str | None:
-        if training_rate(m.meta) != training_rate(first.meta):
-            return f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
-        if not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(), frame)):
-            return "another sensor frame (reader options axes, mirror or units)"
-        return None
-
-    check_ensemble(members, tasks, deployed)
 
 
 def describe_ensemble(members: Sequence[LoadedModel]) -> dict[str, Any]:
@@ -222,7 +183,7 @@ def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str
     loaded = members[0]
     names = loaded.tasks_named(tasks)
     if len(members) > 1:
-        check_members(members, names)
+        check_ensemble(members, names)
         log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
     trained_at = training_rate(loaded.meta)
     rate = rate or trained_at

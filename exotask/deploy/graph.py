@@ -77,7 +77,7 @@ class EnsembleGraph(nn.Module):
         self.members = nn.ModuleList(members)
         self.tasks = list(first.tasks)
         self.n_samples = first.n_samples
-        self.combiners = {t: first.module.tasks[t] for t in self.tasks}
+        self.averagers = {t: first.module.tasks[t] for t in self.tasks}
 
     @property
     def window_map_t(self) -> torch.Tensor:
@@ -95,6 +95,6 @@ class EnsembleGraph(nn.Module):
                 raws[t].append(head(at, scale) if t in member.module.window_scale else head(at))
         out: list[torch.Tensor] = []
         for t in self.tasks:
-            raw = self.combiners[t].average(torch.stack(raws[t]))
-            out += [self.combiners[t].export_decode(raw), raw]
+            raw = self.averagers[t].average(torch.stack(raws[t]))
+            out += [self.averagers[t].export_decode(raw), raw]
         return tuple(out)

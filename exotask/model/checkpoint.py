@@ -24,6 +24,7 @@ from ..contracts.task import Task
 from ..data.pipeline import PipelineSettings, build_inputs
 from ..errors import CheckpointError, ConfigError, PluginError
 from ..fileio import atomic_path
+from ..recordings.frame import SensorFrame, split_frame
 from .backbone import BackboneSpec
 from .module import MultiTaskModule
 from .specs import OptimSettings
@@ -73,14 +74,35 @@ class LoadedModel:
         return list(dict.fromkeys(tasks))
 
 
+def training_rate(meta: dict[str, Any]) -> float | None:
+    """The sampling rate the checkpoint's model was trained at (None when its description does not say)."""
+    data = meta.get("data", {})
+    rates = data.get("rates")
+    if rates and len(set(rates)) == 1:
+        return float(rates[0])
+    if data.get("kind") == "synthetic":
+        return float(data["synth"]["rate"])
+    rate = data.get("options", {}).get("rate_hz")
+    return float(rate) if rate else None
+
+
+def deployed_frame(meta: dict[str, Any]) -> SensorFrame:
+    """The sensor frame of the data the model's newest head was trained on (a per-user calibration's, when the
+    model was calibrated; else the fit's): the reader options ``axes``, ``mirror``, ``acc_unit``, ... that
+    brought those recordings into the model's frame. The robot's samples come from that sensor."""
+    history = [h.get("transfer") for h in meta.get("history", []) if h.get("transfer") in meta.get("tasks", {})]
+    data = meta["tasks"][history[-1]].get("data", meta.get("data", {})) if history else meta.get("data", {})
+    frame, _ = split_frame(dict(data.get("options") or {}) if data.get("kind") == "path" else {})
+    return SensorFrame.model_validate(frame)
+
+
 #: the pipeline settings that make a deployed window (the training stride does not): an ensemble's members share them
 DEPLOYED_PIPELINE = ("window_seconds", "length", "smoothing")
 
 
-def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=None) -> None:
+def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None:
     """That models can run as one ensemble of ``tasks``: each has them, from the same task plugin with the same
-    classes, and the deployed input pipeline of the first; ``more(member) -> str | None`` may add a reason of its
-    own (another rate, another sensor frame); and each task's plugin can combine the members' outputs (its
+    classes, and the deployed input pipeline, training rate and sensor frame of the first; and each task's plugin can combine the members' outputs (its
     :meth:`~exotask.contracts.task.Task.average`, tried on one window). Anything else is a one-line error naming
     the checkpoint or the task and why."""
     first = members[0]
@@ -104,7 +126,11 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str], more=No
                 why = f"{t} from another plugin ({theirs}, not {ours})"
             elif m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
                 why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
-        why = why or (more(m) if more is not None else None)
+        if why is None and training_rate(m.meta) != training_rate(first.meta):
+            why = f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
+        if why is None and not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(),
+                                                                     deployed_frame(first.meta).matrices())):
+            why = "another sensor frame (reader options axes, mirror or units)"
         if why:
             raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
     pipeline = first.pipeline

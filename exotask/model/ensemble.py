@@ -15,8 +15,10 @@ from .module import MultiTaskModule
 class EnsembleModule(MultiTaskModule):
     """``forward`` gives, per task, the members' raw outputs averaged by the task's own
     :meth:`~exotask.contracts.task.Task.average` (the rule the exported ensemble graph runs); testing, metrics and
-    reports are :class:`MultiTaskModule`'s, on those outputs. It is tested, never trained. The members must be
-    checked first (:func:`exotask.model.checkpoint.check_ensemble`)."""
+    reports are :class:`MultiTaskModule`'s, on those outputs. It is tested, never trained or changed: it has no
+    backbone or heads of its own (``attach`` is the first member's, ``window_scale`` every member's, for the
+    record; each member reads its own). The members must be checked first
+    (:func:`exotask.model.checkpoint.check_ensemble`)."""
 
     def __init__(self, members: Sequence[MultiTaskModule]):
         L.LightningModule.__init__(self)  # no backbone or heads of its own: the members hold them
@@ -41,3 +43,12 @@ class EnsembleModule(MultiTaskModule):
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         raise RuntimeError("an ensemble is tested, not trained: train its members")
+
+    def configure_optimizers(self):
+        raise RuntimeError("an ensemble is tested, not trained: train its members")
+
+    def add_task(self, *args, **kwargs) -> None:
+        raise RuntimeError("an ensemble's tasks are its members': add a head to each member")
+
+    def remove_task(self, name: str) -> None:
+        raise RuntimeError("an ensemble's tasks are its members': remove the head from each member")

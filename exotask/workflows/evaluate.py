@@ -1,4 +1,5 @@
-"""``exotask evaluate``: every task of a checkpoint on its own recorded test split, or on new data."""
+"""``exotask evaluate``: every task of a checkpoint on its own recorded test split, or on new data; several
+checkpoints as one ensemble on new data."""
 
 from __future__ import annotations
 
@@ -41,12 +42,14 @@ def trained_reader(meta: dict[str, Any], data: DataSettings) -> DataSettings:
     return data.model_copy(update={"format": fmt, "options": merge_settings(trained["options"], data.options)})
 
 
-def evaluate(ckpt_path: Path | Sequence[Path], new: DataSettings | None = None, progress: bool = False) -> dict[str, Any]:
+def evaluate(ckpt_path: Path | Sequence[Path], new: DataSettings | None = None,
+             progress: bool = False) -> dict[str, Any]:
     """Test metrics of every task of a checkpoint: each on its own test split and data (no ``new`` data: the split
     recorded for it, e.g. the random split of fit or the few-shot split of transfer), or every task on every
     window of the recordings ``new`` names (its path, format and reader options). Several checkpoints: their
     ensemble (each task's outputs averaged by the task's ``average``, as the exported ensemble graph does), on
-    ``new`` data only (each member was tested on a split of its own)."""
+    ``new`` data only (each member was tested on a split of its own); its metrics without the losses (a loss of
+    averaged outputs is not a member's loss)."""
     paths = [Path(ckpt_path)] if isinstance(ckpt_path, (str, os.PathLike)) else [Path(p) for p in ckpt_path]
     if not paths:
         raise ConfigError("give a checkpoint to evaluate (--ckpt)")
@@ -110,6 +113,8 @@ def evaluate(ckpt_path: Path | Sequence[Path], new: DataSettings | None = None, 
     if not parts:
         raise DataError("none of the checkpoint's tasks can be evaluated on this data: "
                         + "; ".join(f"'{n}' needs {', '.join(sorted(t.requires))}" for n, t in module.tasks.items()))
+    if len(members) > 1:  # a loss of averaged outputs (a gait-phase vector shorter than 1) is no member's loss
+        results = {k: v for k, v in results.items() if k != "loss" and not k.endswith("/loss")}
     out = {"checkpoint": str(ckpt_path), "parts": parts, "test": dict(sorted(results.items()))}
     if len(members) > 1:
         out.update(checkpoint=None, ensemble=[str(p) for p in paths])

@@ -210,7 +210,6 @@ def test_offline_prediction_of_an_ensemble_is_the_exported_graph(members, synthe
     assert np.abs(offline - terrain).max() < PROB_TOL
 
 
-
 def test_evaluate_an_ensemble_on_new_data(members, tmp_path, cli):
     from exotask.config import DataSettings
     from exotask.model.checkpoint import load_model
@@ -228,6 +227,7 @@ def test_evaluate_an_ensemble_on_new_data(members, tmp_path, cli):
     assert both["ensemble"] == [str(c) for c in ckpts] and both["checkpoint"] is None
     for key in ("gait_phase/rmse", "terrain/balanced_accuracy"):
         assert np.isfinite(both["test"][key]) and all(both["test"][key] != a[key] for a in alone)
+    assert "gait_phase/loss" in alone[0] and not any(k.endswith("loss") for k in both["test"])
     # its forward is the members' outputs averaged by each task's own rule
     loaded = [load_model(c) for c in ckpts]
     module = EnsembleModule([m.module for m in loaded])
