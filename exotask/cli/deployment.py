@@ -41,7 +41,7 @@ def export_cmd(
     input and outputs, each member's backbone run on it."""
     from ..deploy.export import export_model
 
-    export_model(ckpt[0] if len(ckpt) == 1 else ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)
+    export_model(ckpt, out, rate, window_seconds, task_names(tasks) if tasks else None, quantize)
 
 
 @app.command("stream")

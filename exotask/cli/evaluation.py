@@ -80,7 +80,7 @@ def evaluate_cmd(
     from ..workflows.evaluate import evaluate
 
     new = DataSettings(path=data, format=data_format, options=pairs(option)) if data is not None else None
-    result = evaluate(ckpt[0] if len(ckpt) == 1 else ckpt, new, progress=progress())
+    result = evaluate(ckpt, new, progress=progress())
     if out is not None:
         atomic_write_text(out, json.dumps(result, indent=2) + "\n")
     for k, v in result["test"].items():
@@ -108,7 +108,7 @@ def predict_cmd(
     from ..config import DataSettings
     from ..workflows.predict import PredictOptions, predict
 
-    predict(ckpt[0] if len(ckpt) == 1 else ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
+    predict(ckpt, DataSettings(path=data, format=data_format, options=pairs(option)), out,
             PredictOptions(tasks=task_names(tasks) if tasks else None, plot=plot, smoothing=smoothing(smooth),
                            switching=switching(switch)))
     say(f"Predictions: {out}")

@@ -19,7 +19,7 @@ import torch
 from .. import __version__
 from ..errors import CheckpointError, ConfigError
 from ..fileio import atomic_path, atomic_write_text
-from ..model.checkpoint import LoadedModel, check_ensemble, deployed_frame, load_model, training_rate
+from ..model.checkpoint import LoadedModel, checkpoint_paths, deployed_frame, load_members, training_rate
 from ..recordings.recording import IMU_CHANNELS
 from .costs import describe_costs, measured_costs
 from .format import FORMAT, METADATA_KEY, flat_metadata
@@ -170,25 +170,19 @@ def export_model(ckpt: str | os.PathLike | Sequence[str | os.PathLike], out: str
     if window_seconds is not None and not (np.isfinite(window_seconds) and window_seconds > 0):
         raise ConfigError(f"--window-seconds must be a positive number of seconds, got {window_seconds:g}")
     out = Path(out)
-    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(ckpt)
-    if not paths:
-        raise ConfigError("give a checkpoint to export (--ckpt)")
+    paths = checkpoint_paths(ckpt)
     if len(paths) > 1 and out.suffix == ".tflite":
         raise ConfigError(f"--out {out}: an ensemble of {len(paths)} checkpoints is exported as ONNX (.onnx), not"
                           " LiteRT")
     if len(paths) > 1 and quantize is not None:
         raise ConfigError(f"--quantize takes one checkpoint, not an ensemble of {len(paths)}")
     _require_deploy_extra()
-    members = [load_model(p) for p in paths]
+    members, names = load_members(paths, tasks)
     loaded = members[0]
-    names = loaded.tasks_named(tasks)
-    if len(members) > 1:
-        check_ensemble(members, names)
-        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
     trained_at = training_rate(loaded.meta)
     rate = rate or trained_at
     if rate is None:
-        raise CheckpointError(f"{ckpt}: the checkpoint does not say its sampling rate; pass --rate HZ")
+        raise CheckpointError(f"{loaded.path}: the checkpoint does not say its sampling rate; pass --rate HZ")
     if quantize is not None:
         check_precision(quantize)
     if quantize is not None and trained_at is not None and abs(rate - trained_at) > 1e-9:

@@ -53,14 +53,21 @@ class DeployGraph(nn.Module):
         lo, hi = w.amin(dim=2, keepdim=True), w.amax(dim=2, keepdim=True)
         return self.minmax(w, lo, hi), torch.cat([lo, hi], dim=1).squeeze(2)
 
-    def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        x, scale = self.inputs(imu)
+    def raw_outputs(self, x: torch.Tensor, scale: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Every task's raw head output for the backbone's input ``x`` and the windows' ``scale``: one backbone
+        pass (its attach blocks only)."""
         feats = self.module.backbone(x, set(self.attach.values()))
+        raws = {}
+        for t in self.tasks:
+            head, at = self.module.heads[t], feats[self.attach[t]]
+            raws[t] = head(at, scale) if t in self.module.window_scale else head(at)
+        return raws
+
+    def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        raws = self.raw_outputs(*self.inputs(imu))
         out: list[torch.Tensor] = []
         for t in self.tasks:
-            head = self.module.heads[t]
-            raw = head(feats[self.attach[t]], scale) if t in self.module.window_scale else head(feats[self.attach[t]])
-            out += [self.module.tasks[t].export_decode(raw), raw]
+            out += [self.module.tasks[t].export_decode(raws[t]), raws[t]]
         return tuple(out)
 
 
@@ -86,15 +93,9 @@ class EnsembleGraph(nn.Module):
 
     def forward(self, imu: torch.Tensor) -> tuple[torch.Tensor, ...]:
         x, scale = self.members[0].inputs(imu)
-        raws: dict[str, list[torch.Tensor]] = {t: [] for t in self.tasks}
-        for member in self.members:
-            feats = member.module.backbone(x, set(member.attach.values()))
-            for t in self.tasks:
-                head = member.module.heads[t]
-                at = feats[member.attach[t]]
-                raws[t].append(head(at, scale) if t in member.module.window_scale else head(at))
+        raws = [member.raw_outputs(x, scale) for member in self.members]
         out: list[torch.Tensor] = []
         for t in self.tasks:
-            raw = self.averagers[t].average(torch.stack(raws[t]))
+            raw = self.averagers[t].average(torch.stack([r[t] for r in raws]))
             out += [self.averagers[t].export_decode(raw), raw]
         return tuple(out)

@@ -6,6 +6,7 @@ plain types only (see :func:`describe`), so it loads with ``torch.load(..., weig
 
 from __future__ import annotations
 
+import logging
 import os
 import pickle
 import warnings
@@ -29,6 +30,8 @@ from .backbone import BackboneSpec
 from .module import MultiTaskModule
 from .specs import OptimSettings
 from .weighting import weighting_of_record
+
+log = logging.getLogger(__name__)
 
 FORMAT = "exotask-checkpoint"
 FORMAT_VERSION = 1
@@ -106,6 +109,7 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None
     :meth:`~exotask.contracts.task.Task.average`, tried on one window). Anything else is a one-line error naming
     the checkpoint or the task and why."""
     first = members[0]
+    rate, frame = training_rate(first.meta), deployed_frame(first.meta).matrices()
     seen: dict[Path, Path] = {}
     for m in members:
         if m.path.resolve() in seen:
@@ -126,10 +130,9 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None
                 why = f"{t} from another plugin ({theirs}, not {ours})"
             elif m.module.tasks[t].class_names() != first.module.tasks[t].class_names():
                 why = f"other classes of {t} ({', '.join(m.module.tasks[t].class_names() or [])})"
-        if why is None and training_rate(m.meta) != training_rate(first.meta):
-            why = f"another training rate ({training_rate(m.meta)} Hz, not {training_rate(first.meta)} Hz)"
-        if why is None and not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(),
-                                                                     deployed_frame(first.meta).matrices())):
+        if why is None and training_rate(m.meta) != rate:
+            why = f"another training rate ({training_rate(m.meta)} Hz, not {rate} Hz)"
+        if why is None and not all(np.allclose(a, b) for a, b in zip(deployed_frame(m.meta).matrices(), frame)):
             why = "another sensor frame (reader options axes, mirror or units)"
         if why:
             raise ConfigError(f"--ckpt {m.path}: cannot join an ensemble with {first.path}: it has {why}")
@@ -151,6 +154,25 @@ def check_ensemble(members: Sequence[LoadedModel], tasks: Sequence[str]) -> None
                 shapes = ", ".join(str(tuple(r[t].shape[1:])) for r in raws)
                 raise ConfigError(f"task '{t}': the members' outputs differ in shape ({shapes}); they cannot be"
                                   " combined") from None
+
+
+def checkpoint_paths(ckpt: str | os.PathLike | Sequence[str | os.PathLike]) -> list[Path]:
+    """One checkpoint or several (an ensemble) as a list of paths; none is a one-line error."""
+    paths = [Path(ckpt)] if isinstance(ckpt, (str, os.PathLike)) else [Path(p) for p in ckpt]
+    if not paths:
+        raise ConfigError("give a checkpoint (--ckpt)")
+    return paths
+
+
+def load_members(paths: Sequence[Path], tasks: Sequence[str] | None = None) -> tuple[list[LoadedModel], list[str]]:
+    """The models at ``paths`` and the tasks to run (``tasks``, or all of the first model's); several are checked as
+    one ensemble of those tasks (:func:`check_ensemble`) and said so."""
+    members = [load_model(p) for p in paths]
+    names = members[0].tasks_named(tasks)
+    if len(members) > 1:
+        check_ensemble(members, names)
+        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
+    return members, names
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:

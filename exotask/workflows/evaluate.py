@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ from ..data.loaders import batch_loader
 from ..data.specs import AllWindows, parse_split
 from ..data.windowset import WindowSet
 from ..errors import ConfigError, DataError
-from ..model.checkpoint import check_ensemble, load_model
+from ..model.checkpoint import checkpoint_paths, load_members
 from ..model.ensemble import EnsembleModule
 from ..recordings.recording import Recording
 from .recordings import describe_data, load_recordings, recordings_from_desc
@@ -50,19 +49,14 @@ def evaluate(ckpt_path: Path | Sequence[Path], new: DataSettings | None = None,
     ensemble (each task's outputs averaged by the task's ``average``, as the exported ensemble graph does), on
     ``new`` data only (each member was tested on a split of its own); its metrics without the losses (a loss of
     averaged outputs is not a member's loss)."""
-    paths = [Path(ckpt_path)] if isinstance(ckpt_path, (str, os.PathLike)) else [Path(p) for p in ckpt_path]
-    if not paths:
-        raise ConfigError("give a checkpoint to evaluate (--ckpt)")
+    paths = checkpoint_paths(ckpt_path)
     if len(paths) > 1 and new is None:
         raise ConfigError(f"an ensemble of {len(paths)} checkpoints is evaluated on new data: give --data (each"
                           " member's own test split is its own, and the others may have trained on it)")
-    members = [load_model(p) for p in paths]
+    members, _ = load_members(paths)
     loaded = members[0]
-    meta, module = loaded.meta, loaded.module
-    if len(members) > 1:
-        check_ensemble(members, list(module.tasks))
-        module = EnsembleModule([m.module for m in members])
-        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(p) for p in paths)}")
+    meta = loaded.meta
+    module = loaded.module if len(members) == 1 else EnsembleModule([m.module for m in members])
     ckpt_path = paths[0]
     config = stored_config(meta["config"], f"{ckpt_path}: the stored config")
     data_path = new.path if new is not None else None

@@ -28,7 +28,8 @@ from ..contracts.task import Task
 from ..data.pipeline import build_inputs, clean_ends
 from ..errors import ConfigError
 from ..fileio import atomic_folder, check_new_folder
-from ..model.checkpoint import LoadedModel, check_ensemble, load_model
+from ..model.checkpoint import LoadedModel, checkpoint_paths, load_members
+from ..model.ensemble import EnsembleModule
 from ..recordings.recording import Recording
 from ..stream import ProbabilitySmoother, switch_rules
 from . import plots
@@ -78,7 +79,7 @@ def predict_recording(loaded: LoadedModel | Sequence[LoadedModel], rec: Recordin
     smoothing); the probability
     columns stay the model's."""
     members = [loaded] if isinstance(loaded, LoadedModel) else list(loaded)
-    module = members[0].module.eval()
+    module = members[0].module.eval() if len(members) == 1 else EnsembleModule([m.module for m in members])
     known = {t: {"class_names": module.tasks[t].class_names()} for t in tasks}
     rules = switch_rules(switching, known, rec.rate, "the model's tasks to predict")
     pipeline = members[0].pipeline
@@ -91,10 +92,9 @@ def predict_recording(loaded: LoadedModel | Sequence[LoadedModel], rec: Recordin
         for i in range(0, ends.size, batch_size):
             e = ends[i : i + batch_size]
             x, scale = build_inputs(signal, e, np.full(e.size, span), pipeline)
-            raws = [m.module.eval()(torch.from_numpy(x), list(tasks), torch.from_numpy(scale)) for m in members]
+            raw = module(torch.from_numpy(x), list(tasks), torch.from_numpy(scale))
             for t in tasks:
-                raw = raws[0][t] if len(raws) == 1 else module.tasks[t].average(torch.stack([r[t] for r in raws]))
-                parts[t].append(module.tasks[t].export_decode(raw).numpy())
+                parts[t].append(module.tasks[t].export_decode(raw[t]).numpy())
     has = np.zeros(rec.n_samples, dtype=bool)
     has[ends] = True
     columns: dict[str, np.ndarray] = {}
@@ -202,15 +202,8 @@ def predict(ckpt: str | os.PathLike | Sequence[str | os.PathLike], data: DataSet
     (its path, format and reader options) into ``out``. Several checkpoints in ``ckpt``: their ensemble (each
     task's outputs joined by the task's ``average``, as ``exotask export`` joins them)."""
     out = check_new_folder(out)
-    paths = [ckpt] if isinstance(ckpt, (str, os.PathLike)) else list(ckpt)
-    if not paths:
-        raise ConfigError("give a checkpoint to predict with (--ckpt)")
-    members = [load_model(p) for p in paths]
+    members, names = load_members(checkpoint_paths(ckpt), options.tasks)
     loaded = members[0]
-    names = loaded.tasks_named(options.tasks)
-    if len(members) > 1:
-        check_ensemble(members, names)
-        log.info(f"An ensemble of {len(members)} checkpoints: {', '.join(str(m.path) for m in members)}")
     smoothing, plot = options.smoothing, options.plot
     recordings, reader = open_data(data.path, data.format, data.options)
     start = time.perf_counter()
