@@ -169,6 +169,122 @@ def misplaced(f, factor: int, tol_s: float, foot_off, foot_strike, margin_s: flo
     return out
 
 
+STILL_SWING = 0.5  # an annotated swing the foot spends more than half of still does not match the signal
+
+
+def swing_stillness(f, ev, factor: int = 1) -> np.ndarray:
+    """Per annotated step of ``f``: the share of its annotated swing (foot-off to foot-strike) during which the
+    detector's stillness test holds the foot still; ``ev``: the detection at 1/``factor`` of the recorded rate (it
+    carries the stillness of every sample)."""
+    out = []
+    for fo, fs in (f.events - f.first) / factor:
+        a, b = max(int(round(fo)), 0), min(int(round(fs)), ev.still.size)
+        out.append(float(ev.still[a:b].mean()) if b > a else np.nan)
+    return np.array(out)
+
+
+def still_swings(feet, detected) -> list[tuple[object, int, float]]:
+    """(foot, step index, still share) of every scored annotated swing the foot spends more than
+    ``STILL_SWING`` of still: a swing annotated where the signal shows none."""
+    out = []
+    for f, ev in zip(feet, detected):
+        share = swing_stillness(f, ev)
+        scored = f.scored(f.events[:, 0]) | f.scored(f.events[:, 1])
+        out += [(f, int(j), float(share[j])) for j in np.flatnonzero(scored & (np.nan_to_num(share) > STILL_SWING))]
+    return out
+
+
+MISS_KINDS = ("annotated where the foot is still", "the swing is found, the event placed elsewhere",
+              "no swing peak, the foot turns", "no swing peak, the foot barely moves")
+
+
+def missed(f, ev, tol_s: float, factor: int = 1) -> list[dict]:
+    """Every annotated event of ``f`` the detection ``ev`` (at 1/``factor`` of the recorded rate) misses: where it lies, its
+    swing's length and still share, the swing's low-passed sagittal and total angular-rate peaks against the
+    mid-swing peak floor, how far the nearest unmatched detection of that kind lies (within 1 s), and its kind
+    (``MISS_KINDS``): the swing is annotated where the foot is still (more than ``STILL_SWING`` of it); else its
+    sagittal peak clears the floor, so the step is found and this event placed more than the tolerance away; else
+    no swing peak cleared the floor, while the total angular rate reaches twice the floor (the foot turns) or not
+    (it barely moves)."""
+    out = []
+    share = swing_stillness(f, ev, factor)
+    _, gyro, _ = resampled(f, factor)
+    norm = np.linalg.norm(gyro - np.median(gyro, axis=0), axis=1)
+    for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
+        true = f.events[:, k].astype(float)
+        det = np.asarray(found, dtype=float) * factor + f.first  # PacketCounter units, as the annotations
+        _, lost, matched = pairing(true[f.scored(true)], det, tol_s * f.rate)
+        free = det[~matched]
+        for t in lost:
+            j = int(np.flatnonzero(f.events[:, k] == t)[0])
+            a, b = np.round((f.events[j] - f.first) / factor).astype(int)
+            near = free[np.abs(free - t) <= 1.0 * f.rate]
+            off = 1000 * (near[np.argmin(np.abs(near - t))] - t) / f.rate if near.size else None
+            total, sagittal = float(norm[a : b + 1].max()), float(ev.lowpassed[a : b + 1].max())
+            kind = (0 if share[j] > STILL_SWING else 1 if sagittal >= ev.peak_floor else 2 if total >= 2 * ev.peak_floor
+                    else 3)
+            out.append(dict(trial=f.trial, side=f.side, event=col, place=place_of(f, t),
+                            swing_ms=1000 * (b - a) * factor / f.rate, still=100 * share[j], sagittal=sagittal, floor=ev.peak_floor,
+                            total=total, nearest_ms=off, kind=MISS_KINDS[kind]))
+    return out
+
+
+def missed_rows(f, ev, tol_s: float) -> list[str]:
+    """:func:`missed` as rows of the report's table."""
+    return [f"| {m['trial']} | {m['side']} | {m['event'].replace('_', '-')} | {m['place']} | {m['swing_ms']:.0f} |"
+            f" {m['still']:.0f} | {m['sagittal']:.2f} / {m['floor']:.2f} | {m['total']:.1f} |"
+            f" {'none' if m['nearest_ms'] is None else format(m['nearest_ms'], '+.0f')} | {m['kind']} |"
+            for m in missed(f, ev, tol_s)]
+
+
+def person_counts(feet, factor: int, tol_s: float, detected, skip=frozenset()) -> dict[str, list[int]]:
+    """Per person: [missed, false, annotated], both event kinds pooled, the foot recordings in ``skip`` (their
+    ids) left out."""
+    out: dict[str, list[int]] = {}
+    for f, ev in zip(feet, detected):
+        if id(f) in skip:
+            continue
+        o = out.setdefault(f.person, [0, 0, 0])
+        for _, missed, false, n in event_counts(f, factor, tol_s, ev.foot_off, ev.foot_strike).values():
+            o[0] += missed
+            o[1] += false
+            o[2] += n
+    return out
+
+
+def draw_swings(swings, detected_by_foot, path: Path) -> None:
+    """A figure of each still swing's foot recording around it: the low-passed sagittal rate, the total angular
+    rate, the stillness, the annotated and the detected events."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(swings), 1, figsize=(10, 3.0 * len(swings)), squeeze=False)
+    for ax, (f, j, share) in zip(axes[:, 0], swings):
+        ev = detected_by_foot[id(f)]
+        fo, fs = f.events[j] - f.first
+        lo, hi = max(int(fo - 2.5 * f.rate), 0), min(int(fs + 1.0 * f.rate), ev.still.size)
+        t = (np.arange(lo, hi) - fo) / f.rate
+        ax.plot(t, ev.lowpassed[lo:hi], label="sagittal rate, low-passed (rad/s)")
+        ax.plot(t, np.linalg.norm(f.gyro[lo:hi] - np.median(f.gyro, axis=0), axis=1), alpha=0.6, label="total angular rate (rad/s)")
+        ax.fill_between(t, -1.0, -0.5, where=ev.still[lo:hi], color="0.6", label="still (the detector's test)")
+        for k, (color, name) in enumerate((("tab:green", "foot-off"), ("tab:red", "foot-strike"))):
+            ann = (f.events[:, k] - f.first - fo) / f.rate
+            ax.vlines(ann[(ann >= t[0]) & (ann <= t[-1])], -6, 8, colors=color, linestyles="--", label=f"annotated {name}")
+            det = ((ev.foot_off, ev.foot_strike)[k] - fo) / f.rate
+            det = det[(det >= t[0]) & (det <= t[-1])]
+            ax.plot(det, np.zeros_like(det), "^v"[k], color=color, ms=9, label=f"detected {name}")
+        ax.set_ylim(-6, 8)
+        ax.set_xlabel("s from the annotated foot-off")
+        ax.set_title(f"trial {f.trial}, {f.side} foot: annotated swing {1000 * (fs - fo) / f.rate:.0f} ms, still for"
+                     f" {100 * share:.0f} % of it")
+    axes[0, 0].legend(loc="upper left", fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def score(feet, factor: int, tol_s: float, detected) -> dict:
     """Pooled figures per event kind of ``detected`` (one :class:`FootEvents` per foot of ``feet``)."""
     out = {e: [[], 0, 0, 0] for e in EVENTS}
@@ -208,6 +324,8 @@ def main() -> None:
     ap.add_argument("--write", type=Path, default=None)
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a detector setting (FootEventSettings) to change; repeatable")
+    ap.add_argument("--figure", type=Path, default=None,
+                    help="draw the annotated swings the foot spends mostly still into this image (PNG)")
     args = ap.parse_args()
     settings = detector_settings(args.set)
     t = time.perf_counter()
@@ -243,8 +361,51 @@ def main() -> None:
         a = label_agreement(feet, factor, settings)
         lines.append(f"| {label} | {a['rmse']:.2f} | {a['median']:.2f} | {a['gross']:.2f} % | {a['rmse_rest']:.2f} |"
                      f" {a['coverage']:.1f} |")
+    lines += audit(feet, detected, args.tolerance, args.figure)
     lines += ["", f"({time.perf_counter() - t:.0f} s)"]
     emit(lines, args.write)
+
+
+def audit(feet, detected, tol_s: float, figure: Path | None) -> list[str]:
+    """The report's sections on which steps fail: every missed event at the recorded rate, the annotated swings
+    the signal does not show, and each person's figures with and without the recordings that hold one."""
+    lines = ["", "Every missed event at 100 Hz: the annotated swing (foot-off to foot-strike) it belongs to, the share"
+             " of that swing the foot is still by the detector's own stillness test, the swing's low-passed sagittal"
+             " peak against the mid-swing peak floor of that recording, its total angular-rate peak (all axes), and"
+             " the nearest detection of that kind no annotation matched (within 1 s; `none`: no detection there).", "",
+             "| trial | foot | event | place | swing ms | still % | sagittal peak / floor rad/s | total rate peak rad/s |"
+             " nearest unmatched detection ms | kind |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for f, ev in zip(feet, detected[1]):
+        lines += missed_rows(f, ev, tol_s)
+    kinds = {factor: [m["kind"] for f, ev in zip(feet, detected[factor]) for m in missed(f, ev, tol_s, factor)]
+             for factor in (1, 2)}
+    lines += ["", "The missed events by kind (the first that holds of: the annotated swing is more than"
+              f" {100 * STILL_SWING:.0f} % still; its low-passed sagittal peak clears the recording's floor, so the"
+              " step is found and the event placed more than the tolerance away; no swing peak cleared the floor while"
+              " the total angular rate reaches twice the floor, or not):", "",
+              "| kind | 100 Hz | 50 Hz |", "|---|---|---|"]
+    lines += [f"| {kind} | {kinds[1].count(kind)} | {kinds[2].count(kind)} |" for kind in MISS_KINDS]
+    swings = still_swings(feet, detected[1])
+    lines += ["", f"Annotated swings the foot spends more than {100 * STILL_SWING:.0f} % of still (the detector's"
+              f" stillness test): {len(swings)} of"
+              f" {sum(int((f.scored(f.events[:, 0]) | f.scored(f.events[:, 1])).sum()) for f in feet)} scored swings."]
+    lines += [f"- trial {f.trial}, {f.side} foot, swing {int(f.events[j, 0])}–{int(f.events[j, 1])} (PacketCounter):"
+              f" still {100 * share:.0f} % of it" for f, j, share in swings]
+    skip = frozenset(id(f) for f, _, _ in swings)
+    lines += ["", "Per person (both event kinds pooled): as annotated, and with the foot recordings that hold such a"
+              " swing left out.", "", "| person | rate | annotated | found % | false per 100 | without those recordings:"
+              " annotated | found % | false per 100 |", "|---|---|---|---|---|---|---|---|"]
+    for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
+        every = person_counts(feet, factor, tol_s, detected[factor])
+        kept = person_counts(feet, factor, tol_s, detected[factor], skip)
+        for person in people(feet):
+            (m, fa, n), (m2, fa2, n2) = every[person], kept.get(person, [0, 0, 0])
+            lines.append(f"| {person} | {label} | {n} | {100 * (n - m) / n:.2f} | {100 * fa / n:.2f} | {n2} |"
+                         f" {100 * (n2 - m2) / max(n2, 1):.2f} | {100 * fa2 / max(n2, 1):.2f} |")
+    if figure is not None and swings:
+        draw_swings(swings, {id(f): ev for f, ev in zip(feet, detected[1])}, figure)
+        lines += ["", f"The still swings are drawn in `{figure}`."]
+    return lines
 
 
 if __name__ == "__main__":

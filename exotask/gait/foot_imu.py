@@ -38,10 +38,10 @@ algorithm evaluation", IEEE TBME):
 
 7. pivot steps (``pivot_fraction`` > 0): a movement between two still stances with no mid-swing peak, whose
    angular rate (all axes: the foot turns rather than swings, beside a U-turn or at a walk's end) reaches
-   ``pivot_fraction`` × the recording's median swing peak, is a step; foot-off and foot-strike are its stillness
-   edges moved by the recording's own median offsets between its found events and their stillness edges.
-   Measured on the annotated walks it finds about as many false events as steps, so it is off by default
-   (docs/data-hugadb.md).
+   ``pivot_fraction`` × the recording's median swing peak, is a step. A turning foot does not roll over its toes
+   into a swing, so foot-off and foot-strike are where the movement's angular rate rises to half its maximum and
+   falls back from it. Measured on the annotated walks it finds most of the turning steps the fixed rules miss and
+   adds false events beside the U-turn; it is off by default (docs/data-hugadb.md).
 
 Mid-swing peaks down to ``min_peak`` (1 rad/s) count, so the short first and last steps of a walk (gait
 initiation and termination, 1.3–1.5 rad/s) are found; a foot-off also needs a push-off trough before the peak,
@@ -91,17 +91,21 @@ class FootEventSettings(BaseModel):
                                  " swing peak, one stride (its median) from the bout (0: rule off)")
     pivot_fraction: float = Field(default=0.0, ge=0, lt=1, description="pivot steps: a movement between two still"
                                   " stances with no swing peak, whose angular rate (all axes) reaches this × the"
-                                  " recording's median swing peak, is a step timed from its stillness edges (0: rule off)")
+                                  " recording's median swing peak, is a step timed at the half maximum of that rate (0: rule off)")
 
 
 @dataclass(frozen=True)
 class FootEvents:
-    """Event times in (fractional) samples, and the sagittal signal they were found on."""
+    """Event times in (fractional) samples, and the evidence they were found on: the sagittal rate (raw and
+    low-passed), its axis, the mid-swing peak floor of rule 2 and the stillness of every sample."""
 
     foot_off: np.ndarray
     foot_strike: np.ndarray
     sagittal: np.ndarray
     axis: np.ndarray
+    lowpassed: np.ndarray | None = None
+    peak_floor: float | None = None
+    still: np.ndarray | None = None
 
     def indices(self) -> tuple[np.ndarray, np.ndarray]:
         """Events as sample indices (rounded): FLP, FSP."""
@@ -244,31 +248,31 @@ def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEven
     return np.unique(np.concatenate([peaks, np.array(added, dtype=peaks.dtype)]))
 
 
+def _half_maximum(x: np.ndarray, a: int, b: int) -> tuple[float, float]:
+    """Where ``x[a:b]`` first rises to half its maximum and last falls from it (interpolated between samples)."""
+    seg = x[a:b]
+    half = 0.5 * float(seg.max())
+    above = np.flatnonzero(seg >= half)
+    i, j = int(above[0]), int(above[-1])
+    rise = i - (seg[i] - half) / (seg[i] - seg[i - 1]) if i > 0 and seg[i] != seg[i - 1] else float(i)
+    fall = j + (seg[j] - half) / (seg[j] - seg[j + 1]) if j + 1 < seg.size and seg[j] != seg[j + 1] else float(j)
+    return a + rise, a + fall
+
+
 def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
                  fs: list[float], rate: float, s: FootEventSettings) -> tuple[list[float], list[float]]:
     """Rule 7: steps the foot turns through rather than swings (a pivot, a shuffle at a walk's end).
 
     Between two still stances, a movement with no mid-swing peak whose angular rate (its norm, every axis) reaches
-    ``pivot_fraction`` × the recording's median swing peak is a step. Its foot-off and foot-strike are the
-    movement's stillness edges moved by the recording's own median offsets: how far the found steps' foot-offs lie
-    after the end of their stance's stillness, and their foot-strikes before the start of the next one."""
-    if peaks.size < 3 or not fo or not fs:
+    ``pivot_fraction`` × the recording's median swing peak is a step. A turning foot does not roll over its toes
+    into a swing, so its foot-off and foot-strike are where the movement's angular rate rises to half its
+    maximum and falls back from it (the turn's full width at half maximum)."""
+    if peaks.size < 3:
         return [], []
     starts, stops = _stillness_edges(still)  # movement starts / stillness starts
     if starts.size == 0 or stops.size == 0:
         return [], []
     fo_a, fs_a = np.array(fo), np.array(fs)
-    # the recording's own offsets of the found events from the stillness edges around them (those within the
-    # trough search's reach: a stretch with no still stance between two steps says nothing)
-    reach = s.search_s * rate
-    k = np.searchsorted(starts, fo_a) - 1
-    off_fo = fo_a[k >= 0] - starts[k[k >= 0]]
-    j = np.searchsorted(stops, fs_a)
-    off_fs = fs_a[j < stops.size] - stops[j[j < stops.size]]
-    off_fo, off_fs = off_fo[np.abs(off_fo) <= reach], off_fs[np.abs(off_fs) <= reach]
-    if off_fo.size < 3 or off_fs.size < 3:
-        return [], []
-    lead, lag = float(np.median(off_fo)), float(np.median(off_fs))
     level = s.pivot_fraction * float(np.median(wf[peaks]))
     norm = np.linalg.norm(gyro, axis=1)
     stride = _median_stride(peaks, rate) or 1.0
@@ -280,11 +284,10 @@ def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.
             continue
         if ((fo_a >= a) & (fo_a < b)).any() or ((fs_a >= a) & (fs_a < b)).any():
             continue  # a step already found there
-        off, strike = a + lead, b + lag
-        if not 0 <= off < strike < wf.size:
-            continue
-        new_fo.append(off)
-        new_fs.append(strike)
+        off, strike = _half_maximum(norm, a, b)
+        if off < strike:
+            new_fo.append(off)
+            new_fs.append(strike)
     return new_fo, new_fs
 
 
@@ -300,8 +303,8 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
     b, a = butter(2, fc / (rate / 2))
     wf = filtfilt(b, a, w) if w.size > 12 else w
     top = np.percentile(wf, 99) if wf.size else 0.0
-    peaks, _ = find_peaks(wf, height=max(s.peak_fraction * top, s.min_peak), distance=max(int(s.min_stride_s * rate), 1),
-                          prominence=s.peak_fraction * top)
+    floor = max(s.peak_fraction * top, s.min_peak)
+    peaks, _ = find_peaks(wf, height=floor, distance=max(int(s.min_stride_s * rate), 1), prominence=s.peak_fraction * top)
     if s.edge_fraction > 0:
         peaks = _with_edge_steps(wf, peaks, rate, s)
     reach = max(int(round(s.search_s * rate)), 2)
@@ -322,7 +325,7 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
     if s.pivot_fraction > 0:
         extra_fo, extra_fs = _pivot_steps(gyro, still, wf, peaks, fo, fs, rate, s)
         fo, fs = sorted(fo + extra_fo), sorted(fs + extra_fs)
-    return FootEvents(np.array(fo), np.array(fs), w, axis)
+    return FootEvents(np.array(fo), np.array(fs), w, axis, wf, float(floor), still)
 
 
 def contact_from_events(n: int, foot_off: np.ndarray, foot_strike: np.ndarray) -> np.ndarray:

@@ -100,10 +100,11 @@ def _walk_then_turn(rate: float):
 
 
 @pytest.mark.parametrize("rate", [50.0, 100.0])
-def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
+def test_a_pivot_step_is_found_at_the_turns_half_maximum_only_when_asked(rate):
     """After the walk the foot turns on the spot: 0.5 s of rotation about an axis across the swing's, between two
     still stances, with no sagittal swing. The fixed rules see nothing there; the pivot rule (relative to the
-    walk's own median swing peak) adds one foot-off and one foot-strike inside the turn, and changes nothing else."""
+    walk's own median swing peak) adds one foot-off and one foot-strike where the turn's rate rises to half its
+    maximum and falls back from it (1.125 and 1.375 s into the 2.5 s after the walk), and changes nothing else."""
     acc, gyro, acc2, gyro2, fo, fs = _walk_then_turn(rate)
     walk = detect(acc, gyro, rate)
     start, stop = acc.shape[0] + 1.0 * rate, acc.shape[0] + 1.5 * rate
@@ -114,7 +115,9 @@ def test_a_pivot_step_is_found_from_its_stillness_edges_only_when_asked(rate):
     assert pivot.foot_off.size == fo.size + 1 and pivot.foot_strike.size == fs.size + 1
     np.testing.assert_allclose(pivot.foot_off[:-1], walk.foot_off, atol=0.01)
     np.testing.assert_allclose(pivot.foot_strike[:-1], walk.foot_strike, atol=0.01)
-    assert start - 0.2 * rate <= pivot.foot_off[-1] < pivot.foot_strike[-1] <= stop + 0.2 * rate
+    assert start <= pivot.foot_off[-1] < pivot.foot_strike[-1] <= stop
+    half_up, half_down = acc.shape[0] + 1.125 * rate, acc.shape[0] + 1.375 * rate
+    assert abs(pivot.foot_off[-1] - half_up) <= 0.01 * rate and abs(pivot.foot_strike[-1] - half_down) <= 0.01 * rate
     high = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.9))  # 4 rad/s is under 0.9 × the 6-rad/s swings
     assert high.foot_off.size == fo.size and high.foot_strike.size == fs.size
 
