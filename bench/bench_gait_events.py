@@ -22,7 +22,7 @@ import numpy as np
 from scipy.signal import resample_poly
 
 sys.path.insert(0, str(Path(__file__).parent))
-from gait_events_data import data_root, people, trials  # noqa: E402
+from gait_events_data import Foot, data_root, people, trials  # noqa: E402
 from report import command, emit, phase_error  # noqa: E402
 
 from exotask.gait.contact import ContactSettings, gait_cycles, phase_labels, recording_cycles  # noqa: E402
@@ -30,18 +30,20 @@ from exotask.gait.foot_imu import FootEventSettings, detect  # noqa: E402
 from exotask.recordings.recording import Recording  # noqa: E402
 
 
-def pairing(true: np.ndarray, found: np.ndarray, tol: float) -> tuple[list[float], list[float], np.ndarray]:
+def pairing(true: np.ndarray, found: np.ndarray, tol: float) -> tuple[list[float], np.ndarray, np.ndarray]:
     """Greedy nearest matching of the annotations (in time order) to the detections, each detection matched once:
-    the errors (detection − annotation) of the matched ones, the annotations left unmatched, and which
-    detections matched (in ``found``'s order)."""
+    the errors (detection − annotation) of the matched ones, the positions in ``true`` of the annotations left
+    unmatched, and which detections matched (in ``found``'s order)."""
+    true = np.asarray(true, dtype=float)
     found = np.asarray(found, dtype=float)
     order = np.argsort(found)
     ordered = found[order]
     used = np.zeros(found.size, dtype=bool)
     errors, missed = [], []
-    for t in np.sort(true):
+    for i in np.argsort(true, kind="stable"):
+        t = true[i]
         if found.size == 0:
-            missed.append(t)
+            missed.append(i)
             continue
         d = np.abs(ordered - t)
         d[used] = np.inf
@@ -50,10 +52,10 @@ def pairing(true: np.ndarray, found: np.ndarray, tol: float) -> tuple[list[float
             used[k] = True
             errors.append(ordered[k] - t)
         else:
-            missed.append(t)
+            missed.append(i)
     matched = np.zeros(found.size, dtype=bool)
     matched[order] = used
-    return errors, missed, matched
+    return errors, np.array(missed, dtype=np.int64), matched
 
 
 def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | None = None):
@@ -65,6 +67,17 @@ def match(true: np.ndarray, found: np.ndarray, tol: float, scored: np.ndarray | 
     errors, missed, matched = pairing(true, found, tol)
     scored = np.ones(matched.size, dtype=bool) if scored is None else np.asarray(scored, dtype=bool)
     return errors, len(missed), int((~matched & scored).sum())
+
+
+def kind_matching(f, k: int, found, factor: int, tol_s: float, margin_s: float = 0.2):
+    """One event kind (``k``: 0 foot-off, 1 foot-strike) of one foot recording, scored as every table here scores
+    it: the scored annotated steps (indices into ``f.events``), the detections ``found`` (samples at 1/``factor``
+    of the rate) in PacketCounter units, the matched errors (PacketCounter units), the steps whose annotation is
+    unmatched, and which detections matched."""
+    steps = np.flatnonzero(f.scored(f.events[:, k], margin_s))
+    det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
+    errors, lost, matched = pairing(f.events[steps, k].astype(float), det, tol_s * f.rate)
+    return steps, det, errors, steps[lost], matched
 
 
 def resampled(f, factor: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -121,14 +134,13 @@ def trial_counts(f, factor: int, tol_s: float, settings: FootEventSettings,
 def event_counts(f, factor: int, tol_s: float, foot_off, foot_strike,
                  margin_s: float = 0.2) -> dict[str, tuple[list, int, int, int]]:
     """(timing errors in ms, missed, false, annotated) per event kind of detected events (samples of the foot's
-    signal at 1/``factor`` of its rate), whatever detected them; the U-turn is widened by ``margin_s``."""
+    signal at 1/``factor`` of its rate), whatever detected them; the U-turn is widened by ``margin_s``. Only
+    detections in the scored stretch can be false; one just outside it may still match."""
     out = {}
     for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
-        true = f.events[:, k].astype(float)
-        true = true[f.scored(true, margin_s)]
-        det = np.asarray(found, dtype=float) * factor + f.first  # detected sample → PacketCounter units
-        errors, missed, false = match(true, det, tol_s * f.rate, scored=f.scored(det, margin_s))
-        out[col] = ([e * 1000 / f.rate for e in errors], missed, false, int(true.size))
+        steps, det, errors, lost, matched = kind_matching(f, k, found, factor, tol_s, margin_s)
+        false = int((~matched & f.scored(det, margin_s)).sum())
+        out[col] = ([e * 1000 / f.rate for e in errors], int(lost.size), false, int(steps.size))
     return out
 
 
@@ -160,11 +172,8 @@ def misplaced(f, factor: int, tol_s: float, foot_off, foot_strike, margin_s: flo
     detections, as :func:`event_counts` counts them."""
     out = []
     for k, (col, found) in enumerate(zip(EVENTS, (foot_off, foot_strike))):
-        true = f.events[:, k].astype(float)
-        true = true[f.scored(true, margin_s)]
-        det = np.asarray(found, dtype=float) * factor + f.first
-        _, missed, matched = pairing(true, det, tol_s * f.rate)
-        out += [(col, "missed", place_of(f, t, margin_s)) for t in missed]
+        _, det, _, lost, matched = kind_matching(f, k, found, factor, tol_s, margin_s)
+        out += [(col, "missed", place_of(f, t, margin_s)) for t in f.events[lost, k]]
         out += [(col, "false", place_of(f, x, margin_s)) for x in det[~matched & f.scored(det, margin_s)]]
     return out
 
@@ -172,25 +181,37 @@ def misplaced(f, factor: int, tol_s: float, foot_off, foot_strike, margin_s: flo
 STILL_SWING = 0.5  # an annotated swing the foot spends more than half of still does not match the signal
 
 
+def swing_samples(f, factor: int = 1) -> np.ndarray:
+    """Each annotated step's swing, foot-off to foot-strike, as (first, last) sample indices of the foot's signal
+    at 1/``factor`` of its rate."""
+    return np.round((f.events - f.first) / factor).astype(np.int64)
+
+
 def swing_stillness(f, ev, factor: int = 1) -> np.ndarray:
-    """Per annotated step of ``f``: the share of its annotated swing (foot-off to foot-strike) during which the
-    detector's stillness test holds the foot still; ``ev``: the detection at 1/``factor`` of the recorded rate (it
-    carries the stillness of every sample)."""
+    """Per annotated step of ``f``: the share of its annotated swing (foot-off to foot-strike, both included)
+    during which the detector's stillness test holds the foot still; NaN for a swing outside the signal or
+    not after its foot-off. ``ev``: the detection at 1/``factor`` of the recorded rate (it carries the stillness of
+    every sample)."""
     out = []
-    for fo, fs in (f.events - f.first) / factor:
-        a, b = max(int(round(fo)), 0), min(int(round(fs)), ev.still.size)
-        out.append(float(ev.still[a:b].mean()) if b > a else np.nan)
+    for a, b in swing_samples(f, factor):
+        a, b = max(int(a), 0), min(int(b) + 1, ev.still.size)
+        out.append(float(ev.still[a:b].mean()) if b - a >= 2 else np.nan)
     return np.array(out)
 
 
-def still_swings(feet, detected) -> list[tuple[object, int, float]]:
+def scored_steps(f) -> np.ndarray:
+    """Which annotated steps of ``f`` are scored: their foot-off or foot-strike lies in the scored stretch."""
+    return f.scored(f.events[:, 0]) | f.scored(f.events[:, 1])
+
+
+def still_swings(feet, detected) -> list[tuple[Foot, int, float]]:
     """(foot, step index, still share) of every scored annotated swing the foot spends more than
-    ``STILL_SWING`` of still: a swing annotated where the signal shows none."""
+    ``STILL_SWING`` of still (:func:`swing_stillness`, at the recorded rate): a swing annotated where the signal
+    shows none."""
     out = []
     for f, ev in zip(feet, detected):
-        share = swing_stillness(f, ev)
-        scored = f.scored(f.events[:, 0]) | f.scored(f.events[:, 1])
-        out += [(f, int(j), float(share[j])) for j in np.flatnonzero(scored & (np.nan_to_num(share) > STILL_SWING))]
+        share = np.nan_to_num(swing_stillness(f, ev), nan=0.0)
+        out += [(f, int(j), float(share[j])) for j in np.flatnonzero(scored_steps(f) & (share > STILL_SWING))]
     return out
 
 
@@ -198,55 +219,68 @@ MISS_KINDS = ("annotated where the foot is still", "the swing is found, the even
               "no swing peak, the foot turns", "no swing peak, the foot barely moves")
 
 
+def miss_kind(still: float, sagittal: float, total: float, floor: float) -> str:
+    """The kind (``MISS_KINDS``) of a missed event, from its annotated swing: the first that holds of: the foot
+    is still for more than ``STILL_SWING`` of it; its low-passed sagittal peak clears the recording's mid-swing
+    peak floor (the step is found, the event placed more than the tolerance away); its total angular rate (every
+    axis) reaches twice the floor (the foot turns); else it barely moves."""
+    if still > STILL_SWING:
+        return MISS_KINDS[0]
+    if sagittal >= floor:
+        return MISS_KINDS[1]
+    return MISS_KINDS[2] if total >= 2 * floor else MISS_KINDS[3]
+
+
 def missed(f, ev, tol_s: float, factor: int = 1) -> list[dict]:
-    """Every annotated event of ``f`` the detection ``ev`` (at 1/``factor`` of the recorded rate) misses: where it lies, its
-    swing's length and still share, the swing's low-passed sagittal and total angular-rate peaks against the
-    mid-swing peak floor, how far the nearest unmatched detection of that kind lies (within 1 s), and its kind
-    (``MISS_KINDS``): the swing is annotated where the foot is still (more than ``STILL_SWING`` of it); else its
-    sagittal peak clears the floor, so the step is found and this event placed more than the tolerance away; else
-    no swing peak cleared the floor, while the total angular rate reaches twice the floor (the foot turns) or not
-    (it barely moves)."""
+    """Every scored annotated event of ``f`` the detection ``ev`` (at 1/``factor`` of the recorded rate) misses:
+    where it lies, its swing's length (ms) and still share (%), the swing's low-passed sagittal and total
+    angular-rate peaks (rad/s) against the mid-swing peak floor, how far (ms) the nearest unmatched detection of
+    that kind lies (within 1 s; None: none there), and its :func:`miss_kind`."""
     out = []
     share = swing_stillness(f, ev, factor)
     _, gyro, _ = resampled(f, factor)
     norm = np.linalg.norm(gyro - np.median(gyro, axis=0), axis=1)
+    swings = swing_samples(f, factor)
     for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
-        true = f.events[:, k].astype(float)
-        det = np.asarray(found, dtype=float) * factor + f.first  # PacketCounter units, as the annotations
-        _, lost, matched = pairing(true[f.scored(true)], det, tol_s * f.rate)
+        _, det, _, lost, matched = kind_matching(f, k, found, factor, tol_s)
         free = det[~matched]
-        for t in lost:
-            j = int(np.flatnonzero(f.events[:, k] == t)[0])
-            a, b = np.round((f.events[j] - f.first) / factor).astype(int)
+        for j in lost:
+            t = float(f.events[j, k])
+            a, b = max(int(swings[j, 0]), 0), min(int(swings[j, 1]) + 1, norm.size)
             near = free[np.abs(free - t) <= 1.0 * f.rate]
             off = 1000 * (near[np.argmin(np.abs(near - t))] - t) / f.rate if near.size else None
-            total, sagittal = float(norm[a : b + 1].max()), float(ev.lowpassed[a : b + 1].max())
-            kind = (0 if share[j] > STILL_SWING else 1 if sagittal >= ev.peak_floor else 2 if total >= 2 * ev.peak_floor
-                    else 3)
+            total = float(norm[a:b].max()) if b > a else np.nan
+            sagittal = float(ev.lowpassed[a:b].max()) if b > a else np.nan
             out.append(dict(trial=f.trial, side=f.side, event=col, place=place_of(f, t),
-                            swing_ms=1000 * (b - a) * factor / f.rate, still=100 * share[j], sagittal=sagittal, floor=ev.peak_floor,
-                            total=total, nearest_ms=off, kind=MISS_KINDS[kind]))
+                            swing_ms=1000 * (swings[j, 1] - swings[j, 0]) * factor / f.rate, still=100 * share[j],
+                            sagittal=sagittal, floor=ev.peak_floor, total=total, nearest_ms=off,
+                            kind=miss_kind(share[j], sagittal, total, ev.peak_floor)))
     return out
 
 
-def missed_rows(f, ev, tol_s: float) -> list[str]:
-    """:func:`missed` as rows of the report's table."""
+def missed_rows(misses: list[dict]) -> list[str]:
+    """:func:`missed`'s records as rows of the report's table."""
     return [f"| {m['trial']} | {m['side']} | {m['event'].replace('_', '-')} | {m['place']} | {m['swing_ms']:.0f} |"
             f" {m['still']:.0f} | {m['sagittal']:.2f} / {m['floor']:.2f} | {m['total']:.1f} |"
             f" {'none' if m['nearest_ms'] is None else format(m['nearest_ms'], '+.0f')} | {m['kind']} |"
-            for m in missed(f, ev, tol_s)]
+            for m in misses]
+
+
+def foot_key(f) -> tuple[str, str]:
+    """A foot recording's identity: its trial and side."""
+    return f.trial, f.side
 
 
 def person_counts(feet, factor: int, tol_s: float, detected, skip=frozenset()) -> dict[str, list[int]]:
-    """Per person: [missed, false, annotated], both event kinds pooled, the foot recordings in ``skip`` (their
-    ids) left out."""
+    """Per person: [missed, false, annotated], both event kinds pooled, the foot recordings whose
+    :func:`foot_key` is in ``skip`` left out (a person with none left is absent)."""
     out: dict[str, list[int]] = {}
     for f, ev in zip(feet, detected):
-        if id(f) in skip:
+        if foot_key(f) in skip:
             continue
         o = out.setdefault(f.person, [0, 0, 0])
-        for _, missed, false, n in event_counts(f, factor, tol_s, ev.foot_off, ev.foot_strike).values():
-            o[0] += missed
+        for _, lost, false, n in event_counts(f, factor, tol_s, ev.foot_off, ev.foot_strike).values():
+            o[0] += lost
             o[1] += false
             o[2] += n
     return out
@@ -254,7 +288,8 @@ def person_counts(feet, factor: int, tol_s: float, detected, skip=frozenset()) -
 
 def draw_swings(swings, detected_by_foot, path: Path) -> None:
     """A figure of each still swing's foot recording around it: the low-passed sagittal rate, the total angular
-    rate, the stillness, the annotated and the detected events."""
+    rate, the stillness, the annotated and the detected events (``detected_by_foot``: the detection at the
+    recorded rate by :func:`foot_key`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -262,7 +297,7 @@ def draw_swings(swings, detected_by_foot, path: Path) -> None:
 
     fig, axes = plt.subplots(len(swings), 1, figsize=(10, 3.0 * len(swings)), squeeze=False)
     for ax, (f, j, share) in zip(axes[:, 0], swings):
-        ev = detected_by_foot[id(f)]
+        ev = detected_by_foot[foot_key(f)]
         fo, fs = f.events[j] - f.first
         lo, hi = max(int(fo - 2.5 * f.rate), 0), min(int(fs + 1.0 * f.rate), ev.still.size)
         t = (np.arange(lo, hi) - fo) / f.rate
@@ -367,44 +402,62 @@ def main() -> None:
 
 
 def audit(feet, detected, tol_s: float, figure: Path | None) -> list[str]:
-    """The report's sections on which steps fail: every missed event at the recorded rate, the annotated swings
-    the signal does not show, and each person's figures with and without the recordings that hold one."""
+    """The report's sections on which steps fail: every missed event, the annotated swings the signal does not
+    show (drawn into ``figure``), and each person's figures with and without the recordings that hold one."""
+    misses = {factor: [m for f, ev in zip(feet, detected[factor]) for m in missed(f, ev, tol_s, factor)]
+              for factor in (1, 2)}
+    swings = still_swings(feet, detected[1])
+    lines = missed_section(misses) + still_section(feet, swings)
+    lines += person_section(feet, detected, tol_s, frozenset(foot_key(f) for f, _, _ in swings))
+    if figure is not None and swings:
+        draw_swings(swings, {foot_key(f): ev for f, ev in zip(feet, detected[1])}, figure)
+        lines += ["", f"The still swings are drawn in `{figure}`."]
+    return lines
+
+
+def missed_section(misses: dict[int, list[dict]]) -> list[str]:
+    """Every missed event at 100 Hz (``misses[1]``), then the count of each kind at both rates."""
     lines = ["", "Every missed event at 100 Hz: the annotated swing (foot-off to foot-strike) it belongs to, the share"
              " of that swing the foot is still by the detector's own stillness test, the swing's low-passed sagittal"
              " peak against the mid-swing peak floor of that recording, its total angular-rate peak (all axes), and"
              " the nearest detection of that kind no annotation matched (within 1 s; `none`: no detection there).", "",
              "| trial | foot | event | place | swing ms | still % | sagittal peak / floor rad/s | total rate peak rad/s |"
              " nearest unmatched detection ms | kind |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for f, ev in zip(feet, detected[1]):
-        lines += missed_rows(f, ev, tol_s)
-    kinds = {factor: [m["kind"] for f, ev in zip(feet, detected[factor]) for m in missed(f, ev, tol_s, factor)]
-             for factor in (1, 2)}
+    lines += missed_rows(misses[1])
     lines += ["", "The missed events by kind (the first that holds of: the annotated swing is more than"
               f" {100 * STILL_SWING:.0f} % still; its low-passed sagittal peak clears the recording's floor, so the"
               " step is found and the event placed more than the tolerance away; no swing peak cleared the floor while"
               " the total angular rate reaches twice the floor, or not):", "",
               "| kind | 100 Hz | 50 Hz |", "|---|---|---|"]
-    lines += [f"| {kind} | {kinds[1].count(kind)} | {kinds[2].count(kind)} |" for kind in MISS_KINDS]
-    swings = still_swings(feet, detected[1])
-    lines += ["", f"Annotated swings the foot spends more than {100 * STILL_SWING:.0f} % of still (the detector's"
-              f" stillness test): {len(swings)} of"
-              f" {sum(int((f.scored(f.events[:, 0]) | f.scored(f.events[:, 1])).sum()) for f in feet)} scored swings."]
-    lines += [f"- trial {f.trial}, {f.side} foot, swing {int(f.events[j, 0])}–{int(f.events[j, 1])} (PacketCounter):"
-              f" still {100 * share:.0f} % of it" for f, j, share in swings]
-    skip = frozenset(id(f) for f, _, _ in swings)
-    lines += ["", "Per person (both event kinds pooled): as annotated, and with the foot recordings that hold such a"
-              " swing left out.", "", "| person | rate | annotated | found % | false per 100 | without those recordings:"
-              " annotated | found % | false per 100 |", "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {kind} | {sum(m['kind'] == kind for m in misses[1])} | {sum(m['kind'] == kind for m in misses[2])} |"
+              for kind in MISS_KINDS]
+    return lines
+
+
+def still_section(feet, swings) -> list[str]:
+    """The annotated swings the foot spends mostly still (:func:`still_swings`), listed."""
+    lines = ["", f"Annotated swings the foot spends more than {100 * STILL_SWING:.0f} % of still (the detector's"
+             f" stillness test): {len(swings)} of {sum(int(scored_steps(f).sum()) for f in feet)} scored swings."]
+    return lines + [f"- trial {f.trial}, {f.side} foot, swing {int(f.events[j, 0])}–{int(f.events[j, 1])}"
+                    f" (PacketCounter): still {100 * share:.0f} % of it" for f, j, share in swings]
+
+
+def person_section(feet, detected, tol_s: float, skip: frozenset) -> list[str]:
+    """Each person's found % and false per 100 at both rates, as annotated and without the foot recordings in
+    ``skip`` (``-`` where none is left)."""
+    lines = ["", "Per person (both event kinds pooled): as annotated, and with the foot recordings that hold such a"
+             " swing left out.", "", "| person | rate | annotated | found % | false per 100 | without those recordings:"
+             " annotated | found % | false per 100 |", "|---|---|---|---|---|---|---|---|"]
+
+    def figures(counts: list[int]) -> str:
+        lost, false, n = counts
+        return f"{n} | {100 * (n - lost) / n:.2f} | {100 * false / n:.2f}" if n else "0 | - | -"
+
     for factor, label in ((1, "100 Hz"), (2, "50 Hz")):
         every = person_counts(feet, factor, tol_s, detected[factor])
         kept = person_counts(feet, factor, tol_s, detected[factor], skip)
-        for person in people(feet):
-            (m, fa, n), (m2, fa2, n2) = every[person], kept.get(person, [0, 0, 0])
-            lines.append(f"| {person} | {label} | {n} | {100 * (n - m) / n:.2f} | {100 * fa / n:.2f} | {n2} |"
-                         f" {100 * (n2 - m2) / max(n2, 1):.2f} | {100 * fa2 / max(n2, 1):.2f} |")
-    if figure is not None and swings:
-        draw_swings(swings, {id(f): ev for f, ev in zip(feet, detected[1])}, figure)
-        lines += ["", f"The still swings are drawn in `{figure}`."]
+        lines += [f"| {person} | {label} | {figures(every[person])} | {figures(kept.get(person, [0, 0, 0]))} |"
+                  for person in people(feet)]
     return lines
 
 

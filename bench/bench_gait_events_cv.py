@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_gait_events import EVENTS, detector_settings, label_agreement, still_swings, trial_counts  # noqa: E402
+from bench_gait_events import EVENTS, detector_settings, foot_key, label_agreement, still_swings, trial_counts  # noqa: E402
 from gait_events_data import data_root, trials  # noqa: E402
 from gait_events_data import people as people_of  # noqa: E402
 from report import command, emit  # noqa: E402
@@ -161,7 +161,7 @@ def main() -> None:
             lines.append(f"| {title} | {where} | {dict(RATES)[r]} | {e.replace('_', '-')} | {x['n']} |"
                          f" {x['found']:.2f} | {x['false']:.2f} | {x['median']:.1f} | {x['p95']:.1f} |")
     # foot recordings holding an annotated swing the foot spends mostly still (bench_gait_events.py's audit)
-    flagged = {id(f) for f, _, _ in still_swings(feet, [detect(f.acc, f.gyro, f.rate, cands[0]) for f in feet])}
+    flagged = {foot_key(f) for f, _, _ in still_swings(feet, [detect(f.acc, f.gyro, f.rate, cands[0]) for f in feet])}
     lines += ["", "Per person left out (both rates and events pooled): the figures of the defaults and of the"
               " settings chosen without that person; the last column leaves out the foot recordings that hold an"
               " annotated swing the foot spends more than half of still (`bench_gait_events.py`'s audit:"
@@ -172,7 +172,7 @@ def main() -> None:
     for p in people:
         d = pooled([x for r, _ in RATES for e in EVENTS for x in table[0][p][r][e]])
         h = pooled([x for r, _ in RATES for e in EVENTS for x in table[chosen[p]][p][r][e]])
-        keep = [i for i, f in enumerate(f for f in feet if f.person == p) if id(f) not in flagged]
+        keep = [i for i, f in enumerate(f for f in feet if f.person == p) if foot_key(f) not in flagged]
         k = pooled([table[chosen[p]][p][r][e][i] for r, _ in RATES for e in EVENTS for i in keep])
         lines.append(f"| {p} | {d['n']} | {d['found']:.2f} / {d['false']:.2f} | {h['found']:.2f} / {h['false']:.2f} |"
                      f" {h['p95']:.1f} | {chosen[p]}{' (defaults)' if chosen[p] == 0 else ''} |"

@@ -137,3 +137,18 @@ def test_the_pivot_rule_adds_nothing_to_a_foot_that_never_reads_still(rate):
     np.testing.assert_array_equal(pivot.foot_strike, fixed.foot_strike)
     still = detect(acc2, gyro2, rate, FootEventSettings(pivot_fraction=0.3))  # the same turn, read still: found
     assert still.foot_off.size == fo.size + 1
+
+
+def test_the_half_maximum_crossings_are_interpolated_between_samples():
+    """A pivot step's events: where the turn's rate first rises to half its maximum and last falls from it, between
+    samples; a maximum on the stretch's first or last sample is its own crossing there."""
+    from exotask.gait.foot_imu import _half_maximum
+
+    x = np.array([0.0, 0.0, 1.0, 3.0, 4.0, 2.0, 1.0, 0.0])
+    rise, fall = _half_maximum(x, 0, x.size)  # half of 4 = 2: between 1 and 3 (2 → 3) and at 5 exactly
+    assert rise == pytest.approx(2.5) and fall == pytest.approx(5.0)
+    rise, fall = _half_maximum(x, 2, 7)  # the same stretch seen from sample 2: absolute sample positions
+    assert rise == pytest.approx(2.5) and fall == pytest.approx(5.0)
+    edge = np.array([4.0, 3.0, 1.0, 0.0])
+    rise, fall = _half_maximum(edge, 0, edge.size)
+    assert rise == 0.0 and fall == pytest.approx(1.5)
