@@ -248,7 +248,7 @@ def _with_edge_steps(wf: np.ndarray, peaks: np.ndarray, rate: float, s: FootEven
     return np.unique(np.concatenate([peaks, np.array(added, dtype=peaks.dtype)]))
 
 
-def _half_maximum(x: np.ndarray, a: int, b: int) -> tuple[float, float]:
+def half_maximum_crossings(x: np.ndarray, a: int, b: int) -> tuple[float, float]:
     """Where ``x[a:b]`` first rises to half its maximum and last falls from it (interpolated between samples)."""
     seg = x[a:b]
     half = 0.5 * float(seg.max())
@@ -284,7 +284,7 @@ def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.
             continue
         if ((fo_a >= a) & (fo_a < b)).any() or ((fs_a >= a) & (fs_a < b)).any():
             continue  # a step already found there
-        off, strike = _half_maximum(norm, a, b)
+        off, strike = half_maximum_crossings(norm, a, b)
         if off < strike:
             new_fo.append(off)
             new_fs.append(strike)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exotask.gait.foot_imu import FootEventSettings, detect, stillness
+from exotask.gait.foot_imu import FootEventSettings, detect, half_maximum_crossings, stillness
 from tests.signals import landing_foot, synthetic_foot
 
 
@@ -142,13 +142,11 @@ def test_the_pivot_rule_adds_nothing_to_a_foot_that_never_reads_still(rate):
 def test_the_half_maximum_crossings_are_interpolated_between_samples():
     """A pivot step's events: where the turn's rate first rises to half its maximum and last falls from it, between
     samples; a maximum on the stretch's first or last sample is its own crossing there."""
-    from exotask.gait.foot_imu import _half_maximum
-
     x = np.array([0.0, 0.0, 1.0, 3.0, 4.0, 2.0, 1.0, 0.0])
-    rise, fall = _half_maximum(x, 0, x.size)  # half of 4 = 2: between 1 and 3 (2 → 3) and at 5 exactly
+    rise, fall = half_maximum_crossings(x, 0, x.size)  # half of 4 = 2: between 1 and 3 (2 → 3) and at 5 exactly
     assert rise == pytest.approx(2.5) and fall == pytest.approx(5.0)
-    rise, fall = _half_maximum(x, 2, 7)  # the same stretch seen from sample 2: absolute sample positions
+    rise, fall = half_maximum_crossings(x, 2, 7)  # the same stretch seen from sample 2: absolute sample positions
     assert rise == pytest.approx(2.5) and fall == pytest.approx(5.0)
     edge = np.array([4.0, 3.0, 1.0, 0.0])
-    rise, fall = _half_maximum(edge, 0, edge.size)
+    rise, fall = half_maximum_crossings(edge, 0, edge.size)
     assert rise == 0.0 and fall == pytest.approx(1.5)
