@@ -114,11 +114,14 @@ class _Messages(logging.Handler):
 @contextmanager
 def console_messages() -> Iterator[None]:
     """Within the block, exotask's INFO messages, warnings and deprecations are printed, one line each (the program,
-    not the library, decides where messages go); the logger and the warning filters are as they were afterwards."""
+    not the library, decides where messages go), and only here: a handler another library put on the root logger
+    (LiteRT's converter does) does not print them again; the logger and the warning filters are as they were
+    afterwards."""
     logger = logging.getLogger("exotask")
-    handler, level = _Messages(), logger.level
+    handler, level, propagate = _Messages(), logger.level, logger.propagate
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
+    logger.propagate = False
     shown = warnings.showwarning
 
     def show(message, category, filename, lineno, file=None, line=None):
@@ -135,6 +138,7 @@ def console_messages() -> Iterator[None]:
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
+        logger.propagate = propagate
 
 
 def user_errors(interrupted: str = "interrupted; nothing was written") -> Callable:
