@@ -31,11 +31,23 @@ def circular_mean(phases, axis: int | None = None):
     return np.arctan2(np.sin(a).mean(axis=axis), np.cos(a).mean(axis=axis)) * (100.0 / (2 * np.pi))
 
 
+OWN_OUTPUT = "The section below is the bench's own output"  # a results file's hand-written part ends at this line
+
+
 def emit(lines: list[str], write: Path | None) -> str:
+    """Print the report and write it to ``write``. A file there whose hand-written part (the question, command and
+    conclusion of a study) ends at a line starting with ``OWN_OUTPUT`` keeps that part: only what follows it is
+    the report, rewritten."""
     report = "\n".join(lines) + "\n"
     print(report)
     if write:
-        atomic_write_text(write, report)
+        kept = ""
+        if Path(write).is_file():
+            old = Path(write).read_text().splitlines(keepends=True)
+            mark = next((i for i, line in enumerate(old) if line.startswith(OWN_OUTPUT)), None)
+            if mark is not None:
+                kept = "".join(old[: mark + 1]) + "\n"
+        atomic_write_text(write, kept + report)
     return report
 
 

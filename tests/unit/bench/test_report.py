@@ -32,3 +32,20 @@ def test_the_circular_mean_across_the_wrap():
     assert np.allclose(got, [98.0, 2.0], atol=1e-3)
     assert np.isnan(circular_mean(np.array([[10.0, np.nan]]), axis=1)[0])
     assert abs(abs(circular_mean(np.array([25.0, 75.0, 50.0]))) - 50.0) < 1e-9  # half a cycle: ±50 %
+
+
+def test_writing_a_report_keeps_a_results_files_hand_written_part(tmp_path, capsys):
+    from report import OWN_OUTPUT, emit
+
+    plain = tmp_path / "plain.md"
+    plain.write_text("an old report\n")
+    emit(["new", "report"], plain)
+    assert plain.read_text() == "new\nreport\n"  # no hand-written part: the whole file is the report
+    study = tmp_path / "study.md"
+    study.write_text(f"# Question\n\nWhy?\n\n## Full output\n\n{OWN_OUTPUT}; rerunning keeps the above.\n\nold table\n")
+    emit(["new table"], study)
+    assert study.read_text() == (f"# Question\n\nWhy?\n\n## Full output\n\n{OWN_OUTPUT}; rerunning keeps the above.\n\n"
+                                 "new table\n")
+    emit(["newer table"], study)  # again: still one copy of the hand-written part
+    assert study.read_text().count("# Question") == 1 and study.read_text().endswith("\nnewer table\n")
+    assert "new table" in capsys.readouterr().out
