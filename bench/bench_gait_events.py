@@ -238,8 +238,7 @@ def missed(f, ev, tol_s: float, factor: int = 1) -> list[dict]:
     that kind lies (within 1 s; None: none there), and its :func:`miss_kind`."""
     out = []
     share = swing_stillness(f, ev, factor)
-    _, gyro, _ = resampled(f, factor)
-    norm = np.linalg.norm(gyro - np.median(gyro, axis=0), axis=1)
+    norm = ev.total_rate
     swings = swing_samples(f, factor)
     for k, (col, found) in enumerate(zip(EVENTS, (ev.foot_off, ev.foot_strike))):
         _, det, _, lost, matched = kind_matching(f, k, found, factor, tol_s)
@@ -302,7 +301,7 @@ def draw_swings(swings, detected_by_foot, path: Path) -> None:
         lo, hi = max(int(fo - 2.5 * f.rate), 0), min(int(fs + 1.0 * f.rate), ev.still.size)
         t = (np.arange(lo, hi) - fo) / f.rate
         ax.plot(t, ev.lowpassed[lo:hi], label="sagittal rate, low-passed (rad/s)")
-        ax.plot(t, np.linalg.norm(f.gyro[lo:hi] - np.median(f.gyro, axis=0), axis=1), alpha=0.6, label="total angular rate (rad/s)")
+        ax.plot(t, ev.total_rate[lo:hi], alpha=0.6, label="total angular rate (rad/s)")
         ax.fill_between(t, -1.0, -0.5, where=ev.still[lo:hi], color="0.6", label="still (the detector's test)")
         for k, (color, name) in enumerate((("tab:green", "foot-off"), ("tab:red", "foot-strike"))):
             ann = (f.events[:, k] - f.first - fo) / f.rate

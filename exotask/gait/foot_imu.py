@@ -97,7 +97,8 @@ class FootEventSettings(BaseModel):
 @dataclass(frozen=True)
 class FootEvents:
     """Event times in (fractional) samples, and the evidence they were found on: the sagittal rate (raw and
-    low-passed), its axis, the mid-swing peak floor of rule 2 and the stillness of every sample."""
+    low-passed), its axis, the mid-swing peak floor of rule 2, the stillness of every sample and the total angular
+    rate (every axis, the gyroscope's bias removed)."""
 
     foot_off: np.ndarray
     foot_strike: np.ndarray
@@ -106,6 +107,7 @@ class FootEvents:
     lowpassed: np.ndarray | None = None
     peak_floor: float | None = None
     still: np.ndarray | None = None
+    total_rate: np.ndarray | None = None
 
     def indices(self) -> tuple[np.ndarray, np.ndarray]:
         """Events as sample indices (rounded): FLP, FSP."""
@@ -254,16 +256,17 @@ def half_maximum_crossings(x: np.ndarray, a: int, b: int) -> tuple[float, float]
     half = 0.5 * float(seg.max())
     above = np.flatnonzero(seg >= half)
     i, j = int(above[0]), int(above[-1])
-    rise = i - (seg[i] - half) / (seg[i] - seg[i - 1]) if i > 0 and seg[i] != seg[i - 1] else float(i)
-    fall = j + (seg[j] - half) / (seg[j] - seg[j + 1]) if j + 1 < seg.size and seg[j] != seg[j + 1] else float(j)
+    # the sample before the first one above half (and after the last) is below it: the slopes are not flat
+    rise = i - (seg[i] - half) / (seg[i] - seg[i - 1]) if i > 0 else float(i)
+    fall = j + (seg[j] - half) / (seg[j] - seg[j + 1]) if j + 1 < seg.size else float(j)
     return a + rise, a + fall
 
 
-def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
+def _pivot_steps(norm: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.ndarray, fo: list[float],
                  fs: list[float], rate: float, s: FootEventSettings) -> tuple[list[float], list[float]]:
     """Rule 7: steps the foot turns through rather than swings (a pivot, a shuffle at a walk's end).
 
-    Between two still stances, a movement with no mid-swing peak whose angular rate (its norm, every axis) reaches
+    Between two still stances, a movement with no mid-swing peak whose angular rate ``norm`` (every axis) reaches
     ``pivot_fraction`` × the recording's median swing peak is a step. A turning foot does not roll over its toes
     into a swing, so its foot-off and foot-strike are where the movement's angular rate rises to half its
     maximum and falls back from it (the turn's full width at half maximum)."""
@@ -274,7 +277,6 @@ def _pivot_steps(gyro: np.ndarray, still: np.ndarray, wf: np.ndarray, peaks: np.
         return [], []
     fo_a, fs_a = np.array(fo), np.array(fs)
     level = s.pivot_fraction * float(np.median(wf[peaks]))
-    norm = np.linalg.norm(gyro, axis=1)
     stride = _median_stride(peaks, rate) or 1.0
     new_fo, new_fs = [], []
     for a, b in _movements(starts, stops):
@@ -297,6 +299,7 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
     acc, gyro = np.asarray(acc, dtype=np.float64), np.asarray(gyro, dtype=np.float64)
     # gyroscope bias: the median rate of a walk is dominated by the still stance phases
     gyro = gyro - np.median(gyro, axis=0) if gyro.shape[0] else gyro
+    total = np.linalg.norm(gyro, axis=1)
     still = stillness(acc, gyro, rate, s)
     w, axis = sagittal_rate(acc, gyro, rate, s, still)
     fc = min(s.lowpass_hz, 0.45 * rate)
@@ -323,9 +326,9 @@ def detect(acc: np.ndarray, gyro: np.ndarray, rate: float, settings: FootEventSe
         if x is not None:
             fs.append(x)
     if s.pivot_fraction > 0:
-        extra_fo, extra_fs = _pivot_steps(gyro, still, wf, peaks, fo, fs, rate, s)
+        extra_fo, extra_fs = _pivot_steps(total, still, wf, peaks, fo, fs, rate, s)
         fo, fs = sorted(fo + extra_fo), sorted(fs + extra_fs)
-    return FootEvents(np.array(fo), np.array(fs), w, axis, wf, float(floor), still)
+    return FootEvents(np.array(fo), np.array(fs), w, axis, wf, float(floor), still, total)
 
 
 def contact_from_events(n: int, foot_off: np.ndarray, foot_strike: np.ndarray) -> np.ndarray:
