@@ -52,6 +52,8 @@ _HOME = {
     "recording_cycles": "exotask.gait.contact",
     "phase_labels": "exotask.gait.contact",
     "FootEventSettings": "exotask.gait.foot_imu",
+    "Swings": "exotask.gait.displacement",
+    "swing_displacements": "exotask.gait.displacement",
     # metrics
     "CircularRMSE": "exotask.model.metrics",
     "BalancedAccuracy": "exotask.model.metrics",
@@ -90,6 +92,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .contracts.weighting import LossWeighting, weighting_violations
     from .errors import ConfigError, DataError, ExotaskError, PluginError
     from .gait.contact import ContactSettings, GaitCycles, phase_labels, recording_contact, recording_cycles
+    from .gait.displacement import Swings, swing_displacements
     from .gait.foot_imu import FootEventSettings
     from .model.classification import ClassificationTask
     from .model.metrics import BalancedAccuracy, CircularRMSE, circular_difference, circular_rmse

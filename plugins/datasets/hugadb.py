@@ -20,9 +20,12 @@ also ``.txt.xz`` / ``.txt.gz``.
 - Label errors: two published recordings, ``HuGaDB_v1_various_03_05`` and ``_03_06``, label as ``going_down``
   eight stair segments that are ascents: a terrain model that never saw subject 03 calls 92 % of their samples
   stair ascent (as on 03's labelled ascents; 94–96 % stair descent on 03's other descents), and the thigh's
-  flexion-to-long-axis rotation-rate ratio of each lies in the ascents' range (``bench/bench_hugadb_labels.py``,
-  docs/data-hugadb.md). They are read as ``going_up`` (``LABEL_FIXES``; ``fix_labels: false`` reads the files
-  as published), and the recording notes it.
+  flexion-to-long-axis rotation-rate ratio of each lies in the ascents' range. ``HuGaDB_v1_various_02_00``
+  labels as ``walking`` two flights of stairs climbed after its labelled one: in each, both feet rise 0.2–0.4 m
+  per swing over half a level stride's length (the foot IMU integrated between stances,
+  :func:`exotask.api.swing_displacements`), and a model that never saw 02 calls them stair ascent
+  (``bench/bench_hugadb_labels.py``, docs/data-hugadb.md). They are read as corrected (``LABEL_FIXES``;
+  ``fix_labels: false`` reads the files as published), and the recording notes it.
 - Faults: the published ``corrupted_gyro.csv`` (next to the data, or ``corrupted_list``) excludes a recording
   whose chosen thigh or foot gyroscope is listed as corrupted; independently of the list, each recording's
   thigh and foot channels are checked (:func:`exotask.api.find_faults`); faulty stretches are masked and a
@@ -63,11 +66,23 @@ PARSER_VERSION = 1
 # in walking, the lagged correlation of each left channel with its right counterpart is negative for exactly
 # these axes, on the thighs, shins and feet alike (docs/data-hugadb.md).
 MIRROR = np.array([1, -1, 1, -1, 1, -1], dtype=np.float64)
+@dataclasses.dataclass(frozen=True)
+class LabelFix:
+    """Samples whose published activity id ``published`` is read as ``corrected``: every such sample of the
+    recording, or only those of the file's data rows ``rows`` (``[start, stop)``, 0 the first sample)."""
+
+    published: int
+    corrected: int
+    rows: tuple[int, int] | None = None
+
+
 #: activity ids read otherwise, per recording (file name without .txt): published labels that the signals
 #: contradict (the module's docstring; the evidence in docs/data-hugadb.md)
-LABEL_FIXES: dict[str, dict[int, int]] = {
-    "HuGaDB_v1_various_03_05": {4: 3},  # going_down → going_up
-    "HuGaDB_v1_various_03_06": {4: 3},
+LABEL_FIXES: dict[str, tuple[LabelFix, ...]] = {
+    "HuGaDB_v1_various_03_05": (LabelFix(4, 3),),  # going_down → going_up
+    "HuGaDB_v1_various_03_06": (LabelFix(4, 3),),
+    # two flights climbed after the labelled one: from the first rising swing of either foot to the last one's end
+    "HuGaDB_v1_various_02_00": (LabelFix(1, 3, (3493, 3849)), LabelFix(1, 3, (4013, 4365))),  # walking → going_up
 }
 
 
@@ -89,7 +104,8 @@ class HugadbOptions(BaseModel):
         " touching them give no gait-phase labels (feet move while people sit, and look like steps)")
     fix_labels: bool = Field(
         default=True, description="read the activity labels of the recordings in LABEL_FIXES as corrected (two of"
-        " subject 03's stair ascents are published as going_down); false: as published")
+        " subject 03's stair recordings' ascents are published as going_down, two flights climbed in 02_00 as"
+        " walking); false: as published")
     foot_required: bool = Field(
         default=True, description="false: a recording whose foot gyroscope is listed as corrupted or found faulty is"
         " kept without its foot IMU (no gait events, so no gait-phase labels; thigh-only tasks such as terrain and"
@@ -275,17 +291,19 @@ class HugadbReader(DatasetReader):
         if unknown:
             row = int(np.flatnonzero(act == unknown[0])[0])
             raise DataError(f"{f} line {row + 5}, column 'act': unknown activity id {unknown[0]} (expected 1-12)")
-        fixes = LABEL_FIXES.get(session, {}) if self.options.fix_labels else {}
+        fixes = LABEL_FIXES.get(session, ()) if self.options.fix_labels else ()
         if fixes:
             fixed = act.copy()
-            for published, corrected in fixes.items():
-                fixed[act == published] = corrected
+            for fix in fixes:
+                where = np.zeros(act.size, dtype=bool)
+                where[slice(*fix.rows) if fix.rows else slice(None)] = True
+                fixed[where & (act == fix.published)] = fix.corrected
             changed = int((fixed != act).sum())
             act = fixed
             if changed:
-                notes.append(f"{changed} samples' activity read as corrected ("
-                             + ", ".join(f"{ACTIVITIES[a]} → {ACTIVITIES[b]}" for a, b in fixes.items())
-                             + "; fix_labels: false reads them as published)")
+                kinds = dict.fromkeys(f"{ACTIVITIES[f.published]} → {ACTIVITIES[f.corrected]}" for f in fixes)
+                notes.append(f"{changed} samples' activity read as corrected ({', '.join(kinds)}"
+                             "; fix_labels: false reads them as published)")
         terrain = np.array([TERRAIN_OF_ACTIVITY.get(int(a), "") for a in range(13)])[act]
         activity = np.array([ACTIVITIES.get(a, "") for a in range(13)])[act]
         flip = MIRROR if side == "right" and self.options.mirror_right else np.ones(6)

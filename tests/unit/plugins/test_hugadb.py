@@ -53,7 +53,24 @@ def test_the_known_mislabelled_stairs_are_read_as_ascents_unless_asked_for_as_pu
     assert set(other.labels["terrain"][100:]) == {"stair_descent"} and not other.notes
     _, published = HugadbReader({"side": "left", "fix_labels": False}).read(tmp_path)
     assert set(published.labels["terrain"][100:]) == {"stair_descent"} and not published.notes
-    assert set(hugadb.LABEL_FIXES) == {"HuGaDB_v1_various_03_05", "HuGaDB_v1_various_03_06"}
+    assert set(hugadb.LABEL_FIXES) == {"HuGaDB_v1_various_03_05", "HuGaDB_v1_various_03_06", "HuGaDB_v1_various_02_00"}
+
+
+def test_a_fix_of_some_rows_relabels_only_those_rows_of_that_activity(tmp_path, monkeypatch):
+    rows = rows_with(act=1)
+    rows[250:, COLUMNS.index("act")] = 8  # standing
+    write_hugadb(tmp_path / "HuGaDB_v1_various_02_00.txt", rows, acts=(1, 8))
+    monkeypatch.setitem(hugadb.LABEL_FIXES, "HuGaDB_v1_various_02_00",
+                        (hugadb.LabelFix(1, 3, (100, 150)), hugadb.LabelFix(1, 3, (240, 260))))
+    (rec,) = HugadbReader({"side": "left"}).read(tmp_path)
+    act = rec.labels["activity"]
+    assert set(act[100:150]) == set(act[240:250]) == {"going_up"} and set(act[250:260]) == {"standing"}
+    assert set(act[:100]) == set(act[150:240]) == {"walking"}
+    assert set(rec.labels["terrain"][100:150]) == {"stair_ascent"}
+    assert rec.notes == ("60 samples' activity read as corrected (walking → going_up; fix_labels: false reads them as"
+                         " published)",)
+    (published,) = HugadbReader({"side": "left", "fix_labels": False}).read(tmp_path)
+    assert set(published.labels["activity"][:250]) == {"walking"} and not published.notes
 
 
 def test_both_sides_give_two_recordings_with_the_right_side_mirrored(tmp_path):
