@@ -2,20 +2,21 @@
 
 Between two still stances (the SHOE test of :func:`exotask.gait.foot_imu.stillness`), the foot's orientation
 is integrated from the gyroscope, starting from the tilt that gravity gives in the stance before the swing (the
-heading is arbitrary and does not matter; no gyroscope bias is removed: on HuGaDB, taking the median rate of the
-recording or of its still samples as the bias moved level strides' median rise from +0.08 to +0.16 / +0.13 m,
-away from zero, so the still feet's slow rotation is motion rather than bias); each
-acceleration is turned into that level frame and gravity (the stance's own reading of it) removed, and the
-velocity is integrated with the zero-velocity update: the foot is still at both stances, so whatever velocity
-the integration has at the swing's end is drift, removed linearly over the swing (Foxlin 2005, "Pedestrian
-tracking with shoe-mounted inertial sensors", IEEE CG&A; Skog et al. 2010). The swing's **rise** is the
-vertical displacement (up positive), its **travel** the horizontal one.
+heading is arbitrary and does not matter); each acceleration is turned into that level frame and gravity (the
+stance's own reading of it) removed, and the velocity is integrated with the zero-velocity update: the foot is
+still at both stances, so whatever velocity the integration has at the swing's end is drift, removed linearly
+over the swing (Foxlin 2005, "Pedestrian tracking with shoe-mounted inertial sensors", IEEE CG&A; Skog et al.
+2010). The swing's **rise** is the vertical displacement (up positive), its **travel** the horizontal one. No
+gyroscope bias is removed: on HuGaDB's left feet, taking the median rate of the recording, or of its still
+samples, as the bias moved level strides' median rise from +0.08 m to +0.16 / +0.13 m, away from zero (a still
+foot's slow roll is motion, not bias).
 
 On stairs the foot rises or falls by about two steps' height per swing (0.2–0.4 m) over a shorter travel than a
 level stride's (about half of it): the terrain a recording's labels claim can be checked against what the foot
-did (``bench/bench_hugadb_labels.py``, docs/data-hugadb.md). The estimate is a check, not a survey: at 50–60 Hz
-and with the tilt taken from one stance, a level stride's rise scatters by about ±0.1 m, and one person's
-strides can carry a bias of that size; compare strides with the same person's strides.
+did (``bench/bench_hugadb_labels.py``, docs/data-hugadb.md). The estimate is a check, not a survey: at 58.8 Hz
+and with the tilt taken from one stance, HuGaDB's level strides rise +0.10 m (median; 5th–95th percentile −0.03
+to +0.23), each person's foot +0.04 to +0.15 m, against +0.26 m (+0.16 to +0.48) on its labelled ascents; compare
+a stride with the same person's strides.
 """
 
 from __future__ import annotations
