@@ -149,8 +149,8 @@ def signed_errors(module, windows: WindowSet, idx: np.ndarray) -> tuple[np.ndarr
 
 
 def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) -> dict:
-    """The mean signed error (lead) overall and per terrain, and two oracles computed on the test windows
-    themselves: the RMSE left if each terrain's constant offset were removed, and if the mean error of every
+    """The mean signed error (lead) overall and per terrain, and three oracles computed on the test windows
+    themselves: the RMSE left if the person's constant offset were removed, if each terrain's were, and if the mean error of every
     tenth of the cycle (by label) of each terrain were removed (a person's own systematic error, which no
     calibration of the head can beat; what is left is the error that varies from step to step)."""
     e, phase, ok = signed_errors(module, windows, idx)
@@ -166,7 +166,9 @@ def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) ->
             cell = sel & (bins == b)
             if cell.any():
                 warp[cell] = phase_error(e[cell], circular_mean(e[cell]))
-    return {"lead": float(circular_mean(e)), "lead_by_terrain": by, "rmse_without_offsets": float(np.sqrt((left ** 2).mean())),
+    lead = float(circular_mean(e))
+    return {"lead": lead, "lead_by_terrain": by, "rmse_without_lead": float(np.sqrt((phase_error(e, lead) ** 2).mean())),
+            "rmse_without_offsets": float(np.sqrt((left ** 2).mean())),
             "rmse_without_systematic": float(np.sqrt((warp ** 2).mean()))}
 
 
@@ -273,6 +275,8 @@ def table(rows: list[dict], cycles: list[int], variants: list[str]) -> dict:
         out["before"][p] = {"rmse": mean(sel), "by_terrain": {t: mean(sel, terrain=t) for t in
                                                              sorted({t for r in sel for t in r["by_terrain"]})},
                             "lead": mean(sel, "lead"), "rmse_without_offsets": mean(sel, "rmse_without_offsets"),
+                            **({"rmse_without_lead": mean(sel, "rmse_without_lead")}
+                               if all("rmse_without_lead" in r for r in sel) else {}),
                             "rmse_without_systematic": mean(sel, "rmse_without_systematic")}
     for v in variants:
         out["variants"][v] = {}
@@ -317,6 +321,11 @@ def markdown(t: dict, args, skipped: list[str], minutes: float) -> list[str]:
     b = np.array([before[p]["rmse"] for p in people])
     lines.append(f"| before calibration | 0 | {b.mean():.2f} ± {b.std():.2f} | {b.max():.2f} ({people[int(b.argmax())]}) |"
                  " - | - |")
+    if all("rmse_without_lead" in before[p] for p in people):
+        c = np.array([before[p]["rmse_without_lead"] for p in people])
+        lines.append(f"| before, the person's constant offset removed (an oracle on the test windows) | 0 |"
+                     f" {c.mean():.2f} ± {c.std():.2f} | {c.max():.2f} ({people[int(c.argmax())]}) |"
+                     f" {100 * (c.mean() / b.mean() - 1):+.0f} % | - |")
     o = np.array([before[p]["rmse_without_offsets"] for p in people])
     lines.append(f"| before, each terrain's constant offset removed (an oracle on the test windows) | 0 |"
                  f" {o.mean():.2f} ± {o.std():.2f} | {o.max():.2f} ({people[int(o.argmax())]}) |"
