@@ -20,7 +20,8 @@ foot, travel is taken relative to the median travel of that foot's labelled leve
 (a stair's tread), and is *level* when it moves less than ``FLAT`` m up or down over at least ``LONG`` × it.
 Level walking is contradicted by short swings up or down (a person's level strides can drift 0.2–0.3 m up over a
 level travel), a stair label by swings the other way, whatever their travel, or by level ones. At least ``RUN``
-such swings in a row under one label (swings that neither fit nor contradict it may lie between them) are listed,
+such swings in a row under one label (up to ``GAP`` swings that neither fit nor contradict it may lie between
+them) are listed, each with the swings around it,
 with whether the other foot shows the same within the same seconds.
 
 ``--phase-ckpt``: a gait-phase model that never saw those people: its RMSE per terrain on their recordings with
@@ -53,6 +54,8 @@ MIN_S = 1.5
 #: travel or less that is a stair's swing; a level one moves under FLAT m up or down over LONG × it or more; RUN
 #: swings that contradict their label in a row are listed
 RISE, SHORT, FLAT, LONG, RUN = 0.15, 0.75, 0.10, 0.85, 3
+#: at most this many swings that neither fit nor contradict a label in a row inside a listed stretch
+GAP = 2
 
 
 def segments(recs) -> list[dict]:
@@ -126,9 +129,9 @@ def fits(label: str, kind: str) -> bool:
 
 
 def contradicted(rows: list[dict]) -> list[dict]:
-    """Stretches of at least RUN swings of one foot contradicting their terrain label in the same way (swings that
-    neither fit nor contradict it may lie between them, a fitting one ends the stretch), with the other foot's
-    agreement."""
+    """Stretches of at least RUN swings of one foot contradicting their terrain label in the same way (up to GAP
+    swings in a row that neither fit nor contradict it may lie between them, a fitting one ends the stretch), with
+    the other foot's agreement."""
     out = []
     key = lambda r: (r["recording"], r["side"])  # noqa: E731
     for (rid, side), group in itertools.groupby(sorted(rows, key=lambda r: (*key(r), r["start"])), key=key):
@@ -140,7 +143,7 @@ def contradicted(rows: list[dict]) -> list[dict]:
                 i += 1
                 continue
             last, n, j = i, 1, i + 1
-            while j < len(sw) and sw[j]["label"] == label and not fits(label, sw[j]["kind"]):
+            while j < len(sw) and sw[j]["label"] == label and not fits(label, sw[j]["kind"]) and j - last <= GAP + 1:
                 found = contradiction(label, sw[j]["kind"])
                 if found and found != kind:
                     break
@@ -189,6 +192,21 @@ def foot_lines(rows: list[dict], flagged: list[dict]) -> list[str]:
     lines += [f"| {s['recording']} | {s['side']} | {s['start'] / s['rate']:.1f}–{s['stop'] / s['rate']:.1f} |"
               f" {s['start']}–{s['stop']} | {s['label']} | {s['kind']} | {s['swings']} | {s['rise']:+.2f} |"
               f" {s['relative']:.2f} | {s['both_feet']} |" for s in flagged] or ["| none |" + " |" * 9]
+    level: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        if r["label"] == "level_walking":
+            level.setdefault((r["person"], r["side"]), []).append(r["rise"])
+    lines += ["", "Median rise of each person's foot in labelled level walking, m: " + "; ".join(
+        f"{p} {side} {np.median(v):+.2f}" for (p, side), v in sorted(level.items())) + "."]
+    for s in flagged:
+        sw = sorted((r for r in rows if r["recording"] == s["recording"] and r["side"] == s["side"]),
+                    key=lambda r: r["start"])
+        at = [i for i, r in enumerate(sw) if s["start"] <= r["start"] < s["stop"]]
+        lines += ["", f"The swings of {s['recording']}, {s['side']} foot, around {s['start'] / s['rate']:.1f}–"
+                  f"{s['stop'] / s['rate']:.1f} s (two before and after):", "",
+                  "| seconds | label | rise m | relative travel | kind |", "|---|---|---|---|---|"]
+        lines += [f"| {r['start'] / r['rate']:.2f}–{r['stop'] / r['rate']:.2f} | {r['label'] or '-'} | {r['rise']:+.2f} |"
+                  f" {r['relative']:.2f} | {r['kind'] or '-'} |" for r in sw[max(at[0] - 2, 0) : at[-1] + 3]]
     return lines
 
 
@@ -296,7 +314,7 @@ def main() -> None:
     stretches = [s for s in flagged if s["both_feet"] != "no"]  # the other foot agrees, or there is none
     everyone = people | {s["person"] for s in stretches}
     for spec in args.ckpt:
-        who, _, path = spec.rpartition("=")
+        who, _, path = spec.partition("=") if spec.partition("=")[0].isdigit() else ("", "", spec)
         mine = {who} if who else everyone
         if mine & everyone:
             lines += model_check(Path(path), recs, mine & everyone, [s for s in stretches if s["person"] in mine])

@@ -7,15 +7,13 @@ stance's own reading of it) removed, and the velocity is integrated with the zer
 still at both stances, so whatever velocity the integration has at the swing's end is drift, removed linearly
 over the swing (Foxlin 2005, "Pedestrian tracking with shoe-mounted inertial sensors", IEEE CG&A; Skog et al.
 2010). The swing's **rise** is the vertical displacement (up positive), its **travel** the horizontal one. No
-gyroscope bias is removed: on HuGaDB's left feet, taking the median rate of the recording, or of its still
-samples, as the bias moved level strides' median rise from +0.08 m to +0.16 / +0.13 m, away from zero (a still
-foot's slow roll is motion, not bias).
+gyroscope bias is removed (a still foot's slow roll is motion, not a bias to estimate from the stances).
 
 On stairs the foot rises or falls by about two steps' height per swing (0.2–0.4 m) over a shorter travel than a
 level stride's (about half of it): the terrain a recording's labels claim can be checked against what the foot
 did (``bench/bench_hugadb_labels.py``, docs/data-hugadb.md). The estimate is a check, not a survey: at 58.8 Hz
-and with the tilt taken from one stance, HuGaDB's level strides rise +0.10 m (median; 5th–95th percentile −0.03
-to +0.23), each person's foot +0.04 to +0.15 m, against +0.26 m (+0.16 to +0.48) on its labelled ascents; compare
+and with the tilt taken from one stance, HuGaDB's level strides rise about +0.1 m (median) and one person's foot
+more than another's, against about +0.26 m on its labelled ascents (the bench's report has the figures); compare
 a stride with the same person's strides.
 """
 
@@ -59,13 +57,14 @@ def swing_displacements(acc: np.ndarray, gyro: np.ndarray, rate: float, settings
     rows: list[tuple[int, int, float, float]] = []
     before = max(int(round(stance_s * rate)), 1)
     for a in starts:
-        later = stops[stops > a]
+        later, earlier = stops[stops > a], stops[stops <= a]
         if later.size == 0:
             break
         b = int(later[0])
         if not min_swing_s * rate <= b - a <= max_swing_s * rate:
             continue
-        rise, travel = _integrate(acc, gyro, rate, a, b, acc[max(a - before, 0):a].mean(axis=0))
+        stance = acc[max(a - before, int(earlier[-1]) if earlier.size else 0) : a]  # this stance's samples only
+        rise, travel = _integrate(acc, gyro, rate, int(a), b, stance.mean(axis=0))
         rows.append((int(a), b, rise, travel))
     cols = list(zip(*rows)) if rows else [(), (), (), ()]
     return Swings(np.array(cols[0], dtype=np.int64), np.array(cols[1], dtype=np.int64),
@@ -74,15 +73,25 @@ def swing_displacements(acc: np.ndarray, gyro: np.ndarray, rate: float, settings
 
 def _integrate(acc: np.ndarray, gyro: np.ndarray, rate: float, a: int, b: int, gravity: np.ndarray
                ) -> tuple[float, float]:
-    """Rise and travel of the swing ``[a, b)`` (``b`` the first still sample), the stance's mean acceleration
-    ``gravity`` giving the starting tilt and the gravity removed."""
+    """Rise and travel of the swing ``[a, b)`` (``a`` ≥ 1 its first moving sample, ``b`` the first still one), the
+    stance's mean acceleration ``gravity`` giving the tilt at ``a - 1`` and the gravity removed."""
     g = float(np.linalg.norm(gravity))
-    turn = Rotation.align_vectors([[0.0, 0.0, 1.0]], [gravity / g])[0]  # sensor → level frame, at the stance
+    turn = level_rotation(gravity)  # sensor → level frame, at the stance's last sample
     velocity = np.zeros((b - a + 2, 3))  # from the stance's last sample (still: zero) to b
-    for k, i in enumerate(range(a, b + 1), start=1):
-        if i > a:  # the rate between two samples: their mean (trapezoid)
-            turn = turn * Rotation.from_rotvec((gyro[i - 1] + gyro[i]) / (2 * rate))
+    for k, i in enumerate(range(a, b + 1), start=1):  # the rate between two samples: their mean (trapezoid)
+        turn = turn * Rotation.from_rotvec((gyro[i - 1] + gyro[i]) / (2 * rate))
         velocity[k] = velocity[k - 1] + (turn.apply(acc[i]) - [0.0, 0.0, g]) / rate
     velocity -= np.linspace(0.0, 1.0, len(velocity))[:, None] * velocity[-1]  # still again at b: the rest is drift
     moved = velocity.sum(axis=0) / rate
     return float(moved[2]), float(np.hypot(moved[0], moved[1]))
+
+
+def level_rotation(gravity: np.ndarray) -> Rotation:
+    """The smallest rotation taking the direction of ``gravity`` (a still sensor's acceleration, up in its frame)
+    to +z: the sensor's tilt, heading left as it is."""
+    up = np.asarray(gravity, dtype=np.float64) / np.linalg.norm(gravity)
+    axis = np.cross(up, [0.0, 0.0, 1.0])
+    sin, cos = float(np.linalg.norm(axis)), float(up[2])
+    if sin < 1e-12:  # already level, or upside down: half a turn about x
+        return Rotation.identity() if cos > 0 else Rotation.from_rotvec([np.pi, 0.0, 0.0])
+    return Rotation.from_rotvec(axis / sin * np.arctan2(sin, cos))

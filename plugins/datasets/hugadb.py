@@ -21,8 +21,8 @@ also ``.txt.xz`` / ``.txt.gz``.
   eight stair segments that are ascents: a terrain model that never saw subject 03 calls 92 % of their samples
   stair ascent (as on 03's labelled ascents; 94–96 % stair descent on 03's other descents), and the thigh's
   flexion-to-long-axis rotation-rate ratio of each lies in the ascents' range. ``HuGaDB_v1_various_02_00``
-  labels as ``walking`` two flights of stairs climbed after its labelled one: in each, both feet rise 0.2–0.4 m
-  per swing over half a level stride's length (the foot IMU integrated between stances,
+  labels as ``walking`` two flights of stairs climbed after its labelled one: in each, both feet rise about
+  0.25 m per swing over half a level stride's length (the foot IMU integrated between stances,
   :func:`exotask.api.swing_displacements`), and a model that never saw 02 calls them stair ascent
   (``bench/bench_hugadb_labels.py``, docs/data-hugadb.md). They are read as corrected (``LABEL_FIXES``;
   ``fix_labels: false`` reads the files as published), and the recording notes it.

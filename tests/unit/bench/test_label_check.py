@@ -42,6 +42,13 @@ def test_runs_of_contradicting_swings_are_listed_and_a_fitting_swing_ends_them()
     assert contradicted(stairs) == []
 
 
+def test_more_than_two_unclear_swings_in_a_row_end_a_stretch():
+    kinds = [(0.3, 0.5), (0.1, 0.8), (0.1, 0.8), (0.3, 0.5), (0.3, 0.5),  # two unclear: one stretch of 3
+             (0.1, 0.8), (0.1, 0.8), (0.1, 0.8), (0.3, 0.5), (0.3, 0.5)]  # three: the next has only 2
+    found = contradicted([swing("left", 100 * i, "level_walking", r, t) for i, (r, t) in enumerate(kinds)])
+    assert [(s["start"], s["swings"]) for s in found] == [(0, 3)]
+
+
 @needs_hugadb
 def test_the_fixed_rows_of_02_00_are_the_flights_both_feet_climb(tmp_path):
     from exotask_plugins.datasets.hugadb import LABEL_FIXES

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from exotask.gait.displacement import swing_displacements
+from exotask.gait.displacement import level_rotation, swing_displacements
 from exotask.recordings.recording import GRAVITY
 
 #: (rise, travel) of each swing, metres: a level stride, a stair climbed, a stair gone down
@@ -45,6 +45,12 @@ def test_each_swings_rise_and_travel_are_recovered_for_any_mounting(rate, seed):
     np.testing.assert_allclose(swings.rise, [r for r, _ in SWINGS], atol=0.02)
     np.testing.assert_allclose(swings.travel, [t for _, t in SWINGS], atol=0.03)
     assert np.all(swings.start < swings.stop) and np.all(swings.stop[:-1] < swings.start[1:])
+
+
+@pytest.mark.parametrize("up", [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.3, -0.2, 0.9], [1.0, 0.0, 0.0]])
+def test_the_level_rotation_takes_the_stance_gravity_to_up(up):
+    g = 9.8 * np.asarray(up) / np.linalg.norm(up)
+    np.testing.assert_allclose(level_rotation(g).apply(g), [0.0, 0.0, 9.8], atol=1e-9)
 
 
 def test_a_foot_that_never_moves_has_no_swings_and_bad_shapes_are_refused():
