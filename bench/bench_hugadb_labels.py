@@ -86,15 +86,21 @@ def swing_rows(recs) -> list[dict]:
         rows += [{"recording": rec.recording_id.split(":")[0], "person": rec.subject, "side": rec.side,
                   "rate": rec.rate, "start": int(a), "stop": int(b), "rise": float(z), "travel": float(t),
                   "label": str(terrain[(a + b) // 2])} for a, b, z, t in zip(sw.start, sw.stop, sw.rise, sw.travel)]
+    level = level_medians(rows, "travel")
+    for r in rows:
+        ref = level.get((r["person"], r["side"]))
+        r["relative"] = r["travel"] / ref if ref is not None else float("nan")
+        r["kind"] = swing_kind(r["rise"], r["relative"])
+    return rows
+
+
+def level_medians(rows: list[dict], key: str) -> dict[tuple[str, str], float]:
+    """Per (person, side): the median ``key`` of the foot's swings labelled level walking."""
     level: dict[tuple[str, str], list[float]] = {}
     for r in rows:
         if r["label"] == "level_walking":
-            level.setdefault((r["person"], r["side"]), []).append(r["travel"])
-    for r in rows:
-        ref = level.get((r["person"], r["side"]))
-        r["relative"] = r["travel"] / float(np.median(ref)) if ref else float("nan")
-        r["kind"] = swing_kind(r["rise"], r["relative"])
-    return rows
+            level.setdefault((r["person"], r["side"]), []).append(r[key])
+    return {foot: float(np.median(v)) for foot, v in level.items()}
 
 
 def swing_kind(rise: float, relative: float) -> str:
@@ -121,11 +127,14 @@ def contradiction(label: str, kind: str) -> str:
     return ""
 
 
+#: the swing kinds each terrain label expects
+EXPECTED = {"level_walking": ("level",), "stair_ascent": ("up", "up-short"), "stair_descent": ("down", "down-short")}
+
+
 def fits(label: str, kind: str) -> bool:
     """Whether a swing of ``kind`` is what ``label`` expects (a level swing in level walking, one up in an
     ascent, one down in a descent)."""
-    return kind == {"level_walking": "level", "stair_ascent": "up", "stair_descent": "down"}.get(label, "?") or (
-        label != "level_walking" and kind.startswith({"stair_ascent": "up", "stair_descent": "down"}.get(label, "?")))
+    return kind in EXPECTED.get(label, ())
 
 
 def contradicted(rows: list[dict]) -> list[dict]:
@@ -192,12 +201,8 @@ def foot_lines(rows: list[dict], flagged: list[dict]) -> list[str]:
     lines += [f"| {s['recording']} | {s['side']} | {s['start'] / s['rate']:.1f}–{s['stop'] / s['rate']:.1f} |"
               f" {s['start']}–{s['stop']} | {s['label']} | {s['kind']} | {s['swings']} | {s['rise']:+.2f} |"
               f" {s['relative']:.2f} | {s['both_feet']} |" for s in flagged] or ["| none |" + " |" * 9]
-    level: dict[tuple[str, str], list[float]] = {}
-    for r in rows:
-        if r["label"] == "level_walking":
-            level.setdefault((r["person"], r["side"]), []).append(r["rise"])
     lines += ["", "Median rise of each person's foot in labelled level walking, m: " + "; ".join(
-        f"{p} {side} {np.median(v):+.2f}" for (p, side), v in sorted(level.items())) + "."]
+        f"{p} {side} {v:+.2f}" for (p, side), v in sorted(level_medians(rows, "rise").items())) + "."]
     for s in flagged:
         sw = sorted((r for r in rows if r["recording"] == s["recording"] and r["side"] == s["side"]),
                     key=lambda r: r["start"])
@@ -314,7 +319,9 @@ def main() -> None:
     stretches = [s for s in flagged if s["both_feet"] != "no"]  # the other foot agrees, or there is none
     everyone = people | {s["person"] for s in stretches}
     for spec in args.ckpt:
-        who, _, path = spec.partition("=") if spec.partition("=")[0].isdigit() else ("", "", spec)
+        who, _, path = spec.partition("=")
+        if not who.isdigit():  # a plain path, "=" in it or not
+            who, path = "", spec
         mine = {who} if who else everyone
         if mine & everyone:
             lines += model_check(Path(path), recs, mine & everyone, [s for s in stretches if s["person"] in mine])

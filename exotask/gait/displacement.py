@@ -57,13 +57,13 @@ def swing_displacements(acc: np.ndarray, gyro: np.ndarray, rate: float, settings
     rows: list[tuple[int, int, float, float]] = []
     before = max(int(round(stance_s * rate)), 1)
     for a in starts:
-        later, earlier = stops[stops > a], stops[stops <= a]
-        if later.size == 0:
+        k = int(np.searchsorted(stops, a, side="right"))  # stops[k]: this swing's end; stops[k - 1]: the last one's
+        if k == stops.size:
             break
-        b = int(later[0])
+        b = int(stops[k])
         if not min_swing_s * rate <= b - a <= max_swing_s * rate:
             continue
-        stance = acc[max(a - before, int(earlier[-1]) if earlier.size else 0) : a]  # this stance's samples only
+        stance = acc[max(a - before, int(stops[k - 1]) if k else 0) : a]  # this stance's samples only
         rise, travel = _integrate(acc, gyro, rate, int(a), b, stance.mean(axis=0))
         rows.append((int(a), b, rise, travel))
     cols = list(zip(*rows)) if rows else [(), (), (), ()]
