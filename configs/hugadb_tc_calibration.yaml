@@ -11,7 +11,11 @@
 # of about 11 min; Models 1, 2, 3 and the joint heads of two people about 5 min per fold).
 seed: 0
 tasks:
-  gait_phase: {attach: block9}
+  gait_phase:
+    attach: block9
+    # how `exotask calibrate` trains this head further for a new wearer or lab (stored in the checkpoint):
+    # lr 1e-4, measured in docs/results/personalisation.md (lr 1e-3 overshoots; --method offset for a new lab)
+    calibration: {epochs: 10, lr: 1.0e-4, schedule: cosine}
   terrain:
     attach: block4                     # measured best for a head that transfers across people
     options: {classes: [level_walking, stair_ascent, stair_descent], hidden: [100]}

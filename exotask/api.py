@@ -16,6 +16,7 @@ _HOME = {
     "Task": "exotask.contracts.task",
     "TaskLabels": "exotask.contracts.task",
     "mlp_head": "exotask.contracts.task",
+    "output_layer": "exotask.contracts.task",
     "contract_violations": "exotask.contracts.task",
     "ClassificationTask": "exotask.model.classification",
     "NoOptions": "exotask.contracts.options",
@@ -88,7 +89,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .contracts.estimator import PhaseEstimator, estimator_violations
     from .contracts.options import NoOptions
     from .contracts.reader import DatasetReader, reader_violations
-    from .contracts.task import Task, TaskLabels, contract_violations, mlp_head
+    from .contracts.task import Task, TaskLabels, contract_violations, mlp_head, output_layer
     from .contracts.weighting import LossWeighting, weighting_violations
     from .errors import ConfigError, DataError, ExotaskError, PluginError
     from .gait.contact import ContactSettings, GaitCycles, phase_labels, recording_contact, recording_cycles

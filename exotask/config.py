@@ -37,20 +37,6 @@ class DataSettings(_Strict):
     exclude_subjects: list[str] = Field(default_factory=list, description="leave these subjects' recordings out")
 
 
-class TaskSettings(_Strict):
-    attach: str | None = Field(default=None, description="backbone block the head reads; null = the plugin's default")
-    loss_weight: float = Field(default=1.0, ge=0, description="weight of this task's loss in the sum")
-    options: dict[str, Any] = Field(default_factory=dict, description="the plugin's own options (its Options model)")
-    window_scale: bool = Field(default=False, description="also hand the head each window's per-channel minimum and"
-                               " maximum before min–max scaling (the offset and range the scaling removes)")
-
-    @classmethod
-    def of_record(cls, record: dict[str, Any]) -> TaskSettings:
-        """The settings a checkpoint's task record (``exotask.tasks.<name>``) was trained with."""
-        return cls(attach=record["attach"], loss_weight=record["loss_weight"], options=record["options"],
-                   window_scale=record.get("window_scale", False))
-
-
 class SplitSettings(_Strict):
     kind: Literal["random", "recording", "subject"] = Field(
         default="random", description="random: over window ends (the paper's 9:1); recording/subject: by group"
@@ -136,6 +122,11 @@ class HeadRecipe(_Strict):
     it made (``tasks.<name>.recipe``, with the attach block it read, the blocks it kept frozen, its optimiser settings
     and the epochs it trained). The attach block is set per task (``tasks.<name>.attach``), like a fit's heads."""
 
+    method: Literal["train", "offset"] = Field(
+        default="train", description="train: the head's weights train as the keys below say; offset: nothing trains,"
+        " the task's Task.remove_offset folds the head's constant error on the training windows into its output layer"
+        " (gait phase: its lead; one number, from as few as 2 cycles; the keys below but freeze and stride unused;"
+        " only a head calibrated further, transfer.calibrate)")
     epochs: int = Field(default=10, ge=1, description="training epochs of the head (the paper's TC: 10)")
     lr: float | None = Field(default=None, gt=0, description="learning rate of the head; null = train.lr")
     weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the head; null ="
@@ -162,6 +153,25 @@ class HeadRecipe(_Strict):
         optim.update({k: v for k, v in (("lr", self.lr), ("schedule", self.schedule),
                                         ("weight_decay", self.weight_decay)) if v is not None})
         return optim
+
+
+class TaskSettings(_Strict):
+    attach: str | None = Field(default=None, description="backbone block the head reads; null = the plugin's default")
+    loss_weight: float = Field(default=1.0, ge=0, description="weight of this task's loss in the sum")
+    options: dict[str, Any] = Field(default_factory=dict, description="the plugin's own options (its Options model)")
+    window_scale: bool = Field(default=False, description="also hand the head each window's per-channel minimum and"
+                               " maximum before min–max scaling (the offset and range the scaling removes)")
+    calibration: HeadRecipe | None = Field(
+        default=None, description="how `exotask calibrate` trains this head further for a new wearer or lab, stored"
+        " beside the head by the fit or transfer that makes it (its keys as transfer.head's, the defaults of those"
+        " not given); null = transfer.head")
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> TaskSettings:
+        """The settings a checkpoint's task record (``exotask.tasks.<name>``) was trained with."""
+        return cls(attach=record["attach"], loss_weight=record["loss_weight"], options=record["options"],
+                   window_scale=record.get("window_scale", False), calibration=record.get("calibration"))
+
 
 
 #: the keys of the one flat ``transfer`` section of exotask 0.2 and where they live now
@@ -261,6 +271,12 @@ class ExotaskConfig(_Strict):
     @property
     def source(self) -> str:
         return self._source
+
+    def calibration_recipe(self, task: str) -> HeadRecipe:
+        """How `exotask calibrate` trains ``task``'s head further, as a fit or transfer stores it beside the head:
+        ``tasks.<task>.calibration``, else ``transfer.head``."""
+        ts = self.tasks.get(task)
+        return ts.calibration if ts is not None and ts.calibration is not None else self.transfer.head
 
     def __eq__(self, other: object) -> bool:  # the same settings, wherever they were read from
         return isinstance(other, ExotaskConfig) and self.model_dump() == other.model_dump()

@@ -114,7 +114,7 @@ def test_builtin_plugins_import_only_the_public_api():
 
 def test_api_names_resolve_and_data_tools_need_no_torch():
     code = ("import sys, exotask.api as a; [getattr(a, n) for n in a.__all__ if n not in ('Task', 'TaskLabels', "
-            "'mlp_head', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference', 'BalancedAccuracy',"
+            "'mlp_head', 'output_layer', 'contract_violations', 'CircularRMSE', 'circular_rmse', 'circular_difference', 'BalancedAccuracy',"
             " 'LossWeighting', 'weighting_violations', 'ClassificationTask')];"
             " import exotask.workflows.inspect, exotask.config, exotask_plugins.datasets.hugadb, exotask_plugins.datasets.csv;"
             " assert 'torch' not in sys.modules, 'torch imported'")

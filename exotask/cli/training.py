@@ -160,6 +160,10 @@ def calibrate_cmd(
     data_format: str | None = FORMAT_OPTION,
     option: list[str] | None = READER_OPTION,
     settings: list[str] | None = SET_OPTION,
+    method: str | None = typer.Option(None, "--method", help="train: the head trains further as its recipe says;"
+                                         " offset: nothing trains, the head's constant error on the K cycles is"
+                                         " removed (gait phase: its lead, e.g. another lab's event definition);"
+                                         " default: the recipe's (train)"),
     epochs: int | None = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (excluded by default)"),
@@ -179,8 +183,8 @@ def calibrate_cmd(
         fail("give one of --cycles, --seconds and --balanced")
     new = DataSettings(path=data, format=data_format, options=pairs(option))
     base, name = calibration_settings(from_ckpt, task, new)
-    flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, epochs=epochs, keep_overlap=keep_overlap,
-                 seed=seed, **hardware)
+    flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, method=method, epochs=epochs,
+                 keep_overlap=keep_overlap, seed=seed, **hardware)
     source = f"calibration of {from_ckpt}"
     cfg = parse_config(layered(base, Overrides(CALIBRATE, flags, settings)), source)
     out = out or Path("runs") / f"{name}-calibrate-{time.strftime('%Y%m%d-%H%M%S')}"

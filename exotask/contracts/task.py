@@ -112,6 +112,22 @@ class Task(ABC):
         """
         return outputs.mean(dim=0)
 
+    def remove_offset(self, head: nn.Module, output: torch.Tensor, target: torch.Tensor) -> Mapping[str, float]:
+        """Offset calibration (``exotask calibrate --method offset``; a head recipe's ``method: offset``): change
+        ``head``'s parameters in place so that its constant error on a new wearer's or lab's calibration windows is
+        gone, and nothing else; nothing trains.
+
+        ``output`` is the head's raw output on the calibration windows' labelled samples ``(n, ...)``, ``target``
+        their targets as :meth:`labels` made them. Estimate the one constant your outputs are off by (a phase's
+        lead, a regression's bias, ...) and fold it into the head's parameters, e.g. its output layer
+        (:func:`output_layer`): the checkpoint, its export and the streaming predictor then carry it with no code
+        of yours. Return what was removed, by name (logged, stored beside the head and in the run's metrics).
+
+        Default: ``NotImplementedError``, the task offers no offset calibration (``exotask calibrate`` then says so
+        in one line). Calibration hands this method the training windows only, never the test windows.
+        """
+        raise NotImplementedError(f"task '{self.name}' offers no offset calibration")
+
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         """Turn targets (as made by :meth:`labels`) into the same form as :meth:`decode` (default: decode them)."""
         return self.decode(target)
@@ -132,6 +148,15 @@ def mlp_head(in_shape: tuple[int, int], hidden: Sequence[int], out_features: int
         width = h
     layers.append(nn.Linear(width, out_features))
     return nn.Sequential(*layers)
+
+
+def output_layer(head: nn.Module) -> nn.Linear:
+    """The output layer of a head: its last :class:`torch.nn.Linear` (as :func:`mlp_head` builds), where
+    :meth:`Task.remove_offset` folds a constant into the outputs (``W x + b`` → ``R W x + R b + c``)."""
+    linear = [m for m in head.modules() if isinstance(m, nn.Linear)]
+    if not linear:
+        raise TypeError(f"the head {type(head).__name__} has no nn.Linear layer to fold an offset into")
+    return linear[-1]
 
 
 def contract_violations(obj: object, entry_name: str) -> list[str]:

@@ -140,8 +140,9 @@ def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Sp
     ``<task>_trace.png`` (predicted vs true over ~:data:`TRACE_SECONDS` of the test recording with most test
     windows; none without test windows), for the tasks ``windows`` holds."""
     tasks, seconds = windows.tasks, TRACE_SECONDS
-    log = plots.read_epoch_log(root / "logs" / "metrics.csv")
-    plots.loss_curves(log, root / "loss.png", "loss per epoch")
+    epochs = root / "logs" / "metrics.csv"
+    if epochs.is_file():  # none when nothing trained (a head's offset removed)
+        plots.loss_curves(plots.read_epoch_log(epochs), root / "loss.png", "loss per epoch")
     for key, matrix in (matrices or {}).items():
         name = key.split("/")[0]
         names = tasks[name].class_names() if name in tasks else None

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..config import ExotaskConfig, TaskSettings
+from ..config import ExotaskConfig, HeadRecipe, TaskSettings
 from ..contracts.registry import PluginRegistry
 from ..contracts.task import Task
 from ..errors import ConfigError, PluginError
@@ -25,6 +25,7 @@ class ResolvedTask:
     distribution: str
     version: str
     target: str
+    calibration: HeadRecipe | None = None  # how `exotask calibrate` trains it further (tasks.<name>.calibration)
 
     def record(self) -> dict[str, Any]:
         """What a checkpoint stores of the task (``exotask.tasks`` entry in its description)."""
@@ -35,7 +36,7 @@ class ResolvedTask:
     def settings(self) -> TaskSettings:
         """The resolved settings, as a run's saved config lists them."""
         return TaskSettings(attach=self.attach, loss_weight=self.loss_weight, window_scale=self.window_scale,
-                            options=self.task.options.model_dump(mode="json"))
+                            options=self.task.options.model_dump(mode="json"), calibration=self.calibration)
 
 
 def resolve_task(config: ExotaskConfig, name: str, registry: PluginRegistry) -> ResolvedTask:
@@ -45,7 +46,7 @@ def resolve_task(config: ExotaskConfig, name: str, registry: PluginRegistry) -> 
     ts = config.tasks.get(name) or TaskSettings()
     task = registry.build(name, ts.options, config.source, prefix=f"tasks.{name}.options.")
     return ResolvedTask(name, task, ts.attach or entry.cls.attach, ts.loss_weight, ts.window_scale, entry.distribution,
-                        entry.version, entry.target)
+                        entry.version, entry.target, ts.calibration)
 
 
 def resolve_tasks(config: ExotaskConfig, names: Sequence[str], registry: PluginRegistry) -> dict[str, ResolvedTask]:

@@ -281,6 +281,15 @@ def make_trainer(root: Path | None, epochs: int, options: TrainerOptions = Train
     return trainer, ckpt
 
 
+def save_module(module: L.LightningModule, path: Path) -> None:
+    """``module``'s checkpoint at ``path`` as a fit writes it (Lightning's format, through the module's own
+    checkpoint hooks) without training it: e.g. a head whose constant error was removed in place."""
+    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.strategy.connect(module)
+    trainer.save_checkpoint(path)
+
+
 def test_phase(trainer: L.Trainer, module, datamodule, ckpt_path: str | None = None, spawned: bool = False
                ) -> tuple[dict[str, float], dict[str, list]]:
     """Test ``module`` (the weights of ``ckpt_path`` if given) on ``datamodule``'s test windows; returns the

@@ -24,21 +24,23 @@ import copy
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import lightning as L
 import numpy as np
+import torch
 from lightning.pytorch.callbacks import Callback
 from torch import nn
 
 from ..config import ExotaskConfig, HeadRecipe, TaskSettings
 from ..contracts.registry import discover_tasks
+from ..contracts.task import Task
 from ..data.loaders import IndexDataModule
 from ..data.transitions import with_transitions
 from ..data.windowset import WindowSet
-from ..errors import CheckpointError, ConfigError
+from ..errors import CheckpointError, ConfigError, DataError
 from ..model.backbone import Backbone
 from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
@@ -56,6 +58,7 @@ from .trainer import (
     make_trainer,
     quiet_lightning,
     quiet_messages,
+    save_module,
     test_phase,
 )
 
@@ -195,7 +198,8 @@ class HeadResult:
     some, whose loss after each epoch is ``held_back_losses``), the scalar ``test`` metrics and the ``matrices``
     of the module's own test step (empty without test windows), the metrics per group of the test windows
     (``by_group``: grouping → value → row), the test accuracy and loss after every epoch on the curve windows
-    (``curve``), and how many windows trained (``train_windows``)."""
+    (``curve``), how many windows trained (``train_windows``), and with the recipe's ``method: offset`` what
+    :meth:`~exotask.contracts.task.Task.remove_offset` removed (``offset``; no epochs, no curve)."""
 
     epochs: int
     held_back_losses: list[float] | None
@@ -204,6 +208,7 @@ class HeadResult:
     by_group: dict[str, dict[str, dict[str, float]]]
     curve: list[dict[str, float]]
     train_windows: int
+    offset: dict[str, float] | None = None
 
 
 class EpochCurve(Callback):
@@ -239,7 +244,12 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
     head then trains on all of them (held-back included) for that many epochs. With ``recipe.transitions``, class
     changes made from the training cycles train too (:mod:`exotask.data.transitions`); with ``recipe.augment``,
     the training windows are seen through a turned sensor (never the held-back or test ones). The test metrics come
-    from the module's own test step (``trainer.test``), so they are those ``exotask evaluate`` gives."""
+    from the module's own test step (``trainer.test``), so they are those ``exotask evaluate`` gives.
+
+    With ``recipe.method`` "offset" nothing trains: the task's :meth:`~exotask.contracts.task.Task.remove_offset`
+    folds the head's constant error on the training (and held-back) windows into it (:func:`remove_offset`)."""
+    if recipe.method == "offset":
+        return remove_offset(model, data, run)
     model.module.optim = recipe.optim(run.optim)
     epochs, held_losses = recipe.epochs, None
     windows, task = data.windows, model.task
@@ -271,6 +281,51 @@ def score_head(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
     with quiet_lightning():
         test, matrices = _test(model, data.windows, data.test, run)
     return HeadResult(0, None, test, matrices, _by_group(model, data), [], 0)
+
+
+def remove_offset(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
+    """Remove ``model``'s head's constant error on ``data``'s training and held-back windows (every window length of
+    their ends, labelled ones only) with the task's :meth:`~exotask.contracts.task.Task.remove_offset`, which changes
+    the head's parameters in place; nothing trains. Then score it on the test windows, as :func:`score_head` does."""
+    name = model.task
+    task = model.module.tasks[name]
+    idx = data.windows.windows_of(np.union1d(data.train, data.held_back))
+    output, target = head_outputs(model.module, name, data.windows, idx, run.batch_size)
+    if not len(output):
+        raise DataError(f"no labelled window of '{name}' among the {idx.size} training windows: nothing to calibrate on")
+    try:
+        removed = task.remove_offset(model.module.heads[name], output, target)
+    except NotImplementedError:
+        raise ConfigError(no_offset(name)) from None
+    removed = {k: float(v) for k, v in removed.items()}
+    log.info(f"Offset calibration of '{name}' on {len(output)} training windows: removed "
+             + ", ".join(f"{k} {v:+.4g}" for k, v in removed.items()))
+    result = score_head(model, data, run)
+    if run.root is not None:  # the run folder's checkpoint, as training would have written it
+        save_module(model.module, run.root / "model.ckpt")
+    return replace(result, train_windows=int(idx.size), offset=removed)
+
+
+def no_offset(task: str) -> str:
+    """The line saying that a task's plugin offers no offset calibration."""
+    return (f"task '{task}' offers no offset calibration (its plugin does not implement Task.remove_offset);"
+            " calibrate with method: train")
+
+
+def head_outputs(module: MultiTaskModule, task: str, windows: WindowSet, idx: np.ndarray,
+                 batch_size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``task``'s raw head outputs and targets on the labelled windows of ``idx`` (window indices), in eval mode."""
+    was_training = module.training
+    module.eval()
+    outputs, targets = [], []
+    with torch.no_grad():
+        for i in range(0, idx.size, batch_size):
+            b = windows.batch(idx[i : i + batch_size])
+            ok = b["valid"][task]
+            outputs.append(module(b["x"], [task], b["scale"])[task][ok])
+            targets.append(b["target"][task][ok])
+    module.train(was_training)
+    return torch.cat(outputs), torch.cat(targets)
 
 
 def training_windows(data: HeadWindows, task: str, recipe: HeadRecipe, seed: int) -> tuple[WindowSet, np.ndarray]:
@@ -348,6 +403,10 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     check_loggers(config.train.loggers, config.source)
     loaded = load_model(ckpt)
     module, meta = loaded.module.train(), copy.deepcopy(loaded.meta)  # frozen parts are kept in eval per batch
+    if ts.head.method == "offset" and not ts.calibrate:
+        raise ConfigError(f"{config.source}: transfer.head.method is 'offset', which removes a trained head's constant"
+                          " error; a new head must train (method: train), or calibrate the checkpoint's own head"
+                          " (transfer.calibrate, `exotask calibrate`)")
     head_state, user = None, config
     if ts.calibrate:  # the checkpoint's head, with its own settings, is where training starts
         if task_name not in module.tasks:
@@ -357,12 +416,15 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
         user = config.model_copy(update={"tasks": {**config.tasks,
                                                    task_name: TaskSettings.of_record(meta["tasks"][task_name])}})
     new = resolve_task(user, task_name, discover_tasks())
+    if ts.head.method == "offset" and type(new.task).remove_offset is Task.remove_offset:
+        raise ConfigError(no_offset(task_name))  # before any data is read
+    meta_calibration = None  # a calibrated head keeps the calibration recipe its training set
     if task_name in module.tasks:
         if not (replace or ts.calibrate):
             raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again"
                                   " (or --calibrate to train its head further)")
         module.remove_task(task_name)
-        meta["tasks"].pop(task_name)
+        meta_calibration = meta["tasks"].pop(task_name).get("calibration")
     module.backbone.check_attach(new.attach, f"task '{task_name}'")
     frozen = parse_freeze(ts.head.freeze, module.backbone)
 
@@ -371,8 +433,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     else:
         data_desc = meta["data"]
         recordings = recordings_from_desc(data_desc)
-    log.info(f"Transfer of '{task_name}' onto {ckpt} (tasks: {', '.join(module.tasks) or 'none'}); data:"
-             f" {describe_data(data_desc)}")
+    log.info(f"{'Calibration' if ts.calibrate else 'Transfer'} of '{task_name}' onto {ckpt} (tasks:"
+             f" {', '.join(loaded.meta['tasks']) or 'none'}); data: {describe_data(data_desc)}")
     pipeline = loaded.pipeline if ts.head.stride is None else loaded.pipeline.model_copy(update={"stride": ts.head.stride})
     windows = WindowSet(recordings, {task_name: new.task}, pipeline)
     report_labels(windows)
@@ -396,7 +458,12 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     optim = ts.head.optim(config.train)
     recipe = {**ts.head.model_dump(mode="json"), "attach": new.attach, "frozen": frozen, "calibrated": ts.calibrate,
               "optim": optim}
-    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe}
+    # how `exotask calibrate` trains the head further when not as it was trained: tasks.<name>.calibration
+    settings = config.tasks.get(task_name)
+    calibration = (meta_calibration if ts.calibrate else
+                   settings.calibration.model_dump(mode="json") if settings and settings.calibration else None)
+    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe,
+                                **({"calibration": calibration} if calibration else {})}
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
     served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}
     meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}
@@ -417,9 +484,11 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
         if not is_rank_zero():  # the other processes of data-parallel training: rank zero writes the run folder
             return RunResult(out, {"test": result.test}, time.perf_counter() - start)
         recipe["epochs_trained"] = result.epochs
+        if result.offset is not None:
+            recipe["offset"] = result.offset
         history = {"transfer": task_name, "from": str(ckpt), "frozen": frozen, "bn_fixed": ts.head.bn_fixed,
                    "epochs": result.epochs, "train": config.train.model_dump(mode="json"), "optim": optim,
-                   "calibrated": ts.calibrate,
+                   "calibrated": ts.calibrate, **({"offset": result.offset} if result.offset is not None else {}),
                    **({"held_back": {"cycles_per_class": ts.shots.held_back, "max_epochs": ts.head.epochs,
                                      "loss_per_epoch": result.held_back_losses}} if result.held_back_losses else {})}
         metrics = {
@@ -432,6 +501,7 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
             "test": result.test,
             "matrices": result.matrices,
             **({"before_calibration": before} if before is not None else {}),
+            **({"offset": result.offset} if result.offset is not None else {}),
         }
         annotate_checkpoint(tmp / "model.ckpt", tasks=meta["tasks"],
                             history=[*meta.get("history", []), history],

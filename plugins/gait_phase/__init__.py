@@ -3,7 +3,8 @@
 Labels follow Kim et al.: 0 % at the foot lifting point (FLP), 40 % at the foot stepping point (FSP), linear
 in time between; the target is the unit vector (cos θ, sin θ) with θ = 2π·phase/100, decoded with atan2.
 The paper's head ends in a ReLU, which cannot produce the negative half of cos/sin: this head's output layer
-is linear instead.
+is linear instead. Offset calibration (``exotask calibrate --method offset``) turns that output by the head's lead
+on the calibration cycles: another lab's definition of the events is mostly such a lead.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from exotask.api import (
     Task,
     TaskLabels,
     mlp_head,
+    output_layer,
     phase_labels,
     recording_cycles,
 )
@@ -93,3 +95,18 @@ class GaitPhaseTask(Task):
         """Members' (cos, sin) → the mean of their unit vectors: its angle is the circular mean of the members'
         phases (each member counts alike, however long its vector)."""
         return (outputs / outputs.norm(dim=-1, keepdim=True).clamp_min(1e-12)).mean(dim=0)
+
+    def remove_offset(self, head: nn.Module, output: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
+        """Turn the head's (cos, sin) output by minus its lead on the calibration windows: the circular mean of
+        prediction − label (% of the cycle), folded into the output layer (``R W``, ``R b``), so every decoded
+        phase moves by it and nothing else changes (one number; another lab's event definition is mostly one)."""
+        d = torch.atan2(output[:, 1], output[:, 0]) - torch.atan2(target[:, 1], target[:, 0])
+        lead = torch.atan2(torch.sin(d).double().mean(), torch.cos(d).double().mean()).item()
+        last = output_layer(head)
+        c, s = math.cos(-lead), math.sin(-lead)
+        turn = torch.tensor([[c, -s], [s, c]], dtype=last.weight.dtype)
+        with torch.no_grad():
+            last.weight.copy_(turn @ last.weight)
+            if last.bias is not None:
+                last.bias.copy_(turn @ last.bias)
+        return {"lead_pct": lead * 100 / (2 * math.pi)}

@@ -117,3 +117,55 @@ def test_transfer_balanced_trains_on_every_labelled_window(gpr, tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["protocol"]["by"] == "balanced" and metrics["windows"]["train"] > 0
     assert run("transfer", "--from", gpr, "--task", "terrain", "--balanced", "--train-cycles", "2").returncode == 2
+
+
+def test_calibrate_method_offset_turns_only_the_gait_phase_output(two_task_ckpt, wearer, tmp_path):
+    import torch
+
+    from exotask.model.checkpoint import load_model
+
+    out = tmp_path / "run"
+    done = run_ok("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "-o", "axes=[-x,z,y]", "--task",
+                  "gait_phase", "--method", "offset", "--cycles", "3", "--out", out)
+    metrics = json.loads((out / "metrics.json").read_text())
+    lead = metrics["offset"]["lead_pct"]
+    assert f"removed lead_pct {lead:+.4g}" in done.stdout and "Before calibration:" in done.stdout
+    record = read_checkpoint(out / "model.ckpt")["exotask"]["tasks"]["gait_phase"]
+    assert record["recipe"]["method"] == "offset" and record["recipe"]["epochs_trained"] == 0
+    assert record["recipe"]["offset"] == metrics["offset"]
+    before, after = load_model(two_task_ckpt).module, load_model(out / "model.ckpt").module
+    changed = {k for k, v in before.state_dict().items() if not torch.equal(v, after.state_dict()[k])}
+    assert changed and all(k.startswith("heads.gait_phase.") for k in changed)  # the terrain head, every block: as they were
+    x = torch.randn(4, 6, 200)
+    with torch.no_grad():
+        a, b = before(x, ["gait_phase"])["gait_phase"], after(x, ["gait_phase"])["gait_phase"]
+    task = before.tasks["gait_phase"]
+    moved = (task.decode(a) - task.decode(b) + 50) % 100 - 50
+    np.testing.assert_allclose(moved, lead, atol=1e-3)  # every phase moved by the lead it removed
+
+
+def test_a_task_without_an_offset_calibration_says_so_before_reading_data(two_task_ckpt, wearer, tmp_path):
+    done = run("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "--task", "terrain", "--method", "offset",
+               "--out", tmp_path / "run")
+    assert done.returncode == 2 and "task 'terrain' offers no offset calibration" in done.stderr
+    assert "Traceback" not in done.stderr and "Few-shot split" not in done.stdout and not (tmp_path / "run").exists()
+    done = run("transfer", "--from", two_task_ckpt, "--task", "activity", "--set", "transfer.head.method=offset",
+               "--out", tmp_path / "run")
+    assert done.returncode == 2 and "a new head must train" in done.stderr
+
+
+def test_a_heads_calibration_recipe_is_the_one_its_fit_or_transfer_set(gpr, tmp_path):
+    from exotask.workflows.fit import fit
+    from tests.helpers import small_config
+
+    fit(small_config(tasks={"gait_phase": {"calibration": {"lr": 1e-4, "method": "offset"}}}), ["gait_phase"],
+        tmp_path / "fit")
+    raw, _ = calibration_settings(tmp_path / "fit" / "model.ckpt", None, DataSettings(path=None))
+    assert raw["transfer"]["head"]["lr"] == 1e-4 and raw["transfer"]["head"]["method"] == "offset"
+    run_ok("transfer", "--from", gpr, "--task", "terrain", "--epochs", "1", "--out", tmp_path / "tc",
+           "--set", "tasks.terrain.calibration={epochs: 7, lr: 3.0e-4}",
+           "--set", "data.synth={subjects: 2, cadences: [100], seconds: 10.0, seed: 5}")
+    record = read_checkpoint(tmp_path / "tc" / "model.ckpt")["exotask"]["tasks"]["terrain"]
+    assert record["recipe"]["epochs"] == 1 and record["calibration"]["epochs"] == 7  # trained with 1, calibrates with 7
+    raw, task = calibration_settings(tmp_path / "tc" / "model.ckpt", None, DataSettings(path=None))
+    assert task == "terrain" and raw["transfer"]["head"]["epochs"] == 7 and raw["transfer"]["head"]["lr"] == 3e-4

@@ -146,7 +146,7 @@ def test_the_users_terrain_backbone_config_is_what_the_calibration_experiment_me
 
 @pytest.mark.parametrize("data, message", [
     ({"train": {"lrr": 1}}, "unknown field 'train.lrr'; allowed: accelerator, augment, balance, batch_size"),
-    ({"tasks": {"gait_phase": {"atach": "block2"}}}, "unknown field 'tasks.gait_phase.atach'; allowed: attach, loss_weight, options"),
+    ({"tasks": {"gait_phase": {"atach": "block2"}}}, "unknown field 'tasks.gait_phase.atach'; allowed: attach, calibration, loss_weight, options"),
     ({"train": {"lr": -1}}, "train.lr: Input should be greater than 0 (got -1)"),
     ({"split": {"kind": "by_day"}}, "split.kind: Input should be 'random', 'recording' or 'subject'"),
     ({"data": {"synth": {"terrains": ["ice"]}}}, "unknown terrain 'ice'"),

@@ -1,12 +1,14 @@
 """Gait phase for a new wearer: the gait-phase head calibrated on K of the wearer's cycles reads only those cycles'
 windows, tests on windows that hold no sample of them, reports the head before and after on the same windows,
-and leaves every other head and every frozen block bit-identical."""
+and leaves every other head and every frozen block bit-identical; its offset calibration removes the head's lead on
+those windows and changes nothing but the head's output layer."""
 
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
+import pytest
 import torch
 
 from exotask.config import DataSettings, HeadRecipe, parse_config
@@ -28,7 +30,8 @@ def trained_samples(windows: WindowSet, ends: np.ndarray) -> np.ndarray:
     return read
 
 
-def test_calibration_reads_only_its_cycles_and_tests_on_windows_apart_from_them(gpr, recordings):
+@pytest.mark.parametrize("recipe", [HeadRecipe(epochs=2, lr=1e-3), HeadRecipe(method="offset")], ids=["train", "offset"])
+def test_calibration_reads_only_its_cycles_and_tests_on_windows_apart_from_them(gpr, recordings, recipe):
     loaded = load_model(gpr)
     task = loaded.module.tasks[TASK]
     windows = WindowSet(recordings, {TASK: task}, loaded.pipeline.model_copy(update={"stride": 1}))
@@ -42,7 +45,7 @@ def test_calibration_reads_only_its_cycles_and_tests_on_windows_apart_from_them(
         ws = WindowSet(recs, {TASK: task}, windows.pipeline)
         module = load_model(gpr).module
         model = HeadModel.own(module, TASK, list(module.backbone.names), True)
-        train_head(model, HeadWindows(ws, split.train), HeadRecipe(epochs=2, lr=1e-3), HeadRun(32, seed=0))
+        train_head(model, HeadWindows(ws, split.train), recipe, HeadRun(32, seed=0))
         return {k: v.clone() for k, v in module.heads[TASK].state_dict().items()}
 
     # the wearer's other samples replaced by noise: the calibrated head is the same, bit for bit
@@ -73,3 +76,49 @@ def test_calibrate_gait_phase_keeps_the_other_heads_and_reports_before_and_after
     assert metrics["protocol"]["per_class"] == 4 and metrics["windows"]["test"] > 0
     assert set(metrics["before_calibration"]) == set(metrics["test"])  # the same metrics, the same windows
     assert metrics["before_calibration"]["gait_phase/rmse"] != metrics["test"]["gait_phase/rmse"]
+
+
+def phase_errors(module, windows: WindowSet, idx: np.ndarray) -> np.ndarray:
+    """Signed circular errors (prediction − label, % of the cycle) of the gait-phase head on windows ``idx``."""
+    module.eval()
+    with torch.no_grad():
+        b = windows.batch(idx)
+        ok = b["valid"][TASK]
+        out, target = module(b["x"], [TASK], b["scale"])[TASK][ok], b["target"][TASK][ok]
+    d = torch.atan2(out[:, 1], out[:, 0]) - torch.atan2(target[:, 1], target[:, 0])
+    return (torch.remainder(d + np.pi, 2 * np.pi) - np.pi).numpy() * 100 / (2 * np.pi)
+
+
+def circular_mean(errors: np.ndarray) -> float:
+    a = errors * 2 * np.pi / 100
+    return float(np.arctan2(np.sin(a).mean(), np.cos(a).mean()) * 100 / (2 * np.pi))
+
+
+def test_offset_calibration_removes_another_definitions_lead_and_touches_only_the_output_layer(two_task_ckpt,
+                                                                                                 recordings):
+    module = load_model(two_task_ckpt).module
+    task = module.tasks[TASK]
+    windows = WindowSet(recordings, {TASK: task}, load_model(two_task_ckpt).pipeline.model_copy(update={"stride": 2}))
+    theta = np.arctan2(windows.targets[TASK][:, 1], windows.targets[TASK][:, 0]) - 7 * 2 * np.pi / 100
+    windows.targets[TASK] = np.stack([np.cos(theta), np.sin(theta)], -1).astype(np.float32)  # labels 7 % earlier
+    split, _ = FewShotSpec(cycles=4).split(seed=1).make(windows, TASK)
+    train, test = windows.windows_of(split.train), windows.windows_of(split.test)
+    lead = circular_mean(phase_errors(module, windows, train))
+    before_test = phase_errors(module, windows, test)
+    assert lead > 4  # the head leads labels placed 7 % earlier
+
+    original = {k: v.clone() for k, v in module.state_dict().items()}
+    model = HeadModel.own(module, TASK, list(module.backbone.names), True)
+    result = train_head(model, HeadWindows(windows, split.train, test=test), HeadRecipe(method="offset"),
+                        HeadRun(64, seed=0))
+    assert result.epochs == 0 and result.train_windows == train.size
+    assert abs(result.offset["lead_pct"] - lead) < 1e-3  # the circular mean error of the training windows
+    assert abs(circular_mean(phase_errors(module, windows, train))) < 1e-3  # gone there
+    after_test = phase_errors(module, windows, test)
+    # every test window's phase moved by the same amount, and the error fell
+    np.testing.assert_allclose((before_test - after_test + 50) % 100 - 50, lead, atol=1e-3)
+    assert np.sqrt((after_test ** 2).mean()) < np.sqrt((before_test ** 2).mean()) - 2
+    assert abs(result.test["gait_phase/rmse"] - np.sqrt((after_test ** 2).mean())) < 1e-3
+    changed = {k for k, v in module.state_dict().items() if not torch.equal(v, original[k])}
+    last = [n for n, m in module.heads[TASK].named_modules() if isinstance(m, torch.nn.Linear)][-1]
+    assert changed == {f"heads.{TASK}.{last}.weight", f"heads.{TASK}.{last}.bias"}
