@@ -86,12 +86,12 @@ def main() -> None:
             train, test, terrain = p.draws(seed, cycles, args.test_stride)
             key = {"folder": "+".join(people), "seed": seed}
             path = args.out / key["folder"] / f"seed{seed}.json"
-            if path.is_file():
-                rows += json.loads(path.read_text())
-                continue
-            found = []
+            found = json.loads(path.read_text()) if path.is_file() else []  # the rows a run before finished
+            done = {(r["model"], r["cycles"]) for r in found}
             for name, who, variant, k in ([("none", p, None, 0), ("trained on their definition", ref, None, 0)]
                                           + [(v, p, v, k) for v in variants for k in cycles]):
+                if (name, k) in done:
+                    continue
                 kept: list = []
                 row = {**key, "model": name, "cycles": k,
                        **one_run(who, seed, variant, train.get(k), test, terrain, keep=kept)}
@@ -99,9 +99,9 @@ def main() -> None:
                 found.append(row)
                 print(f"[{key['folder']} seed {seed}] {name} K={k}: {row['rmse']:.3f} %, lead {row['lead']:+.2f}",
                       flush=True)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(path, json.dumps(found, indent=1) + "\n")
-            rows += found
+                path.parent.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(path, json.dumps(found, indent=1) + "\n")
+            rows += [r for r in found if r["model"] in {"none", "trained on their definition", *variants}]
     folders = sorted({r["folder"] for r in rows})
 
     def cell(model, k, key="rmse"):

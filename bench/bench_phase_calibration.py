@@ -54,10 +54,10 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "last2": ("the head and blocks 8-9, lr 1e-4 cosine, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
     "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 cosine, 10 epochs",
             {"lr": 1e-4, "epochs": 10, "freeze": "none"}),
+    "offset": ("no training: the head's output turned by the circular mean of its error on the K cycles' windows"
+               " (one parameter, the wearer's or the lab's constant lead; `exotask calibrate --method offset`)",
+               {"method": "offset"}),
 }
-#: variants that train nothing: name → description
-TURNED = {"offset": "no training: the head's output turned by the circular mean of its error on the K cycles'"
-                    " windows (one parameter, the wearer's or the lab's constant lead)"}
 #: variants whose epoch count one held-back cycle of the K chooses
 HELD_BACK = {"head_held"}
 SELECT_AT = 10
@@ -65,7 +65,7 @@ SELECT_AT = 10
 
 def described(variant: str) -> str:
     """What a variant does, in words."""
-    return VARIANTS[variant][0] if variant in VARIANTS else TURNED[variant]
+    return VARIANTS[variant][0]
 
 
 def fold_runs(runs: Path) -> list[tuple[str, Path]]:
@@ -172,17 +172,6 @@ def offsets(module, windows: WindowSet, idx: np.ndarray, terrain: np.ndarray) ->
             "rmse_without_systematic": float(np.sqrt((warp ** 2).mean()))}
 
 
-def turn_head(module, task: str, lead: float) -> None:
-    """Turn ``task``'s (cos, sin) head output by ``-lead`` % of the cycle, in place: the output layer's weights
-    and bias rotated (R W, R b), so the decoded phase moves by ``-lead`` and nothing else changes."""
-    last = [m for m in module.heads[task].modules() if isinstance(m, torch.nn.Linear)][-1]
-    a = -lead * 2 * math.pi / 100
-    rot = torch.tensor([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]], dtype=last.weight.dtype)
-    with torch.no_grad():
-        last.weight.copy_(rot @ last.weight)
-        last.bias.copy_(rot @ last.bias)
-
-
 def one_run(p: Person, seed: int, variant: str | None, train, test: np.ndarray, terrain: np.ndarray,
             keep: list | None = None) -> dict:
     """The fold model's head scored as it is (``variant`` None) or trained further as ``variant`` says, on
@@ -196,9 +185,7 @@ def one_run(p: Person, seed: int, variant: str | None, train, test: np.ndarray, 
         data = HeadWindows(p.windows, train[0] if train is not None else none, test=test, groups={"terrain": terrain})
     start = time.perf_counter()
     with quiet_lightning(), quiet_messages("exotask.workflows"):
-        if variant is None or variant in TURNED:
-            if variant in TURNED:
-                turn_head(module, TASK, float(circular_mean(signed_errors(module, p.windows, train[0])[0])))
+        if variant is None:
             result = score_head(HeadModel.own(module, TASK, list(module.backbone.names), True), data, run)
         else:
             recipe = HeadRecipe.model_validate(VARIANTS[variant][1])
@@ -368,7 +355,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--pool", type=int, default=None, help="cycles drawn per seed, of which the first K train and"
                     " none tests (default: the largest K); the same pool gives the same draws and test windows")
-    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"of {', '.join([*VARIANTS, *TURNED])}")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"of {', '.join(VARIANTS)}")
     ap.add_argument("--test-stride", type=int, default=16, help="test one window end in this many samples")
     ap.add_argument("--out", type=Path, default=Path("results/phase-calibration/work/runs"), help="finished runs")
     ap.add_argument("--json", type=Path, default=None)
@@ -380,9 +367,9 @@ def main() -> None:
         raise SystemExit(f"--pool {args.pool} is below the largest K ({max(args.cycles)})")
     args.seeds = [int(s) for s in args.seeds.split(",")]
     args.variants = [v for v in args.variants.split(",") if v]
-    unknown = [v for v in args.variants if v not in VARIANTS and v not in TURNED]
+    unknown = [v for v in args.variants if v not in VARIANTS]
     if unknown:
-        raise SystemExit(f"unknown variant {unknown[0]}; known: {', '.join([*VARIANTS, *TURNED])}")
+        raise SystemExit(f"unknown variant {unknown[0]}; known: {', '.join(VARIANTS)}")
     if args.data is not None and not args.data.is_dir():
         raise SystemExit(f"data folder {args.data} not found")
     start = time.perf_counter()
