@@ -125,8 +125,8 @@ class HeadRecipe(_Strict):
     method: Literal["train", "offset"] = Field(
         default="train", description="train: the head's weights train as the keys below say; offset: nothing trains,"
         " the task's Task.remove_offset folds the head's constant error on the training windows into its output layer"
-        " (gait phase: its lead; one number, from as few as 2 cycles; the keys below but freeze and stride unused;"
-        " only a head calibrated further, transfer.calibrate)")
+        " (gait phase: its lead; a classifier: one shift per class logit; the keys below but freeze and stride"
+        " unused; only a head calibrated further, transfer.calibrate)")
     epochs: int = Field(default=10, ge=1, description="training epochs of the head (the paper's TC: 10)")
     lr: float | None = Field(default=None, gt=0, description="learning rate of the head; null = train.lr")
     weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the head; null ="

@@ -162,8 +162,8 @@ def calibrate_cmd(
     settings: list[str] | None = SET_OPTION,
     method: str | None = typer.Option(None, "--method", help="train: the head trains further as its recipe says;"
                                          " offset: nothing trains, the head's constant error on the K cycles is"
-                                         " removed (gait phase: its lead, e.g. another lab's event definition);"
-                                         " default: the recipe's (train)"),
+                                         " removed (gait phase: its lead, e.g. another lab's event definition;"
+                                         " a classifier: one shift per class logit); default: the recipe's"),
     epochs: int | None = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (excluded by default)"),

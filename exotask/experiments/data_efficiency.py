@@ -103,6 +103,12 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
                           " draws K cycles per class of a classification task")
     if not attach.startswith("block"):
         raise ConfigError(f"{config.source}: tasks.{task_name}.attach must be a backbone block for Models 1-2, got '{attach}'")
+    if config.transfer.head.method == "offset":  # it removes a trained head's constant error: no new head can take it
+        new = [m for m in exp.models if MODELS[m].trains and not (MODELS[m].joint or MODELS[m].population_head)]
+        if new:
+            raise ConfigError(f"{config.source}: transfer.head.method is 'offset', which calibrates a head trained"
+                              f" on other people; {', '.join(new)} train new heads: leave them out of"
+                              " experiment.models or use method: train")
     spec = check_against(config, pretrained) if pretrained is not None else config.backbone
     recordings, data_desc = load_recordings(config.data, config.source)
     log.info(f"Data-efficiency experiment on {describe_data(data_desc)}; seeds {exp.seeds}, cycles per class"
@@ -205,7 +211,7 @@ def _population_head(sweep: _Sweep, recordings, fold: list[str], ckpt: Path, pat
     model = on_backbone(Build(config, head, ckpt, sweep.spec), bn_fixed=True)
     split, _ = FewShotSpec(by="balanced").split(config.seed).make(windows, head.name)
     recipe = config.transfer.head.model_copy(update={"epochs": exp.population_epochs, "transitions": 0,
-                                                     "augment": AugmentSettings()})
+                                                     "augment": AugmentSettings(), "method": "train"})
     with quiet_messages("exotask.workflows"):
         train_head(model, HeadWindows(windows, split.train), recipe, _head_run(config, config.seed))
     state = {k: v.detach().clone() for k, v in model.module.heads[head.name].state_dict().items()}

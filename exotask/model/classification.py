@@ -12,7 +12,8 @@ import torch
 from torch import nn
 from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix, MulticlassF1Score
 
-from ..contracts.task import Task, TaskLabels, mlp_head
+from ..contracts.task import Task, TaskLabels, mlp_head, output_layer
+from ..errors import DataError
 from .metrics import BalancedAccuracy
 
 
@@ -66,8 +67,46 @@ class ClassificationTask(Task):
         whose softmax is the members' average probability of each class."""
         return torch.logsumexp(torch.log_softmax(outputs, dim=-1), dim=0) - math.log(outputs.shape[0])
 
+    def remove_offset(self, head: nn.Module, output: torch.Tensor, target: torch.Tensor) -> dict[str, float]:
+        """Shift each class's logit by a constant, folded into the output layer's bias: the shifts that minimise
+        the cross-entropy of the calibration windows (:func:`logit_shifts`). ``C − 1`` numbers: where the
+        wearer's windows sit against the decision boundaries, nothing about the boundaries' shape."""
+        names = self.class_names()
+        absent = [n for i, n in enumerate(names) if not bool((target == i).any())]
+        if absent:
+            raise DataError(f"no calibration window of {', '.join(absent)}: every class's logit shift needs some")
+        shift = logit_shifts(output, target, len(names))
+        last = output_layer(head)
+        if last.bias is None:
+            raise TypeError(f"the output layer of '{self.name}' has no bias to shift")
+        with torch.no_grad():
+            last.bias.add_(shift.to(last.bias.dtype))
+        return {f"logit_shift/{n}": float(v) for n, v in zip(names, shift)}
+
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
         return np.array(self.options.classes)[target.cpu().numpy()]
 
     def class_names(self):
         return list(self.options.classes)
+
+
+def logit_shifts(logits: torch.Tensor, target: torch.Tensor, n_classes: int, ridge: float = 1e-4) -> torch.Tensor:
+    """The constant per-class shifts ``b`` of ``logits`` ``(n, C)`` that minimise the mean cross-entropy of
+    ``softmax(logits + b)`` against ``target``, with a small ridge ``ridge·|b|²`` (a class the windows never
+    contradict would otherwise drift), centred to a zero mean (a shift common to every class changes nothing).
+    Convex in ``b``: L-BFGS in float64 finds the minimum."""
+    z = logits.detach().double()
+    y = target.detach().long()
+    b = torch.zeros(n_classes, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.LBFGS([b], lr=1.0, max_iter=200, tolerance_grad=1e-10, tolerance_change=1e-12,
+                            line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        loss = nn.functional.cross_entropy(z + b, y) + ridge * (b * b).sum()
+        loss.backward()
+        return loss
+
+    with torch.enable_grad():
+        opt.step(closure)
+    return (b - b.mean()).detach().float()

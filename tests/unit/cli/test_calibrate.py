@@ -144,14 +144,38 @@ def test_calibrate_method_offset_turns_only_the_gait_phase_output(two_task_ckpt,
     np.testing.assert_allclose(moved, lead, atol=1e-3)  # every phase moved by the lead it removed
 
 
-def test_a_task_without_an_offset_calibration_says_so_before_reading_data(two_task_ckpt, wearer, tmp_path):
-    done = run("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "--task", "terrain", "--method", "offset",
-               "--out", tmp_path / "run")
-    assert done.returncode == 2 and "task 'terrain' offers no offset calibration" in done.stderr
-    assert "Traceback" not in done.stderr and "Few-shot split" not in done.stdout and not (tmp_path / "run").exists()
+def test_calibrate_method_offset_shifts_only_the_terrain_heads_output_bias(two_task_ckpt, wearer, tmp_path):
+    import torch
+
+    from exotask.model.checkpoint import load_model
+
+    out = tmp_path / "run"
+    done = run_ok("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "-o", "axes=[-x,z,y]", "--task", "terrain",
+                  "--method", "offset", "--cycles", "2", "--out", out)
+    shifts = json.loads((out / "metrics.json").read_text())["offset"]
+    assert set(shifts) == {"logit_shift/level_walking", "logit_shift/stair_ascent", "logit_shift/stair_descent"}
+    assert "removed logit_shift/level_walking" in done.stdout and abs(sum(shifts.values())) < 1e-5
+    before, after = load_model(two_task_ckpt).module.state_dict(), load_model(out / "model.ckpt").module.state_dict()
+    changed = [k for k, v in before.items() if not torch.equal(v, after[k])]
+    assert len(changed) == 1 and changed[0].startswith("heads.terrain.") and changed[0].endswith(".bias")
+
+
+def test_a_task_without_an_offset_calibration_says_so_before_reading_data(two_task_ckpt, plugin_path, tmp_path):
+    from exotask.config import parse_config
+    from exotask.errors import ConfigError
+    from exotask.workflows.transfer import transfer
+
+    plugin_path("cadence")  # a regression plugin without Task.remove_offset
+    transfer(two_task_ckpt, "cadence", parse_config({"transfer": {"head": {"epochs": 1}, "shots": {"cycles": 3}}}),
+             tmp_path / "cad")
+    calibrate = parse_config({"data": {"path": str(tmp_path / "absent")}, "transfer": {"head": {"method": "offset"},
+                                                                                       "calibrate": True}})
+    with pytest.raises(ConfigError, match="task 'cadence' offers no offset calibration"):  # the data is never read
+        transfer(tmp_path / "cad" / "model.ckpt", "cadence", calibrate, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
     done = run("transfer", "--from", two_task_ckpt, "--task", "activity", "--set", "transfer.head.method=offset",
                "--out", tmp_path / "run")
-    assert done.returncode == 2 and "a new head must train" in done.stderr
+    assert done.returncode == 2 and "a new head must train" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_a_heads_calibration_recipe_is_the_one_its_fit_or_transfer_set(gpr, tmp_path):

@@ -144,6 +144,15 @@ def test_a_person_without_every_class_cannot_be_calibrated(tmp_path):
         person_windows(cfg, recs, "S01", resolve_task(cfg, "terrain", discover_tasks()))
 
 
+def test_an_offset_recipe_calibrates_trained_heads_only(tmp_path):
+    cfg = config(experiment={"models": ["joint_head_calibrated", "pretrained"], "pretrain_task": ["gait_phase", "terrain"]},
+                 transfer={"head": {"method": "offset"}})
+    with pytest.raises(ConfigError, match="offset', which calibrates a head trained on other people; pretrained train"
+                                          " new heads"):
+        data_efficiency(cfg, tmp_path / "de")
+    assert not (tmp_path / "de").exists()  # refused before anything is read or written
+
+
 def settings(experiment: dict):
     return experiment_settings(parse_config({"experiment": experiment}, "exp.yaml"))
 
