@@ -44,15 +44,16 @@ from exotask.workflows.transfer import HeadModel, HeadRun, HeadWindows, parse_fr
 
 TASK = "gait_phase"
 METRIC = f"{TASK}/rmse"
-#: the recipes compared: name → (description, HeadRecipe settings)
+#: the recipes compared: name → (description, HeadRecipe settings); Adam, no weight decay, the learning rate
+#: constant (HeadRun's default optimiser settings), on windows at every sample of the K cycles (Person's windows)
 VARIANTS: dict[str, tuple[str, dict]] = {
-    "head": ("the head alone, lr 1e-3 cosine, 10 epochs", {"lr": 1e-3, "epochs": 10, "freeze": "all"}),
-    "head_slow": ("the head alone, lr 1e-4 cosine, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "all"}),
-    "head_long": ("the head alone, lr 1e-3 cosine, 30 epochs", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
-    "head_held": ("the head alone, lr 1e-3 cosine, up to 30 epochs: as many as one held-back cycle of the K"
+    "head": ("the head alone, lr 1e-3 constant, 10 epochs", {"lr": 1e-3, "epochs": 10, "freeze": "all"}),
+    "head_slow": ("the head alone, lr 1e-4 constant, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "all"}),
+    "head_long": ("the head alone, lr 1e-3 constant, 30 epochs", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
+    "head_held": ("the head alone, lr 1e-3 constant, up to 30 epochs: as many as one held-back cycle of the K"
                   " says, then all K train", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
-    "last2": ("the head and blocks 8-9, lr 1e-4 cosine, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
-    "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 cosine, 10 epochs",
+    "last2": ("the head and blocks 8-9, lr 1e-4 constant, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
+    "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 constant, 10 epochs",
             {"lr": 1e-4, "epochs": 10, "freeze": "none"}),
     "offset": ("no training: the head's output turned by the circular mean of its error on the K cycles' windows"
                " (one parameter, the wearer's or the lab's constant lead; `exotask calibrate --method offset`)",

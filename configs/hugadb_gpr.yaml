@@ -10,9 +10,9 @@ seed: 0
 tasks:
   gait_phase:
     attach: block9
-    # how `exotask calibrate` trains this head further for a new wearer or lab (stored in the checkpoint):
-    # lr 1e-4, measured in docs/results/personalisation.md (lr 1e-3 overshoots; --method offset for a new lab)
-    calibration: {epochs: 10, lr: 1.0e-4, schedule: cosine}
+    # how `exotask calibrate` trains this head further for a new wearer or lab (stored in the checkpoint): the
+    # recipe measured in docs/results/personalisation.md (lr 1e-3 overshoots; --method offset for a new lab)
+    calibration: {epochs: 10, lr: 1.0e-4, schedule: constant, stride: 1}
 data:
   path: ../shared/data/hugadb
   format: hugadb

@@ -125,8 +125,8 @@ class HeadRecipe(_Strict):
     method: Literal["train", "offset"] = Field(
         default="train", description="train: the head's weights train as the keys below say; offset: nothing trains,"
         " the task's Task.remove_offset folds the head's constant error on the training windows into its output layer"
-        " (gait phase: its lead; a classifier: one shift per class logit; the keys below but freeze and stride"
-        " unused; only a head calibrated further, transfer.calibrate)")
+        " (gait phase: its lead; a classifier: one shift per class logit; of the keys below only stride is read;"
+        " only a head calibrated further, transfer.calibrate)")
     epochs: int = Field(default=10, ge=1, description="training epochs of the head (the paper's TC: 10)")
     lr: float | None = Field(default=None, gt=0, description="learning rate of the head; null = train.lr")
     weight_decay: float | None = Field(default=None, ge=0, description="weight decay of the head; null ="
@@ -145,6 +145,11 @@ class HeadRecipe(_Strict):
         " every training cycle, this many times, the last window span of a training cycle of another class (drawn at"
         " random), so that windows starting in one class and ending in another train too (a fifth of a walk's"
         " windows span a terrain change); 0: off")
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any] | None) -> HeadRecipe:
+        """A recipe a checkpoint stored (its keys of this exotask's recipe; an empty or missing one: the defaults)."""
+        return cls.model_validate({k: v for k, v in (record or {}).items() if k in cls.model_fields})
 
     def optim(self, train: OptimSettings) -> dict[str, Any]:
         """The head's optimiser settings: ``train``'s, with this recipe's ``lr`` / ``schedule`` / ``weight_decay``
@@ -170,7 +175,8 @@ class TaskSettings(_Strict):
     def of_record(cls, record: dict[str, Any]) -> TaskSettings:
         """The settings a checkpoint's task record (``exotask.tasks.<name>``) was trained with."""
         return cls(attach=record["attach"], loss_weight=record["loss_weight"], options=record["options"],
-                   window_scale=record.get("window_scale", False), calibration=record.get("calibration"))
+                   window_scale=record.get("window_scale", False),
+                   calibration=HeadRecipe.of_record(record["calibration"]) if record.get("calibration") else None)
 
 
 
@@ -271,12 +277,6 @@ class ExotaskConfig(_Strict):
     @property
     def source(self) -> str:
         return self._source
-
-    def calibration_recipe(self, task: str) -> HeadRecipe:
-        """How `exotask calibrate` trains ``task``'s head further, as a fit or transfer stores it beside the head:
-        ``tasks.<task>.calibration``, else ``transfer.head``."""
-        ts = self.tasks.get(task)
-        return ts.calibration if ts is not None and ts.calibration is not None else self.transfer.head
 
     def __eq__(self, other: object) -> bool:  # the same settings, wherever they were read from
         return isinstance(other, ExotaskConfig) and self.model_dump() == other.model_dump()

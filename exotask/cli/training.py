@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from enum import Enum
 from pathlib import Path
 
 import typer
@@ -11,6 +12,13 @@ from ..workflows.ranks import is_rank_zero
 from . import render
 from .app import FORMAT_OPTION, READER_OPTION, SET_OPTION, app, fail, hardware_options, progress, user_errors
 from .overrides import CALIBRATE, FIT, TRANSFER, Overrides, layered, pairs, raw_settings
+
+
+class Method(str, Enum):
+    """How ``exotask calibrate`` changes the head (a head recipe's ``method``)."""
+
+    train = "train"
+    offset = "offset"
 
 
 def task_names(tasks: str) -> list[str]:
@@ -160,7 +168,7 @@ def calibrate_cmd(
     data_format: str | None = FORMAT_OPTION,
     option: list[str] | None = READER_OPTION,
     settings: list[str] | None = SET_OPTION,
-    method: str | None = typer.Option(None, "--method", help="train: the head trains further as its recipe says;"
+    method: Method | None = typer.Option(None, "--method", help="train: the head trains further as its recipe says;"
                                          " offset: nothing trains, the head's constant error on the K cycles is"
                                          " removed (gait phase: its lead, e.g. another lab's event definition;"
                                          " a classifier: one shift per class logit); default: the recipe's"),
@@ -183,7 +191,7 @@ def calibrate_cmd(
         fail("give one of --cycles, --seconds and --balanced")
     new = DataSettings(path=data, format=data_format, options=pairs(option))
     base, name = calibration_settings(from_ckpt, task, new)
-    flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, method=method, epochs=epochs,
+    flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, method=method.value if method else None, epochs=epochs,
                  keep_overlap=keep_overlap, seed=seed, **hardware)
     source = f"calibration of {from_ckpt}"
     cfg = parse_config(layered(base, Overrides(CALIBRATE, flags, settings)), source)

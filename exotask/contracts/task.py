@@ -117,8 +117,10 @@ class Task(ABC):
         ``head``'s parameters in place so that its constant error on a new wearer's or lab's calibration windows is
         gone, and nothing else; nothing trains.
 
-        ``output`` is the head's raw output on the calibration windows' labelled samples ``(n, ...)``, ``target``
-        their targets as :meth:`labels` made them. Estimate the one constant your outputs are off by (a phase's
+        ``output`` is the head's raw output on the calibration windows' labelled samples ``(n, ...)`` (computed in
+        eval mode, without gradients, on the head's device), ``target`` their targets as :meth:`labels` made them
+        (float32, or int64 class indices). ``head`` is the module the model runs, possibly wrapped by the core (e.g.
+        with ``window_scale``): reach its layers through :func:`output_layer`, not by position. Estimate the one constant your outputs are off by (a phase's
         lead, a regression's bias, ...) and fold it into the head's parameters, e.g. its output layer
         (:func:`output_layer`): the checkpoint, its export and the streaming predictor then carry it with no code
         of yours. Return what was removed, by name (logged, stored beside the head and in the run's metrics).
@@ -151,7 +153,8 @@ def mlp_head(in_shape: tuple[int, int], hidden: Sequence[int], out_features: int
 
 
 def output_layer(head: nn.Module) -> nn.Linear:
-    """The output layer of a head: its last :class:`torch.nn.Linear` (as :func:`mlp_head` builds), where
+    """The output layer of a head: its last :class:`torch.nn.Linear` in registration order (the last one
+    :func:`mlp_head` builds; a head whose output layer is not its last registered Linear finds its own), where
     :meth:`Task.remove_offset` folds a constant into the outputs (``W x + b`` → ``R W x + R b + c``)."""
     linear = [m for m in head.modules() if isinstance(m, nn.Linear)]
     if not linear:

@@ -168,7 +168,10 @@ def data_efficiency(config: ExotaskConfig, out: Path, pretrained: Path | None = 
         **({"per_subject": report.per_subject(runs, exp.cycles, exp.models)} if exp.protocol == "per_subject" else {}),
         "data": data_desc,
         "protocol": {**protocol.record(), "seed": "per run",
-                     "description": protocol.describe(seeds=", ".join(map(str, exp.seeds)))},
+                     "description": protocol.describe(seeds=", ".join(map(str, exp.seeds)))
+                     + ("; the trained heads calibrated by an offset (transfer.head.method offset), nothing trained"
+                        if config.transfer.head.method == "offset" else "")},
+        "head_recipe": config.transfer.head.model_dump(mode="json"),
         "pretrained_from": str(pretrained) if pretrained else (
             _fold_description(folds, pretrain_dir, exp.pretrain_tasks) if exp.protocol == "per_subject"
             else f"one gait-phase model per seed ({pretrain_dir}/seed*/)"),
@@ -272,11 +275,16 @@ def _run_models(sweep: _Sweep, group: _Group, seed: int, k: int) -> list[dict[st
     runs = []
     for model in (m for m in exp.models if exp.runs_at(m, k)):
         path = where / f"{model}.json"
+        variant = MODELS[model]
+        method = config.transfer.head.method if variant.trains else None
         if path.is_file():
-            runs.append(json.loads(path.read_text()))
+            done = json.loads(path.read_text())
+            if done.get("method", "train" if variant.trains else None) != method:
+                raise ConfigError(f"{path}: a run of method {done.get('method', 'train')}, this experiment's"
+                                  f" transfer.head.method is {method}; give another --out")
+            runs.append(done)
             sweep.bar.advance(sweep.job)
             continue
-        variant = MODELS[model]
         L.seed_everything(seed, workers=True, verbose=False)
         head = build(model, Build(config, sweep.head, group.ckpt, sweep.spec,
                                   group.population if variant.population_head else None))
@@ -287,6 +295,7 @@ def _run_models(sweep: _Sweep, group: _Group, seed: int, k: int) -> list[dict[st
         summary = class_summary(np.array(confusion), list(sweep.head.task.class_names()))
         run = {
             "seed": seed, "cycles": k, "model": model, **({"subject": group.person} if group.person is not None else {}),
+            **({"method": method} if method is not None else {}),
             **{key: result.test.get(f"{name}/{key}") for key in ("accuracy", "balanced_accuracy", "macro_f1")},
             "cross_entropy": result.test.get(f"{name}/loss"),
             "recall": {c[len("recall/"):]: v for c, v in summary.items() if c.startswith("recall/")},

@@ -80,7 +80,7 @@ class ClassificationTask(Task):
         if last.bias is None:
             raise TypeError(f"the output layer of '{self.name}' has no bias to shift")
         with torch.no_grad():
-            last.bias.add_(shift.to(last.bias.dtype))
+            last.bias.add_(shift.to(last.bias))
         return {f"logit_shift/{n}": float(v) for n, v in zip(names, shift)}
 
     def decode_target(self, target: torch.Tensor) -> np.ndarray:
@@ -97,7 +97,7 @@ def logit_shifts(logits: torch.Tensor, target: torch.Tensor, n_classes: int, rid
     Convex in ``b``: L-BFGS in float64 finds the minimum."""
     z = logits.detach().double()
     y = target.detach().long()
-    b = torch.zeros(n_classes, dtype=torch.float64, requires_grad=True)
+    b = torch.zeros(n_classes, dtype=torch.float64, device=z.device, requires_grad=True)
     opt = torch.optim.LBFGS([b], lr=1.0, max_iter=200, tolerance_grad=1e-10, tolerance_change=1e-12,
                             line_search_fn="strong_wolfe")
 

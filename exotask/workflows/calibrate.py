@@ -40,8 +40,7 @@ def calibrated_task(meta: dict[str, Any], task: str | None, ckpt: Path) -> str:
 def stored_recipe(record: dict[str, Any]) -> HeadRecipe:
     """The recipe a task's head calibrates with: the one its training set for it (``tasks.<name>.calibration``),
     else the one it was trained with (a head of a checkpoint older than recipes: the defaults)."""
-    recipe = record.get("calibration") or record.get("recipe") or {}
-    return HeadRecipe.model_validate({k: v for k, v in recipe.items() if k in HeadRecipe.model_fields})
+    return HeadRecipe.of_record(record.get("calibration") or record.get("recipe"))
 
 
 def calibration_settings(ckpt: Path, task: str | None, data: DataSettings) -> tuple[dict[str, Any], str]:

@@ -75,8 +75,9 @@ def fit(config: ExotaskConfig, task_names: Sequence[str], out: Path, progress: b
              f" window ends for train / val / test, × {windows.n_copies} window lengths")
 
     L.seed_everything(config.seed, workers=True, verbose=False)
-    # each head's recipe: how `exotask calibrate` trains it further (tasks.<name>.calibration, else transfer.head)
-    records = {n: {**r.record(), "recipe": {**config.calibration_recipe(n).model_dump(mode="json"), "attach": r.attach,
+    # each head's recipe: how `exotask calibrate` trains it further (the config's transfer.head; a head with its own,
+    # tasks.<name>.calibration, carries that in its record too)
+    records = {n: {**r.record(), "recipe": {**config.transfer.head.model_dump(mode="json"), "attach": r.attach,
                                             "made_by": "fit"}} for n, r in resolved.items()}
     meta = describe(config.model_dump(mode="json"), records, data_desc, spec.record(), weighting_record)
     # the frame the model is trained in, as gravity and swing directions: `exotask data inspect --against` compares

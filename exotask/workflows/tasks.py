@@ -31,7 +31,8 @@ class ResolvedTask:
         """What a checkpoint stores of the task (``exotask.tasks`` entry in its description)."""
         return {"attach": self.attach, "loss_weight": float(self.loss_weight), "window_scale": self.window_scale,
                 "options": self.task.options.model_dump(mode="json"), "distribution": self.distribution,
-                "version": self.version, "class": self.target}
+                "version": self.version, "class": self.target,
+                **({"calibration": self.calibration.model_dump(mode="json")} if self.calibration else {})}
 
     def settings(self) -> TaskSettings:
         """The resolved settings, as a run's saved config lists them."""

@@ -21,10 +21,11 @@ bit-identical as long as every block they depend on is frozen (the run warns oth
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -35,6 +36,7 @@ from lightning.pytorch.callbacks import Callback
 from torch import nn
 
 from ..config import ExotaskConfig, HeadRecipe, TaskSettings
+from ..contracts.checks import plugin_call
 from ..contracts.registry import discover_tasks
 from ..contracts.task import Task
 from ..data.loaders import IndexDataModule
@@ -45,6 +47,7 @@ from ..model.backbone import Backbone
 from ..model.checkpoint import annotate_checkpoint, load_model
 from ..model.module import MultiTaskModule
 from ..model.specs import OptimSettings
+from .calibrate import stored_recipe
 from .frozen import FeatureFit, blocks_read, frozen_for, train_head_on_features
 from .ranks import is_rank_zero
 from .recordings import describe_data, load_recordings, recordings_from_desc
@@ -293,17 +296,16 @@ def remove_offset(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResu
     output, target = head_outputs(model.module, name, data.windows, idx, run.batch_size)
     if not len(output):
         raise DataError(f"no labelled window of '{name}' among the {idx.size} training windows: nothing to calibrate on")
-    try:
-        removed = task.remove_offset(model.module.heads[name], output, target)
-    except NotImplementedError:
-        raise ConfigError(no_offset(name)) from None
-    removed = {k: float(v) for k, v in removed.items()}
+    if type(task).remove_offset is Task.remove_offset:
+        raise ConfigError(no_offset(name))
+    with plugin_call(task, name, "remove_offset"):  # what a plugin raises, or returns wrongly, is one line naming it
+        removed = {str(k): float(v) for k, v in dict(task.remove_offset(model.module.heads[name], output, target)).items()}
     log.info(f"Offset calibration of '{name}' on {len(output)} training windows: removed "
              + ", ".join(f"{k} {v:+.4g}" for k, v in removed.items()))
     result = score_head(model, data, run)
     if run.root is not None:  # the run folder's checkpoint, as training would have written it
         save_module(model.module, run.root / "model.ckpt")
-    return replace(result, train_windows=int(idx.size), offset=removed)
+    return dataclasses.replace(result, train_windows=int(idx.size), offset=removed)
 
 
 def no_offset(task: str) -> str:
@@ -418,13 +420,13 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     new = resolve_task(user, task_name, discover_tasks())
     if ts.head.method == "offset" and type(new.task).remove_offset is Task.remove_offset:
         raise ConfigError(no_offset(task_name))  # before any data is read
-    meta_calibration = None  # a calibrated head keeps the calibration recipe its training set
+    old_record = None
     if task_name in module.tasks:
         if not (replace or ts.calibrate):
             raise CheckpointError(f"{ckpt} already has task '{task_name}'; pass --replace to train it again"
                                   " (or --calibrate to train its head further)")
         module.remove_task(task_name)
-        meta_calibration = meta["tasks"].pop(task_name).get("calibration")
+        old_record = meta["tasks"].pop(task_name)
     module.backbone.check_attach(new.attach, f"task '{task_name}'")
     frozen = parse_freeze(ts.head.freeze, module.backbone)
 
@@ -445,11 +447,12 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     log.info(f"Few-shot split: {protocol}: {split.train.size} training{held} / {split.test.size} test window"
              f" ends (× {windows.n_copies}); {excluded} overlapping test ends "
              f"{'kept' if ts.shots.keep_overlap else 'excluded'}")
-    for name in module.tasks:
+    trains = ts.head.method == "train"  # an offset changes the head's output layer only
+    for name in module.tasks if trains else ():
         changed = [b for b in module.backbone.depends_on(module.attach[name]) if b not in frozen]
         if changed:
             log.warning(f"{', '.join(changed)} will train, so the outputs of task '{name}' will change")
-    if not ts.head.bn_fixed and frozen and module.tasks:
+    if trains and not ts.head.bn_fixed and frozen and module.tasks:
         log.warning("BatchNorm statistics of frozen blocks will adapt to the new data; old tasks' outputs will change")
     L.seed_everything(config.seed, workers=True, verbose=False)  # the new head's initial weights come from the seed
     model = HeadModel.new(module, new, frozen, ts.head.bn_fixed, head_state)
@@ -458,12 +461,11 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
     optim = ts.head.optim(config.train)
     recipe = {**ts.head.model_dump(mode="json"), "attach": new.attach, "frozen": frozen, "calibrated": ts.calibrate,
               "optim": optim}
-    # how `exotask calibrate` trains the head further when not as it was trained: tasks.<name>.calibration
-    settings = config.tasks.get(task_name)
-    calibration = (meta_calibration if ts.calibrate else
-                   settings.calibration.model_dump(mode="json") if settings and settings.calibration else None)
-    meta["tasks"][task_name] = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe,
-                                **({"calibration": calibration} if calibration else {})}
+    record = {**new.record(), "data": data_desc, "split": spec.record(), "recipe": recipe}
+    if ts.calibrate and old_record is not None and "calibration" not in record:
+        # the next `exotask calibrate` trains as this one started from, not with this run's own flags
+        record["calibration"] = stored_recipe(old_record).model_dump(mode="json")
+    meta["tasks"][task_name] = record
     # the saved configs (the checkpoint's and the run's config.yaml) list every task the resulting model serves
     served = {n: TaskSettings.of_record(r) for n, r in meta["tasks"].items()}
     meta["config"]["tasks"] = {n: t.model_dump(mode="json") for n, t in served.items()}

@@ -104,7 +104,7 @@ class GaitPhaseTask(Task):
         lead = torch.atan2(torch.sin(d).double().mean(), torch.cos(d).double().mean()).item()
         last = output_layer(head)
         c, s = math.cos(-lead), math.sin(-lead)
-        turn = torch.tensor([[c, -s], [s, c]], dtype=last.weight.dtype)
+        turn = torch.tensor([[c, -s], [s, c]], dtype=last.weight.dtype, device=last.weight.device)
         with torch.no_grad():
             last.weight.copy_(turn @ last.weight)
             if last.bias is not None:

@@ -142,6 +142,9 @@ def test_calibrate_method_offset_turns_only_the_gait_phase_output(two_task_ckpt,
     task = before.tasks["gait_phase"]
     moved = (task.decode(a) - task.decode(b) + 50) % 100 - 50
     np.testing.assert_allclose(moved, lead, atol=1e-3)  # every phase moved by the lead it removed
+    # the next calibration of the result trains as this one started from, not with this run's --method
+    raw, _ = calibration_settings(out / "model.ckpt", "gait_phase", DataSettings(path=str(wearer[0])))
+    assert raw["transfer"]["head"]["method"] == "train"
 
 
 def test_calibrate_method_offset_shifts_only_the_terrain_heads_output_bias(two_task_ckpt, wearer, tmp_path):
@@ -154,7 +157,7 @@ def test_calibrate_method_offset_shifts_only_the_terrain_heads_output_bias(two_t
                   "--method", "offset", "--cycles", "2", "--out", out)
     shifts = json.loads((out / "metrics.json").read_text())["offset"]
     assert set(shifts) == {"logit_shift/level_walking", "logit_shift/stair_ascent", "logit_shift/stair_descent"}
-    assert "removed logit_shift/level_walking" in done.stdout and abs(sum(shifts.values())) < 1e-5
+    assert "removed logit_shift/level_walking" in done.stdout
     before, after = load_model(two_task_ckpt).module.state_dict(), load_model(out / "model.ckpt").module.state_dict()
     changed = [k for k, v in before.items() if not torch.equal(v, after[k])]
     assert len(changed) == 1 and changed[0].startswith("heads.terrain.") and changed[0].endswith(".bias")

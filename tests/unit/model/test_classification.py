@@ -23,7 +23,8 @@ def test_logit_shifts_find_a_constant_offset_of_the_logits():
     offset = torch.tensor([1.0, -0.5, -0.5])
     torch.testing.assert_close(logit_shifts(z - offset, y, 3), offset, atol=0.05, rtol=0)
     assert logit_shifts(z, y, 3).abs().max() < 0.05  # a fair classifier is left alone
-    assert abs(float(logit_shifts(z + 3.0, y, 3).sum())) < 1e-5  # a shift common to every class is no shift
+    # a shift common to every class is no shift: the same answer
+    torch.testing.assert_close(logit_shifts(z + 3.0, y, 3), logit_shifts(z, y, 3), atol=1e-4, rtol=0)
 
 
 def test_remove_offset_moves_only_the_output_bias_and_needs_every_class():

@@ -109,8 +109,10 @@ def test_offset_calibration_removes_another_definitions_lead_and_touches_only_th
 
     original = {k: v.clone() for k, v in module.state_dict().items()}
     model = HeadModel.own(module, TASK, list(module.backbone.names), True)
-    result = train_head(model, HeadWindows(windows, split.train, test=test), HeadRecipe(method="offset"),
-                        HeadRun(64, seed=0))
+    held = np.zeros(split.train.size, dtype=bool)
+    held[::3] = True  # held-back cycles' windows count as the others: nothing here chooses epochs
+    data = HeadWindows(windows, split.train[~held], split.train[held], test=test)
+    result = train_head(model, data, HeadRecipe(method="offset"), HeadRun(64, seed=0))
     assert result.epochs == 0 and result.train_windows == train.size
     assert abs(result.offset["lead_pct"] - lead) < 1e-3  # the circular mean error of the training windows
     assert abs(circular_mean(phase_errors(module, windows, train))) < 1e-3  # gone there
