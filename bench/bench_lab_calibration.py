@@ -75,7 +75,7 @@ def main() -> None:
     ours, theirs = folds_of(args.runs), folds_of(args.reference)
     if set(ours) != set(theirs):
         raise SystemExit(f"--runs tests {sorted(ours)}, --reference {sorted(theirs)}: give the same folds")
-    same_settings(args.out, {"events": events, "cycles": cycles, "variants": variants, "test_stride": args.test_stride})
+    same_settings(args.out, {"events": events, "cycles": cycles, "test_stride": args.test_stride})  # rows by variant
     start = time.perf_counter()
     rows = []
     for people, ckpt in ours.items():

@@ -52,6 +52,9 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "head_long": ("the head alone, lr 1e-3 constant, 30 epochs", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
     "head_held": ("the head alone, lr 1e-3 constant, up to 30 epochs: as many as one held-back cycle of the K"
                   " says, then all K train", {"lr": 1e-3, "epochs": 30, "freeze": "all"}),
+    "head_slow_held": ("the head alone, lr 1e-4 constant, up to 10 epochs: as many as one held-back cycle of the K"
+                       " says, 0 included (the head kept as it came when no epoch beats it there), then all K train",
+                       {"lr": 1e-4, "epochs": 10, "freeze": "all"}),
     "last2": ("the head and blocks 8-9, lr 1e-4 constant, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
     "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 constant, 10 epochs",
             {"lr": 1e-4, "epochs": 10, "freeze": "none"}),
@@ -60,7 +63,7 @@ VARIANTS: dict[str, tuple[str, dict]] = {
                {"method": "offset"}),
 }
 #: variants whose epoch count one held-back cycle of the K chooses
-HELD_BACK = {"head_held"}
+HELD_BACK = {"head_held", "head_slow_held"}
 SELECT_AT = 10
 
 

@@ -115,7 +115,8 @@ TRANSFER = {
     "calibrate": Flag("transfer.calibrate"),
 }
 #: ``exotask calibrate``: the checkpoint's settings come first (workflows/calibrate.py), its data already chosen
-CALIBRATE = {**HARDWARE, "epochs": TRANSFER["epochs"], "method": Flag("transfer.head.method"), **SHOTS}
+CALIBRATE = {**HARDWARE, "epochs": TRANSFER["epochs"], "method": Flag("transfer.head.method"),
+             "held_back": TRANSFER["held_back"], **SHOTS}
 DATA_EFFICIENCY = {
     **DATA,
     "epochs": Flag("transfer.head.epochs"),

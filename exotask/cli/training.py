@@ -173,6 +173,10 @@ def calibrate_cmd(
                                          " removed (gait phase: its lead, e.g. another lab's event definition;"
                                          " a classifier: one shift per class logit); default: the recipe's"),
     epochs: int | None = typer.Option(None, "--epochs", min=1, help="override the head's recipe's epochs"),
+    held_back: int | None = typer.Option(None, "--held-back-cycles", min=1, help="hold this many of the K cycles"
+                                            " (per class) back: they choose the epoch count up to --epochs, 0"
+                                            " included (the head kept as it came when no epoch beats it on them),"
+                                            " then train too"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (excluded by default)"),
     seed: int | None = typer.Option(None, "--seed", help="override the seed (which cycles train, order)"),
@@ -192,7 +196,7 @@ def calibrate_cmd(
     new = DataSettings(path=data, format=data_format, options=pairs(option))
     base, name = calibration_settings(from_ckpt, task, new)
     flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, method=method.value if method else None, epochs=epochs,
-                 keep_overlap=keep_overlap, seed=seed, **hardware)
+                 held_back=held_back, keep_overlap=keep_overlap, seed=seed, **hardware)
     source = f"calibration of {from_ckpt}"
     cfg = parse_config(layered(base, Overrides(CALIBRATE, flags, settings)), source)
     out = out or Path("runs") / f"{name}-calibrate-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -86,7 +86,8 @@ class FewShotSpec(BaseModel):
     held_back: int = Field(
         default=0, ge=0, description="of the cycles (stretches) per class, this many are held back to choose how long"
         " the head trains: it trains on the rest, the epoch of lowest loss on the held-back windows is kept as the"
-        " count, and the head then trains afresh on all of them for that many epochs; 0: train for head.epochs")
+        " count, and the head then trains afresh on all of them for that many epochs (a head calibrated further"
+        " competes as it came: 0 epochs, kept unchanged, when no epoch beats it there); 0: train for head.epochs")
     keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval"
                                " (the paper's protocol); excluded by default")
     windows: Literal["all", "one_class"] = Field(

@@ -126,6 +126,8 @@ class HeadModel:
     module: MultiTaskModule
     task: str
     keep_eval: list[nn.Module] = field(default_factory=list)
+    #: the head starts trained (the module's own, or given weights): with held-back cycles, it competes as it came
+    trained: bool = False
 
     @classmethod
     def new(cls, module: MultiTaskModule, head: ResolvedTask, frozen: Sequence[str], bn_fixed: bool,
@@ -137,14 +139,14 @@ class HeadModel:
         module.add_task(head.name, head.task, head.attach, head.loss_weight, head.window_scale)
         if state is not None:
             module.heads[head.name].load_state_dict(dict(state))
-        return cls(module, head.name, keep_eval)
+        return cls(module, head.name, keep_eval, trained=state is not None)
 
     @classmethod
     def own(cls, module: MultiTaskModule, task: str, frozen: Sequence[str], bn_fixed: bool) -> HeadModel:
         """The module's own head of ``task`` (trained with its backbone), the blocks ``frozen`` and the other heads
         frozen."""
         keep_eval = freeze(module, list(frozen), bn_fixed, [t for t in module.tasks if t != task])
-        return cls(module, task, keep_eval)
+        return cls(module, task, keep_eval, trained=True)
 
     def reads_fixed_features(self) -> bool:
         """Whether what the head reads cannot change while it trains: every block it depends on is frozen and
@@ -202,7 +204,8 @@ class HeadResult:
     of the module's own test step (empty without test windows), the metrics per group of the test windows
     (``by_group``: grouping → value → row), the test accuracy and loss after every epoch on the curve windows
     (``curve``), how many windows trained (``train_windows``), and with the recipe's ``method: offset`` what
-    :meth:`~exotask.contracts.task.Task.remove_offset` removed (``offset``; no epochs, no curve)."""
+    :meth:`~exotask.contracts.task.Task.remove_offset` removed (``offset``; no epochs, no curve). A head that
+    started trained has its held-back loss as it came in ``held_back_start`` (0 epochs when it was the lowest)."""
 
     epochs: int
     held_back_losses: list[float] | None
@@ -212,6 +215,7 @@ class HeadResult:
     curve: list[dict[str, float]]
     train_windows: int
     offset: dict[str, float] | None = None
+    held_back_start: float | None = None
 
 
 class EpochCurve(Callback):
@@ -227,15 +231,19 @@ class EpochCurve(Callback):
         self.epochs.append({k: float(m[v]) for k, v in keys.items() if v in m})
 
 
-def held_back_epochs(train: Callable[[Callback], None], task: str) -> tuple[int, list[float]]:
+def held_back_epochs(train: Callable[[Callback], None], task: str, start: float | None = None
+                     ) -> tuple[int, list[float]]:
     """How many epochs a head should train, from held-back windows: ``train(callback)`` trains a copy of the
     head on the other training windows, validating on the held-back ones after every epoch. Returns the epoch
-    count of the lowest held-back loss (the first, on ties) and the loss after every epoch."""
+    count of the lowest held-back loss (the first, on ties) and the loss after every epoch. ``start``: the
+    held-back loss of a head that came trained, before any epoch: 0 epochs when no epoch beats it (or ties)."""
     curve = EpochCurve(task)
     train(curve)
     losses = [e["loss"] for e in curve.epochs if "loss" in e]
     if not losses:
         raise ValueError(f"no validation loss of '{task}' was logged: the held-back windows were not scored")
+    if start is not None and start <= min(losses):
+        return 0, losses
     return int(np.argmin(losses)) + 1, losses
 
 
@@ -256,17 +264,28 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
     model.module.optim = recipe.optim(run.optim)
     epochs, held_losses = recipe.epochs, None
     windows, task = data.windows, model.task
+    start = None
     if data.held_back.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
         probe = copy.deepcopy(model)
         probe_run = HeadRun(run.batch_size, run.seed, run.optim,
                             {"accelerator": run.hardware.get("accelerator", "cpu")}, cache_features=run.cache_features)
+        held = windows.windows_of(data.held_back)
         with quiet_lightning(), quiet_messages("exotask.workflows.trainer"):  # the trial's epochs are not shown
+            if model.trained:  # the head as it came competes as epoch 0: a calibration that does not pay is not kept
+                start = _test(model, windows, held, probe_run)[0][f"{task}/loss"]
             epochs, held_losses = held_back_epochs(lambda curve: _fit(
-                probe, windows, _Parts(windows.windows_of(data.train), windows.windows_of(data.held_back), None),
-                _Plan(recipe.epochs, recipe, probe_run), [curve]), task)
-        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f});"
-                 f" the head trains on all {data.train.size + data.held_back.size} training window ends for"
-                 f" {epochs} epochs")
+                probe, windows, _Parts(windows.windows_of(data.train), held, None),
+                _Plan(recipe.epochs, recipe, probe_run), [curve]), task, start)
+        if epochs == 0:
+            log.info(f"Held-back cycles: the head as it came has the lowest loss ({start:.4f}; after training"
+                     f" {min(held_losses):.4f}): it is kept unchanged")
+            result = score_head(model, data, run)
+            if run.root is not None:  # the run folder's checkpoint, as training would have written it
+                save_module(model.module, run.root / "model.ckpt")
+            return dataclasses.replace(result, held_back_losses=held_losses, held_back_start=start)
+        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f}"
+                 + (f"; {start:.4f} as the head came" if start is not None else "") + f"); the head trains on all"
+                 f" {data.train.size + data.held_back.size} training window ends for {epochs} epochs")
     trained_on, train_idx = training_windows(data, task, recipe, run.seed)
     if recipe.transitions:
         log.info(f"Class changes made from the training cycles: {len(trained_on.recordings) - len(windows.recordings)}"
@@ -275,7 +294,8 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
     with quiet_lightning():
         test, matrices = _fit(model, trained_on, _Parts(train_idx, data.curve, data.test), _Plan(epochs, recipe, run),
                               [curve])
-    return HeadResult(epochs, held_losses, test, matrices, _by_group(model, data), curve.epochs, int(train_idx.size))
+    return HeadResult(epochs, held_losses, test, matrices, _by_group(model, data), curve.epochs, int(train_idx.size),
+                      held_back_start=start)
 
 
 def score_head(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
@@ -492,7 +512,10 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
                    "epochs": result.epochs, "train": config.train.model_dump(mode="json"), "optim": optim,
                    "calibrated": ts.calibrate, **({"offset": result.offset} if result.offset is not None else {}),
                    **({"held_back": {"cycles_per_class": ts.shots.held_back, "max_epochs": ts.head.epochs,
-                                     "loss_per_epoch": result.held_back_losses}} if result.held_back_losses else {})}
+                                     "loss_per_epoch": result.held_back_losses,
+                                     **({"loss_before": result.held_back_start}
+                                        if result.held_back_start is not None else {})}}
+                      if result.held_back_losses else {})}
         metrics = {
             "protocol": {**spec.record(), "description": protocol},
             "excluded_overlapping_windows": excluded * windows.n_copies if not ts.shots.keep_overlap else 0,

@@ -124,3 +124,25 @@ def test_offset_calibration_removes_another_definitions_lead_and_touches_only_th
     changed = {k for k, v in module.state_dict().items() if not torch.equal(v, original[k])}
     last = [n for n, m in module.heads[TASK].named_modules() if isinstance(m, torch.nn.Linear)][-1]
     assert changed == {f"heads.{TASK}.{last}.weight", f"heads.{TASK}.{last}.bias"}
+
+
+def test_a_calibration_that_does_worse_on_the_held_back_cycle_keeps_the_head_as_it_came(gpr, recordings):
+    loaded = load_model(gpr)
+    windows = WindowSet(recordings, {TASK: loaded.module.tasks[TASK]}, loaded.pipeline.model_copy(update={"stride": 2}))
+    split, _ = FewShotSpec(cycles=4, held_back=1).split(seed=3).make(windows, TASK)
+    test = windows.windows_of(split.test)
+
+    def calibrated(lr: float):
+        module = load_model(gpr).module
+        model = HeadModel.own(module, TASK, list(module.backbone.names), True)
+        result = train_head(model, HeadWindows(windows, split.train, split.val, test=test),
+                            HeadRecipe(epochs=3, lr=lr), HeadRun(64, seed=0))
+        return result, module.heads[TASK].state_dict()
+
+    kept, head = calibrated(lr=50.0)  # a rate that wrecks the head: every epoch is worse on the held-back cycle
+    original = load_model(gpr).module.heads[TASK].state_dict()
+    assert kept.epochs == 0 and kept.held_back_start < min(kept.held_back_losses)
+    assert all(torch.equal(head[k], original[k]) for k in original)
+    trained, head = calibrated(lr=1e-3)  # the synthetic wearer is the training set's kind: training pays there
+    assert trained.epochs > 0 and min(trained.held_back_losses) < trained.held_back_start
+    assert any(not torch.equal(head[k], original[k]) for k in original)

@@ -189,6 +189,9 @@ def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
 
     assert held_back_epochs(Fake([0.9, 0.5, 0.4, 0.45, 0.4]), "terrain") == (3, pytest.approx([0.9, 0.5, 0.4, 0.45, 0.4]))
     assert held_back_epochs(Fake([0.3, 0.5]), "terrain")[0] == 1
+    # a head that came trained competes as epoch 0: kept when no epoch beats it (ties too), trained when one does
+    assert held_back_epochs(Fake([0.9, 0.5]), "terrain", start=0.5)[0] == 0
+    assert held_back_epochs(Fake([0.9, 0.4]), "terrain", start=0.5)[0] == 2
     with pytest.raises(ValueError, match="no validation loss"):
         held_back_epochs(lambda curve: None, "terrain")
 
