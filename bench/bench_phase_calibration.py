@@ -67,11 +67,6 @@ HELD_BACK = {"head_held", "head_slow_held"}
 SELECT_AT = 10
 
 
-def described(variant: str) -> str:
-    """What a variant does, in words."""
-    return VARIANTS[variant][0]
-
-
 def fold_runs(runs: Path) -> list[tuple[str, Path]]:
     """(held-out person, checkpoint) of each run folder under ``runs``, in the people's order."""
     out = []
@@ -304,7 +299,7 @@ def markdown(t: dict, args, skipped: list[str], minutes: float) -> list[str]:
              "% of the gait cycle (circular); per person the mean over seeds, then mean ± std and the worst over people.",
              f"People: {', '.join(people)}" + (f"; skipped (fewer than {args.pool + 5} cycles): {', '.join(skipped)}"
                                                if skipped else "") + ".", "",
-             "Variants: " + "; ".join(f"`{v}`: {described(v)}" for v in args.variants)
+             "Variants: " + "; ".join(f"`{v}`: {VARIANTS[v][0]}" for v in args.variants)
              + f"; `selected`: per person, the variant whose mean at {SELECT_AT} cycles over the *other* people is"
              " lowest (" + ", ".join(f"{p} {v}" for p, v in t["chosen"].items()) + ").", "",
              "| recipe | K | mean ± std | worst person | vs before (mean) | people worse than before by > 0.1 |",

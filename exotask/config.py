@@ -179,7 +179,6 @@ class TaskSettings(_Strict):
                    calibration=HeadRecipe.of_record(record["calibration"]) if record.get("calibration") else None)
 
 
-
 #: the keys of the one flat ``transfer`` section of exotask 0.2 and where they live now
 FLAT_TRANSFER = {"epochs": "head", "lr": "head", "weight_decay": "head", "schedule": "head", "freeze": "head",
                  "bn_fixed": "head", "stride": "head", "augment": "head", "transitions": "head",

@@ -119,11 +119,12 @@ class Task(ABC):
 
         ``output`` is the head's raw output on the calibration windows' labelled samples ``(n, ...)`` (computed in
         eval mode, without gradients, on the head's device), ``target`` their targets as :meth:`labels` made them
-        (float32, or int64 class indices). ``head`` is the module the model runs, possibly wrapped by the core (e.g.
-        with ``window_scale``): reach its layers through :func:`output_layer`, not by position. Estimate the one constant your outputs are off by (a phase's
-        lead, a regression's bias, ...) and fold it into the head's parameters, e.g. its output layer
-        (:func:`output_layer`): the checkpoint, its export and the streaming predictor then carry it with no code
-        of yours. Return what was removed, by name (logged, stored beside the head and in the run's metrics).
+        (float32, or int64 class indices). Estimate the one constant your outputs are off by (a phase's lead, a
+        regression's bias, ...) and fold it into the head's parameters, e.g. its output layer: ``head`` is the
+        module the model runs, possibly wrapped by the core (``window_scale``), so reach that layer through
+        :func:`output_layer`, not by position. The checkpoint, its export and the streaming predictor then carry
+        it with no code of yours. Return what was removed, by name (logged, stored beside the head and in the
+        run's metrics).
 
         Default: ``NotImplementedError``, the task offers no offset calibration (``exotask calibrate`` then says so
         in one line). Calibration hands this method the training windows only, never the test windows.

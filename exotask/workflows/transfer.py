@@ -279,10 +279,8 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
         if epochs == 0:
             log.info(f"Held-back cycles: the head as it came has the lowest loss ({start:.4f}; after training"
                      f" {min(held_losses):.4f}): it is kept unchanged")
-            result = score_head(model, data, run)
-            if run.root is not None:  # the run folder's checkpoint, as training would have written it
-                save_module(model.module, run.root / "model.ckpt")
-            return dataclasses.replace(result, held_back_losses=held_losses, held_back_start=start)
+            return dataclasses.replace(_untrained(model, data, run), held_back_losses=held_losses,
+                                       held_back_start=start)
         log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f}"
                  + (f"; {start:.4f} as the head came" if start is not None else "") + f"); the head trains on all"
                  f" {data.train.size + data.held_back.size} training window ends for {epochs} epochs")
@@ -316,22 +314,28 @@ def remove_offset(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResu
     output, target = head_outputs(model.module, name, data.windows, idx, run.batch_size)
     if not len(output):
         raise DataError(f"no labelled window of '{name}' among the {idx.size} training windows: nothing to calibrate on")
-    if type(task).remove_offset is Task.remove_offset:
-        raise ConfigError(no_offset(name))
+    check_offers_offset(task, name)
     with plugin_call(task, name, "remove_offset"):  # what a plugin raises, or returns wrongly, is one line naming it
         removed = {str(k): float(v) for k, v in dict(task.remove_offset(model.module.heads[name], output, target)).items()}
     log.info(f"Offset calibration of '{name}' on {len(output)} training windows: removed "
              + ", ".join(f"{k} {v:+.4g}" for k, v in removed.items()))
+    return dataclasses.replace(_untrained(model, data, run), train_windows=int(idx.size), offset=removed)
+
+
+def _untrained(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
+    """A head :func:`train_head` does not train (changed in place, or kept as it came): scored as
+    :func:`score_head` does, and with ``run.root`` its checkpoint written there as training would have."""
     result = score_head(model, data, run)
-    if run.root is not None:  # the run folder's checkpoint, as training would have written it
+    if run.root is not None:
         save_module(model.module, run.root / "model.ckpt")
-    return dataclasses.replace(result, train_windows=int(idx.size), offset=removed)
+    return result
 
 
-def no_offset(task: str) -> str:
-    """The line saying that a task's plugin offers no offset calibration."""
-    return (f"task '{task}' offers no offset calibration (its plugin does not implement Task.remove_offset);"
-            " calibrate with method: train")
+def check_offers_offset(task: Task, name: str) -> None:
+    """One line when the plugin of task ``name`` offers no offset calibration (it inherits Task.remove_offset)."""
+    if type(task).remove_offset is Task.remove_offset:
+        raise ConfigError(f"task '{name}' offers no offset calibration (its plugin does not implement"
+                          " Task.remove_offset); calibrate with method: train")
 
 
 def head_outputs(module: MultiTaskModule, task: str, windows: WindowSet, idx: np.ndarray,
@@ -438,8 +442,8 @@ def transfer(ckpt: Path, task_name: str, config: ExotaskConfig, out: Path, repla
         user = config.model_copy(update={"tasks": {**config.tasks,
                                                    task_name: TaskSettings.of_record(meta["tasks"][task_name])}})
     new = resolve_task(user, task_name, discover_tasks())
-    if ts.head.method == "offset" and type(new.task).remove_offset is Task.remove_offset:
-        raise ConfigError(no_offset(task_name))  # before any data is read
+    if ts.head.method == "offset":
+        check_offers_offset(new.task, task_name)  # before any data is read
     old_record = None
     if task_name in module.tasks:
         if not (replace or ts.calibrate):
