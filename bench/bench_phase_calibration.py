@@ -34,7 +34,7 @@ from report import circular_mean, command, emit, phase_error  # noqa: E402
 
 from exotask.config import HeadRecipe  # noqa: E402
 from exotask.contracts.reader import open_data  # noqa: E402
-from exotask.data.fewshot import Intervals, cycle_intervals, draw, hold_back, split_by_intervals  # noqa: E402
+from exotask.data.fewshot import Intervals, cycle_intervals, draw, fold_intervals, hold_back, split_by_intervals  # noqa: E402
 from exotask.data.windowset import WindowSet  # noqa: E402
 from exotask.fileio import atomic_write_text  # noqa: E402
 from exotask.gait.contact import ContactSettings  # noqa: E402
@@ -55,6 +55,10 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "head_slow_held": ("the head alone, lr 1e-4 constant, up to 10 epochs: as many as one held-back cycle of the K"
                        " says, 0 included (the head kept as it came when no epoch beats it there), then all K train",
                        {"lr": 1e-4, "epochs": 10, "freeze": "all"}),
+    "head_slow_cv": ("the head alone, lr 1e-4 constant, up to 10 epochs: as many as a cross-validation over the K"
+                     " cycles says (min(K, 5) folds, each cycle held back once; their losses weighted by windows), 0"
+                     " included (the head kept as it came when no epoch beats it), then all K train",
+                     {"lr": 1e-4, "epochs": 10, "freeze": "all"}),
     "last2": ("the head and blocks 8-9, lr 1e-4 constant, 10 epochs", {"lr": 1e-4, "epochs": 10, "freeze": "7"}),
     "all": ("every block and the head (BatchNorm statistics adapt to the wearer), lr 1e-4 constant, 10 epochs",
             {"lr": 1e-4, "epochs": 10, "freeze": "none"}),
@@ -64,6 +68,8 @@ VARIANTS: dict[str, tuple[str, dict]] = {
 }
 #: variants whose epoch count one held-back cycle of the K chooses
 HELD_BACK = {"head_held", "head_slow_held"}
+#: variants whose epoch count a cross-validation over the K cycles chooses, in at most this many folds
+CROSS_VALIDATED = {"head_slow_cv": 5}
 SELECT_AT = 10
 
 
@@ -107,7 +113,8 @@ class Person:
     def draws(self, seed: int, cycles: list[int], test_stride: int, pool_size: int | None = None
               ) -> tuple[dict, np.ndarray, np.ndarray]:
         """For ``seed``: per K, the training window ends and (K > 1) those ends split into (training, held-back:
-        one cycle); the test windows (deployed length, one end in ``test_stride``) and their terrain."""
+        one cycle), and the held-back ends of each of min(K, 5) folds of the K cycles (a cross-validation); the
+        test windows (deployed length, one end in ``test_stride``) and their terrain."""
         ws, kmax = self.windows, pool_size or max(cycles)
         pool = draw(self.cycles, kmax, None, seed, "gait cycles")
         order = np.random.default_rng([seed, 7]).permutation(kmax)
@@ -115,11 +122,13 @@ class Person:
         for k in cycles:
             chosen = pool.take(order[:k])
             split = split_by_intervals(ws, TASK, chosen, keep_overlap=False)[0]
-            held = None
+            held, folds = None, []
             if k > 1:
                 rest, back = hold_back(chosen, 1, seed)
                 held = split_by_intervals(ws, TASK, rest, keep_overlap=False, held=back)[0]
-            train[k] = (split.train, held)
+                folds = [split_by_intervals(ws, TASK, chosen, keep_overlap=False, held=part)[0].val
+                         for part in fold_intervals(chosen, min(k, max(CROSS_VALIDATED.values())), seed)]
+            train[k] = (split.train, held, folds)
         # no test window shares a sample with a window of any drawn cycle: each cycle reaches back one window
         span = int(ws.spans.max())
         reach = Intervals(np.maximum(pool.start - span + 1, 0), pool.end, pool.cls)
@@ -180,6 +189,8 @@ def one_run(p: Person, seed: int, variant: str | None, train, test: np.ndarray, 
     none = np.zeros(0, dtype=np.int64)
     if variant in HELD_BACK and train[1] is not None:
         data = HeadWindows(p.windows, train[1].train, train[1].val, test=test, groups={"terrain": terrain})
+    elif variant in CROSS_VALIDATED and train[2]:
+        data = HeadWindows(p.windows, train[0], test=test, groups={"terrain": terrain}, folds=train[2])
     else:
         data = HeadWindows(p.windows, train[0] if train is not None else none, test=test, groups={"terrain": terrain})
     start = time.perf_counter()
@@ -287,11 +298,13 @@ def table(rows: list[dict], cycles: list[int], variants: list[str]) -> dict:
     return out
 
 
-def markdown(t: dict, args, skipped: list[str], minutes: float) -> list[str]:
+def markdown(t: dict, args, skipped: list[str], minutes: float, rows: list[dict]) -> list[str]:
     people, cycles = t["people"], args.cycles
     before = t["before"]
+    own = sum(r["seconds"] for r in rows) / 60  # runs resumed from --out count with the time they took then
     lines = ["# Gait phase for a new wearer: the population head calibrated on K of the wearer's cycles", "",
-             f"`{command()}` ({minutes:.1f} min). Leave one subject out: each person's fold model (trained on the",
+             f"`{command()}` ({minutes:.1f} min; the {len(rows)} runs took {own:.1f} min themselves, resumed ones"
+             " included). Leave one subject out: each person's fold model (trained on the",
              "other people), then its gait-phase head trained further on K of the person's gait cycles (seeds "
              f"{', '.join(map(str, args.seeds))}: which cycles, the order of batches); tested on the person's windows",
              f"that share no sample with a window of the {args.pool} drawn cycles (1.6-s windows, one end in"
@@ -377,7 +390,7 @@ def main() -> None:
     if args.json:
         atomic_write_text(args.json, json.dumps({"command": command(), "skipped": skipped, **t, "runs": rows},
                                                 indent=1) + "\n")
-    emit(markdown(t, args, skipped, (time.perf_counter() - start) / 60), args.write)
+    emit(markdown(t, args, skipped, (time.perf_counter() - start) / 60, rows), args.write)
 
 
 if __name__ == "__main__":

@@ -158,6 +158,27 @@ def hold_back(chosen: Intervals, per_class: int, seed: int) -> tuple[Intervals, 
     return chosen.take(rest), chosen.take(held_idx)
 
 
+def fold_intervals(chosen: Intervals, folds: int, seed: int) -> list[Intervals]:
+    """The chosen intervals dealt into ``folds`` disjoint parts, every class spread over them (seeded): each part
+    is held back once while the others train, for a cross-validation over the training cycles. Needs at least
+    ``folds`` intervals of every class, so that each part holds back some of every class and leaves some to
+    train."""
+    if folds < 2:
+        raise ValueError(f"folds {folds}: a cross-validation needs at least two parts")
+    rng = np.random.default_rng([seed, 2])
+    parts: list[list[int]] = [[] for _ in range(folds)]
+    dealt = 0  # dealing goes on across classes, so that no part gets the odd ones of every class
+    for c in np.unique(chosen.cls):
+        pool = np.flatnonzero(chosen.cls == c)
+        if pool.size < folds:
+            raise DataError(f"{folds} folds need at least {folds} training intervals of every class; class {int(c)}"
+                            f" has {pool.size}: use fewer folds or draw more")
+        for idx in rng.permutation(pool):
+            parts[dealt % folds].append(int(idx))
+            dealt += 1
+    return [chosen.take(np.sort(np.asarray(part))) for part in parts]
+
+
 def split_by_intervals(windows, task: str, chosen: Intervals, keep_overlap: bool,
                        train_windows: str = "all", held: Intervals | None = None) -> tuple[Split, int]:
     """Train = window ends inside a chosen interval; val = those inside a ``held`` (held-back) interval; test =

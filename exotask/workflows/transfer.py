@@ -158,7 +158,9 @@ class HeadModel:
 @dataclass(frozen=True)
 class HeadWindows:
     """The windows a head sees, of ``windows``: ``train`` and ``held_back`` are window *end* positions (every
-    window length of an end; the held-back ones choose the epoch count, then train too); ``test`` and ``curve``
+    window length of an end; the held-back ones choose the epoch count, then train too); ``folds``, instead of
+    ``held_back``: several held-back sets of end positions, each a part of ``train``, whose losses (window-weighted)
+    choose the epoch count together (a cross-validation over the training cycles); ``test`` and ``curve``
     are window indices (the test set; the windows scored after every epoch for a learning curve); ``groups``:
     per test window, its group under each grouping (metrics per group; "" = in no group)."""
 
@@ -168,6 +170,21 @@ class HeadWindows:
     test: np.ndarray | None = None
     curve: np.ndarray | None = None
     groups: Mapping[str, np.ndarray] | None = None
+    folds: Sequence[np.ndarray] = ()
+
+    def __post_init__(self) -> None:
+        if self.folds and self.held_back.size:
+            raise ValueError("HeadWindows takes held_back or folds, not both")
+        for fold in self.folds:
+            if not np.isin(fold, self.train).all() or fold.size == 0 or fold.size == np.unique(self.train).size:
+                raise ValueError("every fold holds back some of the training ends, and leaves some to train")
+
+    def probes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(training ends, held-back ends) of each trial that chooses the epoch count: one per fold, or the one
+        of ``held_back``; none without either."""
+        if self.folds:
+            return [(np.setdiff1d(self.train, fold), np.asarray(fold)) for fold in self.folds]
+        return [(self.train, self.held_back)] if self.held_back.size else []
 
     @classmethod
     def of_split(cls, windows: WindowSet, split) -> HeadWindows:
@@ -231,20 +248,32 @@ class EpochCurve(Callback):
         self.epochs.append({k: float(m[v]) for k, v in keys.items() if v in m})
 
 
-def held_back_epochs(train: Callable[[Callback], None], task: str, start: float | None = None
-                     ) -> tuple[int, list[float]]:
-    """How many epochs a head should train, from held-back windows: ``train(callback)`` trains a copy of the
-    head on the other training windows, validating on the held-back ones after every epoch. Returns the epoch
-    count of the lowest held-back loss (the first, on ties) and the loss after every epoch. ``start``: the
-    held-back loss of a head that came trained, before any epoch: 0 epochs when no epoch beats it (or ties)."""
+def held_back_losses(train: Callable[[Callback], None], task: str) -> list[float]:
+    """The held-back loss after every epoch: ``train(callback)`` trains a copy of the head on the other training
+    windows, validating on the held-back ones after every epoch."""
     curve = EpochCurve(task)
     train(curve)
     losses = [e["loss"] for e in curve.epochs if "loss" in e]
     if not losses:
         raise ValueError(f"no validation loss of '{task}' was logged: the held-back windows were not scored")
+    return losses
+
+
+def held_back_epochs(train: Callable[[Callback], None], task: str, start: float | None = None
+                     ) -> tuple[int, list[float]]:
+    """How many epochs a head should train, from held-back windows (:func:`held_back_losses`). Returns the epoch
+    count of the lowest held-back loss (the first, on ties) and the loss after every epoch. ``start``: the
+    held-back loss of a head that came trained, before any epoch: 0 epochs when no epoch beats it (or ties)."""
+    losses = held_back_losses(train, task)
+    return lowest_epoch(losses, start), losses
+
+
+def lowest_epoch(losses: Sequence[float], start: float | None = None) -> int:
+    """The epoch count of the lowest of ``losses`` (one per epoch; the first on ties); 0 when ``start`` (the loss
+    before any epoch) is as low."""
     if start is not None and start <= min(losses):
-        return 0, losses
-    return int(np.argmin(losses)) + 1, losses
+        return 0
+    return int(np.argmin(losses)) + 1
 
 
 def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: HeadRun) -> HeadResult:
@@ -265,23 +294,17 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
     epochs, held_losses = recipe.epochs, None
     windows, task = data.windows, model.task
     start = None
-    if data.held_back.size:  # a copy trains on the rest; the epoch of lowest held-back loss sets the count
-        probe = copy.deepcopy(model)
-        probe_run = HeadRun(run.batch_size, run.seed, run.optim,
-                            {"accelerator": run.hardware.get("accelerator", "cpu")}, cache_features=run.cache_features)
-        held = windows.windows_of(data.held_back)
-        with quiet_lightning(), quiet_messages("exotask.workflows.trainer"):  # the trial's epochs are not shown
-            if model.trained:  # the head as it came competes as epoch 0: a calibration that does not pay is not kept
-                start = _test(model, windows, held, probe_run)[0][f"{task}/loss"]
-            epochs, held_losses = held_back_epochs(lambda curve: _fit(
-                probe, windows, _Parts(windows.windows_of(data.train), held, None),
-                _Plan(recipe.epochs, recipe, probe_run), [curve]), task, start)
+    if probes := data.probes():  # copies train on the rest; the epoch of lowest held-back loss sets the count
+        start, held_losses = _held_back(model, windows, probes, recipe, run)
+        epochs = lowest_epoch(held_losses, start)
+        held_in = "Held-back cycles" + (f" ({len(probes)} folds, their losses weighted by windows)"
+                                        if len(probes) > 1 else "")
         if epochs == 0:
-            log.info(f"Held-back cycles: the head as it came has the lowest loss ({start:.4f}; after training"
+            log.info(f"{held_in}: the head as it came has the lowest loss ({start:.4f}; after training"
                      f" {min(held_losses):.4f}): it is kept unchanged")
             return dataclasses.replace(_untrained(model, data, run), held_back_losses=held_losses,
                                        held_back_start=start)
-        log.info(f"Held-back cycles: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f}"
+        log.info(f"{held_in}: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f}"
                  + (f"; {start:.4f} as the head came" if start is not None else "") + f"); the head trains on all"
                  f" {data.train.size + data.held_back.size} training window ends for {epochs} epochs")
     trained_on, train_idx = training_windows(data, task, recipe, run.seed)
@@ -294,6 +317,27 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
                               [curve])
     return HeadResult(epochs, held_losses, test, matrices, _by_group(model, data), curve.epochs, int(train_idx.size),
                       held_back_start=start)
+
+
+def _held_back(model: HeadModel, windows: WindowSet, probes: list[tuple[np.ndarray, np.ndarray]],
+               recipe: HeadRecipe, run: HeadRun) -> tuple[float | None, list[float]]:
+    """Over ``probes`` (training ends, held-back ends), weighted by the held-back windows: the held-back loss of the
+    head as it came (None unless it came trained) and after every epoch of a copy trained on the training ends."""
+    probe_run = HeadRun(run.batch_size, run.seed, run.optim, {"accelerator": run.hardware.get("accelerator", "cpu")},
+                        cache_features=run.cache_features)
+    starts, curves, weights = [], [], []
+    with quiet_lightning(), quiet_messages("exotask.workflows.trainer"):  # the trials' epochs are not shown
+        for train_ends, held_ends in probes:
+            held = windows.windows_of(held_ends)
+            if model.trained:  # the head as it came competes as epoch 0: a calibration that does not pay is not kept
+                starts.append(_test(model, windows, held, probe_run)[0][f"{model.task}/loss"])
+            parts = _Parts(windows.windows_of(train_ends), held, None)
+            curves.append(held_back_losses(lambda curve, probe=copy.deepcopy(model), parts=parts: _fit(
+                probe, windows, parts, _Plan(recipe.epochs, recipe, probe_run), [curve]), model.task))
+            weights.append(held.size)
+    w = np.asarray(weights, dtype=float) / sum(weights)
+    losses = [float(x) for x in w @ np.asarray(curves)]
+    return (float(w @ np.asarray(starts)) if starts else None), losses
 
 
 def score_head(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:

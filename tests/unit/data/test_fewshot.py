@@ -8,7 +8,14 @@ import pytest
 from exotask_plugins.terrain import TerrainTask
 
 from exotask.config import ExotaskConfig, parse_config
-from exotask.data.fewshot import cycle_intervals, fewshot_split, one_class_windows, piece_intervals
+from exotask.data.fewshot import (
+    Intervals,
+    cycle_intervals,
+    fewshot_split,
+    fold_intervals,
+    one_class_windows,
+    piece_intervals,
+)
 from exotask.data.pipeline import PipelineSettings
 from exotask.data.specs import AllWindows, FewShotSpec, FewShotSplit, GroupSplit, RandomSplit, parse_split
 from exotask.data.windowset import WindowSet
@@ -151,6 +158,20 @@ def test_held_back_cycles_are_drawn_from_the_same_k_and_neither_train_nor_test(w
         FewShotSpec(cycles=3, held_back=3)
     with pytest.raises(ConfigError, match="held_back 3 must be below the 3"):
         config(transfer={"shots": {"held_back": 3}})
+
+
+def test_folds_deal_every_chosen_cycle_into_one_part_with_every_class_in_each():
+    cls = np.array([0] * 5 + [1] * 4 + [2] * 3)
+    chosen = Intervals(np.arange(12) * 100, np.arange(12) * 100 + 90, cls)
+    parts = fold_intervals(chosen, 3, seed=0)
+    starts = np.concatenate([p.start for p in parts])
+    assert sorted(starts) == list(chosen.start)  # each cycle held back exactly once
+    assert all(set(p.cls) == {0, 1, 2} for p in parts)  # every part holds some of every class, leaves some to train
+    assert sorted(len(p) for p in parts) == [4, 4, 4]  # the odd ones of each class go to different parts
+    assert [list(p.start) for p in fold_intervals(chosen, 3, seed=0)] == [list(p.start) for p in parts]  # seeded
+    assert [list(p.start) for p in fold_intervals(chosen, 3, seed=1)] != [list(p.start) for p in parts]
+    with pytest.raises(DataError, match="4 folds need at least 4 training intervals of every class; class 2 has 3"):
+        fold_intervals(chosen, 4, seed=0)
 
 
 def test_split_specs_dump_to_the_json_of_0_1_and_read_back():

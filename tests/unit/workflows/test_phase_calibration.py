@@ -146,3 +146,36 @@ def test_a_calibration_that_does_worse_on_the_held_back_cycle_keeps_the_head_as_
     trained, head = calibrated(lr=1e-3)  # the synthetic wearer is the training set's kind: training pays there
     assert trained.epochs > 0 and min(trained.held_back_losses) < trained.held_back_start
     assert any(not torch.equal(head[k], original[k]) for k in original)
+
+
+def test_folds_choose_the_epochs_on_their_window_weighted_losses_and_then_all_cycles_train(gpr, recordings):
+    loaded = load_model(gpr)
+    windows = WindowSet(recordings, {TASK: loaded.module.tasks[TASK]}, loaded.pipeline.model_copy(update={"stride": 2}))
+    split, _ = FewShotSpec(cycles=4).split(seed=3).make(windows, TASK)
+    ends = split.train
+    a, b = ends[: ends.size // 2], ends[ends.size // 2 :]  # two folds
+    recipe = HeadRecipe(epochs=3, lr=1e-3)
+
+    def calibrated(data: HeadWindows):
+        module = load_model(gpr).module
+        result = train_head(HeadModel.own(module, TASK, list(module.backbone.names), True), data, recipe,
+                            HeadRun(64, seed=0))
+        return result, module.heads[TASK].state_dict()
+
+    one_a, _ = calibrated(HeadWindows(windows, np.setdiff1d(ends, a), a))  # fold a, the held-back way
+    same_a, _ = calibrated(HeadWindows(windows, ends, folds=[a]))
+    assert same_a.held_back_losses == pytest.approx(one_a.held_back_losses)
+    assert same_a.held_back_start == pytest.approx(one_a.held_back_start)
+    one_b, _ = calibrated(HeadWindows(windows, ends, folds=[b]))
+    both, _ = calibrated(HeadWindows(windows, ends, folds=[a, b]))
+    w = windows.windows_of(a).size / windows.windows_of(ends).size
+    assert both.held_back_losses == pytest.approx(w * np.array(one_a.held_back_losses)
+                                                  + (1 - w) * np.array(one_b.held_back_losses))
+    assert both.held_back_start == pytest.approx(w * one_a.held_back_start + (1 - w) * one_b.held_back_start)
+    best = int(np.argmin(both.held_back_losses)) + 1 if min(both.held_back_losses) < both.held_back_start else 0
+    assert both.epochs == best
+    assert both.train_windows == (windows.windows_of(ends).size if best else 0)  # then every fold's windows train
+    with pytest.raises(ValueError, match="held_back or folds"):
+        HeadWindows(windows, ends, a, folds=[b])
+    with pytest.raises(ValueError, match="leaves some to train"):
+        HeadWindows(windows, ends, folds=[ends])
