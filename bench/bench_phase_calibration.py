@@ -1,13 +1,14 @@
 """Gait phase for a new wearer: the population model's gait-phase head calibrated on K of the wearer's gait cycles.
 
     python bench/bench_phase_calibration.py --runs DIR [--cycles 2,5,10,20] [--seeds 0,1,2] [--variants head,...]
-        [--out WORK] [--test-stride 16] [--json FILE] [--write FILE]
+        [--draw cycles|terrain] [--out WORK] [--test-stride 16] [--json FILE] [--write FILE]
 
 ``--runs``: the run folders of a leave-one-subject-out gait-phase experiment (``exotask experiment gait-phase
 --splits subject``), one per held-out person (``DIR/seed*/model.ckpt``, whose ``metrics.json`` names the person).
 For every person with at least max(K) + 5 labelled gait cycles, and every seed: max(K) cycles are drawn at random
 (seeded) from the person's recordings; the K-cycle training sets are the first K of them in a seeded order (so
-K = 2 ⊂ 5 ⊂ 10 ⊂ 20), and every one is tested on the same windows: the person's labelled windows that share no
+K = 2 ⊂ 5 ⊂ 10 ⊂ 20); ``--draw terrain`` spreads the drawn cycles, and the first K of them, as evenly over the
+terrains as they go (a calibration walk that covers each terrain). Every one is tested on the same windows: the person's labelled windows that share no
 sample with any window of the max(K) cycles (so none holds a sample a calibration read), at the deployed window length, every ``--test-stride``-th sample. "none" scores the
 population head as it is on those windows; each variant trains the fold model's own gait-phase head (and, for some,
 its last blocks) further with the one head-training API (:func:`exotask.workflows.transfer.train_head`, what
@@ -110,14 +111,37 @@ class Person:
         self.cycles = cycle_intervals(self.windows, TASK, self.contact)
         self.batch = int(self.loaded.meta["config"]["train"]["batch_size"])
 
-    def draws(self, seed: int, cycles: list[int], test_stride: int, pool_size: int | None = None
-              ) -> tuple[dict, np.ndarray, np.ndarray]:
+    def terrain_draw(self, n: int, seed: int) -> tuple[Intervals, np.ndarray]:
+        """``n`` cycles spread as evenly as they go over the terrains (cycles lying wholly in one), in an order
+        that deals them round the terrains (so that the first K of it are spread as evenly too; which terrains get
+        one more is seeded): the pool of cycles and the order, as indices into it."""
+        column = np.concatenate([r.labels.get("terrain", np.full(r.n_samples, "")) for r in self.windows.recordings])
+        first, last = column[self.cycles.start], column[self.cycles.end - 1]
+        terrain = np.where(first == last, first, "")
+        names = [t for t in sorted(set(terrain)) if t]
+        rng = np.random.default_rng([seed, 8])
+        dealt = [list(rng.permutation(np.flatnonzero(terrain == t))) for t in rng.permutation(names)]
+        seq = []
+        while len(seq) < n:
+            if not any(dealt):
+                raise SystemExit(f"{self.person}: only {len(seq)} gait cycles lie wholly in one terrain; {n} asked")
+            seq += [d.pop() for d in dealt if d][: n - len(seq)]
+        seq = np.asarray(seq)
+        pool = self.cycles.take(seq)
+        return pool, np.searchsorted(pool.start, self.cycles.start[seq])
+
+    def draws(self, seed: int, cycles: list[int], test_stride: int, pool_size: int | None = None,
+              by_terrain: bool = False) -> tuple[dict, np.ndarray, np.ndarray]:
         """For ``seed``: per K, the training window ends and (K > 1) those ends split into (training, held-back:
         one cycle), and the held-back ends of each of min(K, 5) folds of the K cycles (a cross-validation); the
-        test windows (deployed length, one end in ``test_stride``) and their terrain."""
+        test windows (deployed length, one end in ``test_stride``) and their terrain. ``by_terrain``: the cycles
+        spread evenly over the terrains (:meth:`terrain_draw`) instead of drawn at random from all of them."""
         ws, kmax = self.windows, pool_size or max(cycles)
-        pool = draw(self.cycles, kmax, None, seed, "gait cycles")
-        order = np.random.default_rng([seed, 7]).permutation(kmax)
+        if by_terrain:
+            pool, order = self.terrain_draw(kmax, seed)
+        else:
+            pool = draw(self.cycles, kmax, None, seed, "gait cycles")
+            order = np.random.default_rng([seed, 7]).permutation(kmax)
         train = {}
         for k in cycles:
             chosen = pool.take(order[:k])
@@ -225,7 +249,8 @@ def same_settings(out: Path, settings: dict) -> None:
 def sweep(args, folds: list[tuple[str, Path]]) -> tuple[list[dict], list[str]]:
     """Every (person, seed, variant, K) run, from ``args.out`` where it is stored; the people skipped (too few
     cycles) with their cycle counts."""
-    same_settings(args.out, {"pool": args.pool, "test_stride": args.test_stride})
+    same_settings(args.out, {"pool": args.pool, "test_stride": args.test_stride,
+                             **({"draw": args.draw} if args.draw != "cycles" else {})})
     rows, skipped = [], []
     need = args.pool + 5
     for person, ckpt in folds:
@@ -246,7 +271,7 @@ def sweep(args, folds: list[tuple[str, Path]]) -> tuple[list[dict], list[str]]:
                 rows.append(json.loads(path.read_text()))
                 continue
             if seed not in draws:
-                draws[seed] = p.draws(seed, args.cycles, args.test_stride, args.pool)
+                draws[seed] = p.draws(seed, args.cycles, args.test_stride, args.pool, args.draw == "terrain")
             train, test, terrain = draws[seed]
             row = {"person": person, "seed": seed, "variant": variant or "none", "cycles": k,
                    **one_run(p, seed, variant, train.get(k), test, terrain)}
@@ -305,7 +330,8 @@ def markdown(t: dict, args, skipped: list[str], minutes: float, rows: list[dict]
     lines = ["# Gait phase for a new wearer: the population head calibrated on K of the wearer's cycles", "",
              f"`{command()}` ({minutes:.1f} min; the {len(rows)} runs took {own:.1f} min themselves, resumed ones"
              " included). Leave one subject out: each person's fold model (trained on the",
-             "other people), then its gait-phase head trained further on K of the person's gait cycles (seeds "
+             "other people), then its gait-phase head trained further on K of the person's gait cycles"
+             + (" spread evenly over the three terrains" if args.draw == "terrain" else "") + " (seeds "
              f"{', '.join(map(str, args.seeds))}: which cycles, the order of batches); tested on the person's windows",
              f"that share no sample with a window of the {args.pool} drawn cycles (1.6-s windows, one end in"
              f" {args.test_stride}). RMSE in",
@@ -367,6 +393,9 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--pool", type=int, default=None, help="cycles drawn per seed, of which the first K train and"
                     " none tests (default: the largest K); the same pool gives the same draws and test windows")
+    ap.add_argument("--draw", choices=["cycles", "terrain"], default="cycles", help="cycles: the pool drawn at"
+                    " random from all the person's cycles; terrain: spread evenly over the three terrains (a"
+                    " calibration walk that covers each)")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=f"of {', '.join(VARIANTS)}")
     ap.add_argument("--test-stride", type=int, default=16, help="test one window end in this many samples")
     ap.add_argument("--out", type=Path, default=Path("results/phase-calibration/work/runs"), help="finished runs")

@@ -286,9 +286,11 @@ def score(recs, probs: dict[str, np.ndarray], unscored: dict[str, np.ndarray], r
             "accuracy_spanning": acc["span"][0] / max(acc["span"][1], 1), "windows_spanning": acc["span"][1]}
 
 
-def summarise(scores: list[dict]) -> dict:
+def summarise(scores: list[dict], owners: list[str] | None = None) -> dict:
     """Pooled over people: delay distributions (all and per kind), false switches per minute (pooled and the
-    worst person), accuracies (mean of people)."""
+    worst person), accuracies (mean of people). ``owners``: the person of each score (several calibration seeds
+    of one person pooled as one person's; default: one score per person)."""
+    owners = owners or [str(i) for i in range(len(scores))]
     delays = [d for s in scores for d in s["delays"]]
 
     def dist(sel: list[dict], key: str) -> dict:
@@ -298,7 +300,13 @@ def summarise(scores: list[dict]) -> dict:
                 "p90": float(np.percentile(v, 90)) if v.size else None}
 
     kinds = sorted({d["kind"] for d in delays})
-    per_min = [s["false_switches"] / s["steady_minutes"] for s in scores if s["steady_minutes"] > 0]
+    people = list(dict.fromkeys(owners))
+    mine = {p: [s for s, o in zip(scores, owners) if o == p] for p in people}
+    per_person = [{"false_switches": sum(s["false_switches"] for s in sel),
+                   "steady_minutes": sum(s["steady_minutes"] for s in sel),
+                   "accuracy_one_terrain": float(np.mean([s["accuracy_one_terrain"] for s in sel])),
+                   "delays": [d for s in sel for d in s["delays"]]} for sel in mine.values()]
+    per_min = [q["false_switches"] / q["steady_minutes"] for q in per_person if q["steady_minutes"] > 0]
     return {"delay_from_strike": dist(delays, "from_strike_ms"), "delay_from_label": dist(delays, "from_label_ms"),
             "by_kind": {k: dist([d for d in delays if d["kind"] == k], "from_strike_ms") for k in kinds},
             "false_per_minute": sum(s["false_switches"] for s in scores) / max(sum(s["steady_minutes"] for s in scores), 1e-9),
@@ -307,28 +315,32 @@ def summarise(scores: list[dict]) -> dict:
             "accuracy_spanning": float(np.mean([s["accuracy_spanning"] for s in scores])),
             "uncertain_steady": float(np.mean([s.get("uncertain_steady", 0.0) for s in scores])),
             "strike_after_label": dist([{**d, "from_label_ms": 0} for d in delays], "strike_after_label_ms"),
-            "per_person": [{"false_per_minute": s["false_switches"] / max(s["steady_minutes"], 1e-9),
-                            "steady_minutes": s["steady_minutes"], "accuracy_one_terrain": s["accuracy_one_terrain"],
-                            "delay_median": dist(s["delays"], "from_strike_ms")["median"]} for s in scores]}
+            "per_person": [{"false_per_minute": q["false_switches"] / max(q["steady_minutes"], 1e-9),
+                            "steady_minutes": q["steady_minutes"], "accuracy_one_terrain": q["accuracy_one_terrain"],
+                            "delay_median": dist(q["delays"], "from_strike_ms")["median"]} for q in per_person]}
 
 
-def chosen_on_others(by_rule: dict[str, list[dict]], bar_ms: float = BAR_MS) -> tuple[dict, list[str]]:
+def chosen_on_others(by_rule: dict[str, list[dict]], owners: list[str], bar_ms: float = BAR_MS
+                     ) -> tuple[dict, list[str]]:
     """Each person's rule chosen on the other people only (leave-one-person-out over the dwell rules: no margin,
     smoothing or uncertain output): of the rules whose pooled median delay on the others is within ``bar_ms``,
     the one with the fewest false switches per minute there (none within it: the one with the shortest delay).
-    Returns the pooled summary of every person scored under their own choice, and the choices."""
+    ``owners``: the person of each score (all of a person's calibration seeds are left out together). Returns the
+    pooled summary of every person scored under their own choice, and the choices (one per person)."""
     dwell_rules = [r for r in by_rule if RULES[r][1:] == (0.0, 0.0, 0.0)]
-    n = len(next(iter(by_rule.values())))
-    picked, choices = [], []
-    for i in range(n):
-        on_others = {r: summarise([s for j, s in enumerate(by_rule[r]) if j != i]) for r in dwell_rules}
+    picked, picked_owners, choices = [], [], []
+    for person in dict.fromkeys(owners):
+        others = [o for o in owners if o != person]
+        on_others = {r: summarise([s for s, o in zip(by_rule[r], owners) if o != person], others) for r in dwell_rules}
         within = [r for r, s in on_others.items() if s["delay_from_strike"]["median"] is not None
                   and s["delay_from_strike"]["median"] <= bar_ms]
         best = (min(within, key=lambda r: on_others[r]["false_per_minute"]) if within else
                 min(on_others, key=lambda r: on_others[r]["delay_from_strike"]["median"] or np.inf))
         choices.append(best)
-        picked.append(by_rule[best][i])
-    return summarise(picked), choices
+        own = [s for s, o in zip(by_rule[best], owners) if o == person]
+        picked += own
+        picked_owners += [person] * len(own)
+    return summarise(picked, picked_owners), choices
 
 
 def fmt(x, digits=0) -> str:
@@ -365,11 +377,10 @@ def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]])
             others = [fmt(summary[model][r]["by_kind"][kind]["median"]) for r in summary[model] if r != "none"]
             lines.append(f"| {kind} | {k['n']} | {k['missed']} | {fmt(k['median'])} / {fmt(k['p90'])} | "
                          + " | ".join(others) + " |")
-        lines += ["", "Per person: false switches per minute of steady walking (and the median delay, ms), per rule.", "",
+        lines += ["", "Per person (their calibration seeds pooled): false switches per minute of steady walking (and"
+                  " the median delay, ms), per rule.", "",
                   "| rule | " + " | ".join(args.people) + " |", "|---|" + "---|" * len(args.people)]
         for rule, s in summary[model].items():
-            if len(s["per_person"]) != len(args.people):  # several calibration seeds: one row per person and seed
-                continue
             lines.append(f"| {rule} | " + " | ".join(f"{q['false_per_minute']:.2f} ({fmt(q['delay_median'])})"
                                                    for q in s["per_person"]) + " |")
         if model in choices:
@@ -414,6 +425,7 @@ def main() -> None:
         raise SystemExit(f"no model under {args.runs or args.joint} leaves out {', '.join(missing)}")
     start = time.perf_counter()
     scores: dict[str, dict[str, list]] = {"population": {r: [] for r in rules}, "calibrated": {r: [] for r in rules}}
+    owners: dict[str, list[str]] = {"population": [], "calibrated": []}  # the person of each score
     for person in args.people:
         fold_meta = load_model(folds[person]).meta
         data = args.data or Path(fold_meta["data"]["path"])
@@ -431,12 +443,13 @@ def main() -> None:
             unscored = trained_samples(ckpt, recs)
             for rule, spec in rules.items():
                 scores[name][rule].append(score(recs, probs, unscored, spec, contact, window_s))
+            owners[name].append(person)
             print(f"[{person}] {name} {cache.stem}: streamed and scored", flush=True)
-    summary = {m: {r: summarise(v) for r, v in by_rule.items()} for m, by_rule in scores.items()}
+    summary = {m: {r: summarise(v, owners[m]) for r, v in by_rule.items()} for m, by_rule in scores.items()}
     choices = {}
-    if len(args.people) > 2 and len(args.seeds) == 1:
+    if len(args.people) > 2:
         for m, by_rule in scores.items():
-            summary[m][CHOSEN], choices[m] = chosen_on_others(by_rule)
+            summary[m][CHOSEN], choices[m] = chosen_on_others(by_rule, owners[m])
     if args.json:
         atomic_write_text(args.json, json.dumps({"command": command(), "summary": summary, "chosen": choices,
                                                  "people": args.people, "seeds": args.seeds}, indent=1) + "\n")

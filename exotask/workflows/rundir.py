@@ -141,8 +141,9 @@ def run_plots(root: Path, module: MultiTaskModule, windows: WindowSet, split: Sp
     windows; none without test windows), for the tasks ``windows`` holds."""
     tasks, seconds = windows.tasks, TRACE_SECONDS
     epochs = root / "logs" / "metrics.csv"
-    if epochs.is_file():  # none when nothing trained (a head's offset removed)
-        plots.loss_curves(plots.read_epoch_log(epochs), root / "loss.png", "loss per epoch")
+    log = plots.read_epoch_log(epochs) if epochs.is_file() else {}
+    if any(k.startswith(("train/", "val/")) for k in log):  # nothing trained (a head's offset removed): no curve
+        plots.loss_curves(log, root / "loss.png", "loss per epoch")
     for key, matrix in (matrices or {}).items():
         name = key.split("/")[0]
         names = tasks[name].class_names() if name in tasks else None

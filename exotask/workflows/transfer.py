@@ -302,7 +302,8 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
         if epochs == 0:
             log.info(f"{held_in}: the head as it came has the lowest loss ({start:.4f}; after training"
                      f" {min(held_losses):.4f}): it is kept unchanged")
-            return dataclasses.replace(_untrained(model, data, run), held_back_losses=held_losses,
+            kept = {f"held_back/{task}/loss_as_it_came": start, f"held_back/{task}/loss_trained": min(held_losses)}
+            return dataclasses.replace(_untrained(model, data, run, kept), held_back_losses=held_losses,
                                        held_back_start=start)
         log.info(f"{held_in}: lowest loss after epoch {epochs} of {recipe.epochs} ({min(held_losses):.4f}"
                  + (f"; {start:.4f} as the head came" if start is not None else "") + f"); the head trains on all"
@@ -343,8 +344,15 @@ def _held_back(model: HeadModel, windows: WindowSet, probes: list[tuple[np.ndarr
 def score_head(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
     """Score ``model``'s head as it is, untrained here (e.g. one trained on other people), on ``data``'s test
     windows, as :func:`train_head` scores a head it trained (no epochs, no curve, no training windows)."""
+    return _scored(model, data, run)
+
+
+def _scored(model: HeadModel, data: HeadWindows, run: HeadRun, logged_in_run: bool = False,
+            logged: Mapping[str, float] | None = None) -> HeadResult:
+    """:func:`score_head`; ``logged_in_run``: the test metrics (and ``logged``) go to ``run.root``'s CSV log and
+    trackers, as a trained head's test step sends them."""
     with quiet_lightning():
-        test, matrices = _test(model, data.windows, data.test, run)
+        test, matrices = _test(model, data.windows, data.test, run, logged_in_run, logged)
     return HeadResult(0, None, test, matrices, _by_group(model, data), [], 0)
 
 
@@ -363,13 +371,17 @@ def remove_offset(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResu
         removed = {str(k): float(v) for k, v in dict(task.remove_offset(model.module.heads[name], output, target)).items()}
     log.info(f"Offset calibration of '{name}' on {len(output)} training windows: removed "
              + ", ".join(f"{k} {v:+.4g}" for k, v in removed.items()))
-    return dataclasses.replace(_untrained(model, data, run), train_windows=int(idx.size), offset=removed)
+    return dataclasses.replace(_untrained(model, data, run, {f"offset/{name}/{k}": v for k, v in removed.items()}),
+                               train_windows=int(idx.size), offset=removed)
 
 
-def _untrained(model: HeadModel, data: HeadWindows, run: HeadRun) -> HeadResult:
+def _untrained(model: HeadModel, data: HeadWindows, run: HeadRun, logged: Mapping[str, float] | None = None
+               ) -> HeadResult:
     """A head :func:`train_head` does not train (changed in place, or kept as it came): scored as
-    :func:`score_head` does, and with ``run.root`` its checkpoint written there as training would have."""
-    result = score_head(model, data, run)
+    :func:`score_head` does; with ``run.root`` its checkpoint written there as training would have, and its test
+    metrics (and ``logged``: e.g. what a calibration removed) sent to the run's CSV log and trackers, as a
+    trained head's test step sends them."""
+    result = _scored(model, data, run, run.root is not None, logged)
     if run.root is not None:
         save_module(model.module, run.root / "model.ckpt")
     return result
@@ -414,12 +426,21 @@ def _by_group(model: HeadModel, data: HeadWindows) -> dict[str, dict[str, dict[s
     return {}
 
 
-def _test(model: HeadModel, windows: WindowSet, test_idx: np.ndarray | None,
-          run: HeadRun) -> tuple[dict[str, float], dict[str, list]]:
-    """The module's own test step on ``test_idx`` (nothing without test windows), on one device."""
+def _test(model: HeadModel, windows: WindowSet, test_idx: np.ndarray | None, run: HeadRun,
+          logged_in_run: bool = False, logged: Mapping[str, float] | None = None
+          ) -> tuple[dict[str, float], dict[str, list]]:
+    """The module's own test step on ``test_idx`` (nothing without test windows), on one device; with
+    ``logged_in_run``, logged in ``run.root``'s CSV log and ``run.loggers``, ``logged`` first."""
     if test_idx is None:
         return {}, {}
-    trainer, _ = make_trainer(None, 1, TrainerOptions(hardware={"accelerator": run.hardware.get("accelerator", "cpu")}))
+    hardware = {"accelerator": run.hardware.get("accelerator", "cpu")}
+    if not logged_in_run:
+        trainer, _ = make_trainer(None, 1, TrainerOptions(hardware=hardware))
+    else:
+        trainer, _ = make_trainer(run.root, 0, TrainerOptions(hardware=hardware, loggers=run.loggers,
+                                                              run_name=run.run_name))
+        for logger in trainer.loggers if logged else ():  # before the test step, which finalizes them
+            logger.log_metrics(dict(logged), step=0)
     return test_phase(trainer, model.module, IndexDataModule(windows, None, None, test_idx, run.batch_size, run.seed))
 
 

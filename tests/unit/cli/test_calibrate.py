@@ -3,6 +3,7 @@ offline travels with the model into its export and the streaming predictor."""
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -133,6 +134,12 @@ def test_calibrate_method_offset_turns_only_the_gait_phase_output(two_task_ckpt,
     record = read_checkpoint(out / "model.ckpt")["exotask"]["tasks"]["gait_phase"]
     assert record["recipe"]["method"] == "offset" and record["recipe"]["epochs_trained"] == 0
     assert record["recipe"]["offset"] == metrics["offset"]
+    # the run's log (and every tracker beside it) has what was removed and the test metrics; no loss curve
+    with open(out / "logs" / "metrics.csv", newline="") as f:
+        logged = {k: float(v) for row in csv.DictReader(f) for k, v in row.items() if v not in ("", None)}
+    assert logged["offset/gait_phase/lead_pct"] == pytest.approx(lead)
+    assert logged["test/gait_phase/rmse"] == pytest.approx(metrics["test"]["gait_phase/rmse"])
+    assert not (out / "loss.png").exists()
     before, after = load_model(two_task_ckpt).module, load_model(out / "model.ckpt").module
     changed = {k for k, v in before.state_dict().items() if not torch.equal(v, after.state_dict()[k])}
     assert changed and all(k.startswith("heads.gait_phase.") for k in changed)  # the terrain head, every block: as they were
