@@ -35,7 +35,16 @@ from report import circular_mean, command, emit, phase_error  # noqa: E402
 
 from exotask.config import HeadRecipe  # noqa: E402
 from exotask.contracts.reader import open_data  # noqa: E402
-from exotask.data.fewshot import Intervals, cycle_intervals, draw, fold_intervals, hold_back, split_by_intervals  # noqa: E402
+from exotask.data.fewshot import (  # noqa: E402
+    Intervals,
+    cycle_intervals,
+    deal_evenly,
+    draw,
+    fold_intervals,
+    hold_back,
+    interval_values,
+    split_by_intervals,
+)
 from exotask.data.windowset import WindowSet  # noqa: E402
 from exotask.fileio import atomic_write_text  # noqa: E402
 from exotask.gait.contact import ContactSettings  # noqa: E402
@@ -115,19 +124,8 @@ class Person:
         """``n`` cycles spread as evenly as they go over the terrains (cycles lying wholly in one), in an order
         that deals them round the terrains (so that the first K of it are spread as evenly too; which terrains get
         one more is seeded): the pool of cycles and the order, as indices into it."""
-        column = np.concatenate([r.labels.get("terrain", np.full(r.n_samples, "")) for r in self.windows.recordings])
-        first, last = column[self.cycles.start], column[self.cycles.end - 1]
-        terrain = np.where(first == last, first, "")
-        names = [t for t in sorted(set(terrain)) if t]
-        rng = np.random.default_rng([seed, 8])
-        dealt = [list(rng.permutation(np.flatnonzero(terrain == t))) for t in rng.permutation(names)]
-        seq = []
-        while len(seq) < n:
-            if not any(dealt):
-                raise SystemExit(f"{self.person}: only {len(seq)} gait cycles lie wholly in one terrain; {n} asked")
-            seq += [d.pop() for d in dealt if d][: n - len(seq)]
-        seq = np.asarray(seq)
-        pool = self.cycles.take(seq)
+        seq = deal_evenly(interval_values(self.windows, self.cycles, "terrain"), n, seed, "gait cycles")
+        pool = self.cycles.take(seq)  # what `exotask calibrate --spread-over terrain` draws (its first K)
         return pool, np.searchsorted(pool.start, self.cycles.start[seq])
 
     def draws(self, seed: int, cycles: list[int], test_stride: int, pool_size: int | None = None,

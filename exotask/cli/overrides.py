@@ -99,6 +99,7 @@ SHOTS = {
     "seconds": Flag("transfer.shots.seconds", also={"transfer.shots.by": "seconds"}),
     "balanced": Flag("transfer.shots.by", lambda on: "balanced", also={"transfer.shots.seconds": None}),
     "keep_overlap": Flag("transfer.shots.keep_overlap"),
+    "spread_over": Flag("transfer.shots.spread_over"),
 }
 TRANSFER = {
     **DATA, **HARDWARE,
@@ -111,6 +112,7 @@ TRANSFER = {
     "train_seconds": SHOTS["seconds"],
     "held_back": Flag("transfer.shots.held_back"),
     "keep_overlap": SHOTS["keep_overlap"],
+    "spread_over": SHOTS["spread_over"],
     "balanced": SHOTS["balanced"],
     "calibrate": Flag("transfer.calibrate"),
 }

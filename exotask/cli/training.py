@@ -112,6 +112,9 @@ def transfer_cmd(
                                          " adapt (transfer.head.bn_fixed false; changes the old tasks' outputs)"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (the paper's protocol); excluded by default"),
+    spread_over: str | None = typer.Option(None, "--spread-over", help="a task without classes: draw its K cycles"
+                                              " as evenly over this label of the recordings as they go, e.g."
+                                              " terrain (transfer.shots.spread_over)"),
     replace: bool = typer.Option(False, "--replace", help="retrain the task if the checkpoint already has it"),
     balanced: bool = typer.Option(False, "--balanced", help="instead: every labelled window trains, each class drawn"
                                   " as often as the rarest (transfer.shots.by balanced: a population head trained on"
@@ -136,7 +139,8 @@ def transfer_cmd(
         fail("give one of --train-cycles, --train-seconds and --balanced")
     flags = dict(data=data, data_format=data_format, train_cycles=train_cycles, train_seconds=train_seconds,
                  balanced=balanced,
-                 freeze=freeze, update_bn_stats=update_bn_stats, keep_overlap=keep_overlap, calibrate=calibrate,
+                 freeze=freeze, update_bn_stats=update_bn_stats, keep_overlap=keep_overlap, spread_over=spread_over,
+                 calibrate=calibrate,
                  epochs=epochs, held_back=held_back, seed=seed, **hardware)
     raw, source = raw_settings(config, Overrides(TRANSFER, flags, settings, option))
     cfg = parse_config(raw, source)
@@ -179,6 +183,10 @@ def calibrate_cmd(
                                             " then train too"),
     keep_overlap: bool = typer.Option(False, "--keep-overlap", help="keep test windows that overlap a training"
                                       " cycle (excluded by default)"),
+    spread_over: str | None = typer.Option(None, "--spread-over", help="a task without classes (gait_phase): draw"
+                                              " its K cycles as evenly over this label of the recordings as they go,"
+                                              " e.g. terrain: a calibration walk that covers each (measured on HuGaDB:"
+                                              " docs/results/personalisation.md)"),
     seed: int | None = typer.Option(None, "--seed", help="override the seed (which cycles train, order)"),
     out: Path | None = typer.Option(None, "--out", help="run folder to create (default runs/<task>-calibrate-<time>)"),
     hardware: dict | None = None,
@@ -196,7 +204,7 @@ def calibrate_cmd(
     new = DataSettings(path=data, format=data_format, options=pairs(option))
     base, name = calibration_settings(from_ckpt, task, new)
     flags = dict(cycles=cycles, seconds=seconds, balanced=balanced, method=method.value if method else None, epochs=epochs,
-                 held_back=held_back, keep_overlap=keep_overlap, seed=seed, **hardware)
+                 held_back=held_back, keep_overlap=keep_overlap, spread_over=spread_over, seed=seed, **hardware)
     source = f"calibration of {from_ckpt}"
     cfg = parse_config(layered(base, Overrides(CALIBRATE, flags, settings)), source)
     out = out or Path("runs") / f"{name}-calibrate-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -115,6 +115,30 @@ def draw(candidates: Intervals, per_class: int, class_names: list[str] | None, s
     return candidates.take(np.concatenate(chosen))
 
 
+def interval_values(windows, intervals: Intervals, label: str) -> np.ndarray:
+    """Per interval: the value of the recordings' per-sample ``label`` (e.g. terrain) when it is the same at the
+    interval's first and last sample, else "" (the interval spans a change, or the label is unknown there)."""
+    column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in windows.recordings])
+    first, last = column[intervals.start], column[intervals.end - 1]
+    return np.where(first == last, first, "")
+
+
+def deal_evenly(values: np.ndarray, n: int, seed: int, unit: str = "intervals") -> np.ndarray:
+    """``n`` indices of ``values`` (one per interval; "" never drawn) spread as evenly over the values as they go,
+    in the order they were dealt (round the values, each value's own in a seeded order; which values get one more
+    is seeded too), so that the first k of them are as evenly spread for every k. Fewer than ``n`` is an error."""
+    names = sorted(set(values.tolist()) - {""})
+    rng = np.random.default_rng([seed, 8])
+    dealt = [list(rng.permutation(np.flatnonzero(values == v))) for v in rng.permutation(names)]
+    out: list[int] = []
+    while len(out) < n:
+        if not any(dealt):
+            raise DataError(f"only {len(out)} {unit} lie wholly in one value of the label spread over; {n} were"
+                            " asked for")
+        out += [int(d.pop()) for d in dealt if d][: n - len(out)]
+    return np.asarray(out, dtype=np.int64)
+
+
 def one_class_windows(windows, task: str, end_positions: np.ndarray) -> np.ndarray:
     """Per end position: True when its whole (longest) window lies in one class of ``task``, labelled
     throughout; False when it starts in another class or in unlabelled data (it spans a change)."""
@@ -222,7 +246,17 @@ def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
     else:
         candidates = piece_intervals(windows, task, spec.piece_seconds)
         unit = f"{spec.piece_seconds:g}-s pieces"
-    chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
+    if spread := getattr(spec, "spread_over", None):  # a calibration walk covering every value of the label
+        if _classes(windows, task):
+            raise DataError(f"transfer.shots.spread_over: task '{task}' has classes, and K {unit} of every class"
+                            " are drawn already; spread_over is for a task without classes")
+        values = interval_values(windows, candidates, spread)
+        if not (values != "").any():
+            raise DataError(f"transfer.shots.spread_over: none of the {unit} lies wholly in one value of the recordings'"
+                            f" '{spread}' label (is it in the data? `exotask inspect` lists the label columns)")
+        chosen = candidates.take(deal_evenly(values, spec.per_class, spec.seed, unit))
+    else:
+        chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
     held = None
     if spec.held_back:  # the same K intervals are drawn; some of them choose the epochs instead of training
         chosen, held = hold_back(chosen, spec.held_back, spec.seed)

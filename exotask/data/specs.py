@@ -90,6 +90,10 @@ class FewShotSpec(BaseModel):
         " competes as it came: 0 epochs, kept unchanged, when no epoch beats it there); 0: train for head.epochs")
     keep_overlap: bool = Field(default=False, description="keep test windows overlapping a training interval"
                                " (the paper's protocol); excluded by default")
+    spread_over: str | None = Field(
+        default=None, description="a task without classes (gait phase): draw its K cycles (stretches) as evenly"
+        " over the values of this per-sample label of the recordings as they go, e.g. terrain: a calibration walk"
+        " that covers each terrain (only intervals lying wholly in one value); none: drawn from all")
     windows: Literal["all", "one_class"] = Field(
         default="all", description="all: every window ending in a training interval trains (labelled by its end);"
         " one_class: only those lying wholly in one class (not the ones starting on the previous terrain)")
@@ -126,9 +130,9 @@ class FewShotSpec(BaseModel):
         if self.by == "seconds":
             return FewShotSplit(by="seconds", seconds=float(self.seconds), piece_seconds=self.piece_seconds,
                                 per_class=self.per_class(), seed=seed, keep_overlap=self.keep_overlap,
-                                train_windows=windows, held_back=held)
+                                train_windows=windows, held_back=held, spread_over=self.spread_over)
         return FewShotSplit(by="cycles", per_class=self.cycles, seed=seed, keep_overlap=self.keep_overlap,
-                            contact=self.contact, train_windows=windows, held_back=held)
+                            contact=self.contact, train_windows=windows, held_back=held, spread_over=self.spread_over)
 
 
 class FewShotSplit(_Spec):
@@ -147,6 +151,7 @@ class FewShotSplit(_Spec):
     contact: ContactSettings | None = None
     train_windows: Literal["one_class"] | None = None  # None: every window ending in a training interval
     held_back: int = Field(default=0, ge=0)  # of the per_class intervals: held back (the split's val part)
+    spread_over: str | None = None  # a task without classes: the recordings' label its intervals spread over
 
     @model_validator(mode="after")
     def _some_train(self):
@@ -177,7 +182,8 @@ class FewShotSplit(_Spec):
         pure = "; only windows lying wholly in one class train" if self.train_windows == "one_class" else ""
         held = (f"; {self.held_back} of them {each} held back to choose the epochs, then all train"
                 if self.held_back else "")
-        return f"{amount} {seed}; test windows overlapping a training interval {overlap}{pure}{held}"
+        spread = f", spread over {self.spread_over}" if self.spread_over else ""
+        return f"{amount}{spread} {seed}; test windows overlapping a training interval {overlap}{pure}{held}"
 
 
 class AllWindows(_Spec):

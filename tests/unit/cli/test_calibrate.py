@@ -127,8 +127,9 @@ def test_calibrate_method_offset_turns_only_the_gait_phase_output(two_task_ckpt,
 
     out = tmp_path / "run"
     done = run_ok("calibrate", "--from", two_task_ckpt, "--data", wearer[0], "-o", "axes=[-x,z,y]", "--task",
-                  "gait_phase", "--method", "offset", "--cycles", "3", "--out", out)
+                  "gait_phase", "--method", "offset", "--cycles", "3", "--spread-over", "terrain", "--out", out)
     metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["protocol"]["spread_over"] == "terrain" and "3 gait cycles in all, spread over terrain" in done.stdout
     lead = metrics["offset"]["lead_pct"]
     assert f"removed lead_pct {lead:+.4g}" in done.stdout and "Before calibration:" in done.stdout
     record = read_checkpoint(out / "model.ckpt")["exotask"]["tasks"]["gait_phase"]

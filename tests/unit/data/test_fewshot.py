@@ -11,8 +11,10 @@ from exotask.config import ExotaskConfig, parse_config
 from exotask.data.fewshot import (
     Intervals,
     cycle_intervals,
+    deal_evenly,
     fewshot_split,
     fold_intervals,
+    interval_values,
     one_class_windows,
     piece_intervals,
 )
@@ -172,6 +174,39 @@ def test_folds_deal_every_chosen_cycle_into_one_part_with_every_class_in_each():
     assert [list(p.start) for p in fold_intervals(chosen, 3, seed=1)] != [list(p.start) for p in parts]
     with pytest.raises(DataError, match="4 folds need at least 4 training intervals of every class; class 2 has 3"):
         fold_intervals(chosen, 4, seed=0)
+
+
+def test_a_task_without_classes_spreads_its_k_cycles_over_a_label_of_the_recordings(recordings):
+    from exotask_plugins.gait_phase import GaitPhaseTask
+
+    phase = WindowSet(recordings, {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=2))
+    cand = cycle_intervals(phase, "gait_phase", ContactSettings())
+    terrain = interval_values(phase, cand, "terrain")
+    assert set(terrain) >= {"level_walking", "stair_ascent", "stair_descent"}
+
+    def drawn(spec):  # the terrain of each drawn cycle
+        split, _ = fewshot_split(phase, "gait_phase", spec)
+        k = np.unique(np.searchsorted(cand.start, phase.ends[split.train], side="right") - 1)
+        return sorted(terrain[k].tolist())
+
+    for seed in range(3):
+        spread = drawn(FewShotSpec(cycles=7, spread_over="terrain").split(seed))
+        counts = sorted(spread.count(t) for t in ("level_walking", "stair_ascent", "stair_descent"))
+        assert counts == [2, 2, 3] and "" not in spread  # as even as 7 goes; none spanning a change
+    # dealt in order: the first k of a larger draw are the k-cycle draw, so K = 2 ⊂ 5 ⊂ 10 as in the benchmark
+    order = deal_evenly(terrain, 9, seed=4)
+    assert set(order[:6]) == set(deal_evenly(terrain, 6, seed=4)) and len(set(terrain[order[:3]])) == 3
+    split = FewShotSpec(cycles=4, spread_over="terrain").split(0)
+    assert split.record()["spread_over"] == "terrain" and parse_split(split.record()) == split
+    assert "spread over terrain" in split.describe(classes=False)
+    assert "spread_over" not in FewShotSpec(cycles=4).split(0).record()  # older records stay as they were
+    with pytest.raises(DataError, match="none of the gait cycles lies wholly in one value of the recordings' 'surface'"):
+        fewshot_split(phase, "gait_phase", FewShotSpec(cycles=4, spread_over="surface").split(0))
+    with pytest.raises(DataError, match="task 'terrain' has classes"):
+        fewshot_split(WindowSet(recordings, {"terrain": TerrainTask()}, PipelineSettings(stride=2)), "terrain",
+                      FewShotSpec(cycles=2, spread_over="terrain").split(0))
+    with pytest.raises(DataError, match="only 1 intervals lie wholly in one value"):
+        deal_evenly(np.array(["a", "", ""]), 2, seed=0)
 
 
 def test_split_specs_dump_to_the_json_of_0_1_and_read_back():
