@@ -259,18 +259,10 @@ def held_back_losses(train: Callable[[Callback], None], task: str) -> list[float
     return losses
 
 
-def held_back_epochs(train: Callable[[Callback], None], task: str, start: float | None = None
-                     ) -> tuple[int, list[float]]:
-    """How many epochs a head should train, from held-back windows (:func:`held_back_losses`). Returns the epoch
-    count of the lowest held-back loss (the first, on ties) and the loss after every epoch. ``start``: the
-    held-back loss of a head that came trained, before any epoch: 0 epochs when no epoch beats it (or ties)."""
-    losses = held_back_losses(train, task)
-    return lowest_epoch(losses, start), losses
-
-
 def lowest_epoch(losses: Sequence[float], start: float | None = None) -> int:
-    """The epoch count of the lowest of ``losses`` (one per epoch; the first on ties); 0 when ``start`` (the loss
-    before any epoch) is as low."""
+    """How many epochs a head should train, from its held-back loss after every epoch (:func:`held_back_losses`):
+    the epoch count of the lowest (the first, on ties). ``start``: the held-back loss of a head that came trained,
+    before any epoch: 0 epochs when no epoch beats it (or ties)."""
     if start is not None and start <= min(losses):
         return 0
     return int(np.argmin(losses)) + 1
@@ -281,7 +273,8 @@ def train_head(model: HeadModel, data: HeadWindows, recipe: HeadRecipe, run: Hea
 
     With held-back windows, a copy trains first on the other training windows for up to ``recipe.epochs``,
     scored on the held-back ones after every epoch; the epoch count of the lowest held-back loss is kept, and the
-    head then trains on all of them (held-back included) for that many epochs. With ``recipe.transitions``, class
+    head then trains on all of them (held-back included) for that many epochs; with ``data.folds``, a copy per fold,
+    the epoch count that of the lowest of their losses weighted by their windows. With ``recipe.transitions``, class
     changes made from the training cycles train too (:mod:`exotask.data.transitions`); with ``recipe.augment``,
     the training windows are seen through a turned sensor (never the held-back or test ones). The test metrics come
     from the module's own test step (``trainer.test``), so they are those ``exotask evaluate`` gives.

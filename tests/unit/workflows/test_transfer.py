@@ -176,8 +176,8 @@ def test_transfer_with_held_back_cycles_trains_all_of_them_for_the_chosen_epochs
     assert run.metrics["windows"] == plain.metrics["windows"]
 
 
-def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
-    from exotask.workflows.transfer import held_back_epochs
+def test_the_epoch_count_is_that_of_the_lowest_held_back_loss():
+    from exotask.workflows.transfer import held_back_losses, lowest_epoch
 
     class Fake:
         def __init__(self, losses):
@@ -187,13 +187,14 @@ def test_held_back_epochs_is_the_epoch_of_lowest_held_back_loss():
             for loss in self.losses:  # what Lightning hands the callback after each epoch's validation
                 curve.on_train_epoch_end(SimpleNamespace(callback_metrics={"val/terrain/loss": torch.tensor(loss)}), None)
 
-    assert held_back_epochs(Fake([0.9, 0.5, 0.4, 0.45, 0.4]), "terrain") == (3, pytest.approx([0.9, 0.5, 0.4, 0.45, 0.4]))
-    assert held_back_epochs(Fake([0.3, 0.5]), "terrain")[0] == 1
+    losses = held_back_losses(Fake([0.9, 0.5, 0.4, 0.45, 0.4]), "terrain")
+    assert losses == pytest.approx([0.9, 0.5, 0.4, 0.45, 0.4]) and lowest_epoch(losses) == 3  # the first on ties
+    assert lowest_epoch([0.3, 0.5]) == 1
     # a head that came trained competes as epoch 0: kept when no epoch beats it (ties too), trained when one does
-    assert held_back_epochs(Fake([0.9, 0.5]), "terrain", start=0.5)[0] == 0
-    assert held_back_epochs(Fake([0.9, 0.4]), "terrain", start=0.5)[0] == 2
+    assert lowest_epoch([0.9, 0.5], start=0.5) == 0
+    assert lowest_epoch([0.9, 0.4], start=0.5) == 2
     with pytest.raises(ValueError, match="no validation loss"):
-        held_back_epochs(lambda curve: None, "terrain")
+        held_back_losses(lambda curve: None, "terrain")
 
 
 def _model1(gpr, seed=0) -> HeadModel:
