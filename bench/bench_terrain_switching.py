@@ -1,8 +1,8 @@
 """Terrain over time, as a controller sees it: how late a streamed terrain decision switches after a change of
 terrain, how often it switches falsely in steady walking, and how it does on windows spanning a change.
 
-    python bench/bench_terrain_switching.py --runs DIR [--people 01,02,03,06,07,09] [--seeds 0]
-        [--rules none,dwell0.2,...] [--out WORK] [--json FILE] [--write FILE]
+    python bench/bench_terrain_switching.py --runs DIR | --joint DIR [--people 01,02,03,06,07,09] [--seeds 0]
+        [--cycles 5] [--method train|offset] [--rules none,dwell0.2,...] [--out WORK] [--json FILE] [--write FILE]
 
 ``--runs``: the run folders of a leave-one-subject-out gait-phase experiment (``exotask experiment gait-phase
 --splits subject``), one per held-out person. For each person, two terrain models on that fold's backbone (the
@@ -12,7 +12,8 @@ person never seen), both made with the workflows the commands run:
   the rarest has (``exotask transfer --task terrain --balanced``; a window every 16th sample, as the backbone's
   training windows, 10 epochs, lr 1e-3);
 - ``calibrated``: that head trained further on 5 gait cycles per terrain of the person (``--cycles``; ``exotask calibrate``;
-  40 epochs, lr 1e-3 constant, a window every 2nd sample; seed = which cycles), the person's other samples test.
+  40 epochs, lr 1e-3 constant, a window every 2nd sample; seed = which cycles), the person's other samples test;
+  ``--method offset``: each class's logit shifted on those cycles instead, nothing trained.
 
 Each model is exported to ONNX and every recording of the person is streamed sample by sample through
 :class:`exotask.stream.StreamPredictor` (one update per sample, as on the robot); the terrain probabilities of
@@ -117,8 +118,10 @@ def population_model(fold_ckpt: Path, person: str, data: Path, out: Path) -> Pat
     return out / "model.ckpt"
 
 
-def calibrated_model(population: Path, person: str, data: Path, seed: int, out: Path, cycles: int = 5) -> Path:
-    """The population head calibrated on ``cycles`` gait cycles per terrain of ``person`` (``exotask calibrate``)."""
+def calibrated_model(population: Path, person: str, data: Path, seed: int, out: Path, cycles: int = 5,
+                     method: str = "train") -> Path:
+    """The population head calibrated on ``cycles`` gait cycles per terrain of ``person`` (``exotask calibrate``;
+    ``method`` offset: nothing trained, each class's logit shifted, ``--method offset``)."""
     if (out / "model.ckpt").is_file():
         return out / "model.ckpt"
     desc = load_model(population).meta["data"]
@@ -127,7 +130,7 @@ def calibrated_model(population: Path, person: str, data: Path, seed: int, out: 
     raw["seed"] = seed
     raw["data"]["subjects"] = [person]
     raw["transfer"]["shots"] = {"cycles": cycles, "keep_overlap": False}
-    raw["transfer"]["head"].update({"epochs": 40, "lr": 1e-3, "schedule": "constant", "stride": 2})
+    raw["transfer"]["head"].update({"epochs": 40, "lr": 1e-3, "schedule": "constant", "stride": 2, "method": method})
     with quiet_lightning(), quiet_messages("exotask.workflows"):
         transfer(population, task, parse_config(raw, f"bench_terrain_switching: calibration of {person}"), out)
     return out / "model.ckpt"
@@ -351,7 +354,8 @@ def markdown(summary: dict, args, minutes: float, choices: dict[str, list[str]])
     lines = ["# Terrain over time: switch delay, false switches and windows spanning a change, streamed", "",
              f"`{command()}` ({minutes:.1f} min). People {', '.join(args.people)}, each on the"
              + (" joint backbone (gait phase and terrain) of the fold of two" if args.joint else
-                " backbone of the leave-one-subject-out fold") + f" that never saw them; calibrated on {args.cycles} cycles per terrain, seeds "
+                " backbone of the leave-one-subject-out fold") + f" that never saw them; calibrated on {args.cycles} cycles per terrain"
+             + (" by a shift of each class's logit (nothing trained)" if args.method == "offset" else "") + ", seeds "
              f"{', '.join(map(str, args.seeds))}. Every recording streamed through StreamPredictor one sample per"
              " update; the rules decide from the streamed probabilities. Delay: from the first foot strike of the"
              f" recorded leg on the new terrain to the first decision of it that holds {STABLE_S} s (negative: before"
@@ -405,6 +409,8 @@ def main() -> None:
     ap.add_argument("--people", default=",".join(PEOPLE))
     ap.add_argument("--seeds", default="0", help="calibration seeds (which cycles per terrain)")
     ap.add_argument("--cycles", type=int, default=5, help="gait cycles per terrain that calibrate the head")
+    ap.add_argument("--method", choices=["train", "offset"], default="train", help="how they calibrate it: train"
+                    " the head (40 epochs), or shift each class's logit (`exotask calibrate --method offset`)")
     ap.add_argument("--rules", default=",".join(RULES))
     ap.add_argument("--out", type=Path, default=Path("results/terrain-switching/work"))
     ap.add_argument("--json", type=Path, default=None)
@@ -435,9 +441,10 @@ def main() -> None:
         contact = ContactSettings.model_validate(fold_meta["tasks"]["gait_phase"]["options"]["contact"])
         window_s = load_model(pop).pipeline.deployed_seconds()
         models = [("population", pop, where / "population.npz")]
-        tag = "" if args.cycles == 5 else f"-k{args.cycles}"
-        models += [("calibrated", calibrated_model(pop, person, data, s, where / f"calibrated{tag}-seed{s}", args.cycles),
-                    where / f"calibrated{tag}-seed{s}.npz") for s in args.seeds]
+        tag = ("" if args.cycles == 5 else f"-k{args.cycles}") + ("" if args.method == "train" else f"-{args.method}")
+        models += [("calibrated", calibrated_model(pop, person, data, s, where / f"calibrated{tag}-seed{s}", args.cycles,
+                                                   args.method), where / f"calibrated{tag}-seed{s}.npz")
+                   for s in args.seeds]
         for name, ckpt, cache in models:
             probs = stream(ckpt, recs, cache)
             unscored = trained_samples(ckpt, recs)
