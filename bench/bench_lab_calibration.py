@@ -2,8 +2,8 @@
 from a whole folder of another lab's recordings (its own definition), against a model trained on that definition.
 
     python bench/bench_lab_calibration.py --runs OURS --reference THEIRS --event foot_strike_shift_s=0.08
-        [--event foot_off_shift_s=0.08] [--cycles 2,5,10,20] [--seeds 0,1,2] [--variants head,...] [--out WORK]
-        [--json FILE] [--write FILE]
+        [--event foot_off_shift_s=0.08] [--cycles 2,5,10,20] [--seeds 0,1,2] [--variants head,...]
+        [--draw cycles|terrain] [--out WORK] [--json FILE] [--write FILE]
 
 ``--runs`` and ``--reference``: run folders of two leave-subjects-out gait-phase experiments over the same folds
 of people (``exotask experiment gait-phase --splits subject --folds N``), the first trained on HuGaDB's events as
@@ -11,7 +11,7 @@ exotask finds them, the second on the other lab's definition (the same with ``--
 tasks.gait_phase.options.contact.<event>=...``). For each fold, the "new lab" is the folder of the fold's test
 people, labelled with the other definition (``--event``: contact settings, e.g. the foot strike found 80 ms
 later, as at foot-flat rather than at the heel's contact). K cycles are drawn at random from the whole folder (the
-first K of max(K) drawn, seeded), the rest of the folder tests (windows overlapping none of the max(K) cycles,
+first K of max(K) drawn, seeded; ``--draw terrain``: spread evenly over the terrains), the rest of the folder tests (windows overlapping none of the max(K) cycles,
 1.6 s, one end in ``--test-stride``): the model as it is (``none``), calibrated with each recipe of
 ``bench_phase_calibration.VARIANTS`` (the head trained further, what ``exotask calibrate --task gait_phase`` runs),
 and the reference model trained on that definition, on the same windows. ``lead``: the mean circular signed error
@@ -58,6 +58,9 @@ def main() -> None:
     ap.add_argument("--cycles", default="2,5,10,20")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--variants", default="head,head_slow,head_held")
+    ap.add_argument("--draw", choices=["cycles", "terrain"], default="cycles", help="cycles: drawn at random from the"
+                    " folder's cycles; terrain: spread evenly over the three terrains (`exotask calibrate"
+                    " --spread-over terrain`)")
     ap.add_argument("--test-stride", type=int, default=16)
     ap.add_argument("--out", type=Path, default=Path("results/lab-calibration/work/runs"))
     ap.add_argument("--json", type=Path, default=None)
@@ -75,7 +78,8 @@ def main() -> None:
     ours, theirs = folds_of(args.runs), folds_of(args.reference)
     if set(ours) != set(theirs):
         raise SystemExit(f"--runs tests {sorted(ours)}, --reference {sorted(theirs)}: give the same folds")
-    same_settings(args.out, {"events": events, "cycles": cycles, "test_stride": args.test_stride})  # rows by variant
+    same_settings(args.out, {"events": events, "cycles": cycles, "test_stride": args.test_stride,  # rows by variant
+                             **({"draw": args.draw} if args.draw != "cycles" else {})})
     start = time.perf_counter()
     rows = []
     for people, ckpt in ours.items():
@@ -83,7 +87,7 @@ def main() -> None:
         ref = copy.copy(p)
         ref.loaded = load_model(theirs[people])
         for seed in seeds:
-            train, test, terrain = p.draws(seed, cycles, args.test_stride)
+            train, test, terrain = p.draws(seed, cycles, args.test_stride, by_terrain=args.draw == "terrain")
             key = {"folder": "+".join(people), "seed": seed}
             path = args.out / key["folder"] / f"seed{seed}.json"
             found = json.loads(path.read_text()) if path.is_file() else []  # the rows a run before finished
@@ -114,7 +118,8 @@ def main() -> None:
              " definition", "",
              f"`{command()}` ({(time.perf_counter() - start) / 60:.1f} min). The other lab's definition: "
              + ", ".join(f"{k} = {v:+g} s" for k, v in events.items()) + ". Folds (the new lab's folder each time):"
-             f" {'; '.join(folders)}; seeds {', '.join(map(str, seeds))} (which cycles, the order of batches)."
+             f" {'; '.join(folders)}; seeds {', '.join(map(str, seeds))} (which cycles, the order of batches)"
+             + ("; the K cycles spread evenly over the three terrains" if args.draw == "terrain" else "") + "."
              " RMSE and lead in % of the gait cycle against the other definition's labels, the mean over folds of"
              " each fold's mean over seeds (per fold in brackets).", "",
              "| model | K | RMSE | lead | RMSE minus the model trained on their definition |", "|---|---|---|---|---|"]

@@ -10,6 +10,7 @@ samples with training windows); ``keep_overlap`` keeps them, as the paper did.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,8 @@ from ..errors import DataError
 from ..gait.contact import ContactSettings, recording_cycles
 from ..recordings.recording import CONTACT
 from .splits import Split
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -116,11 +119,12 @@ def draw(candidates: Intervals, per_class: int, class_names: list[str] | None, s
 
 
 def interval_values(windows, intervals: Intervals, label: str) -> np.ndarray:
-    """Per interval: the value of the recordings' per-sample ``label`` (e.g. terrain) when it is the same at the
-    interval's first and last sample, else "" (the interval spans a change, or the label is unknown there)."""
+    """Per interval: the value of the recordings' per-sample ``label`` (e.g. terrain) when every sample of the
+    interval has it, else "" (the interval spans a change, or the label is unknown there)."""
     column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in windows.recordings])
-    first, last = column[intervals.start], column[intervals.end - 1]
-    return np.where(first == last, first, "")
+    changes = np.concatenate(([0], np.cumsum(column[1:] != column[:-1])))  # a run of one value: one number
+    one = changes[intervals.start] == changes[intervals.end - 1]
+    return np.where(one, column[intervals.start], "")
 
 
 def deal_evenly(values: np.ndarray, n: int, seed: int, unit: str = "intervals") -> np.ndarray:
@@ -195,8 +199,9 @@ def fold_intervals(chosen: Intervals, folds: int, seed: int) -> list[Intervals]:
     for c in np.unique(chosen.cls):
         pool = np.flatnonzero(chosen.cls == c)
         if pool.size < folds:
-            raise DataError(f"{folds} folds need at least {folds} training intervals of every class; class {int(c)}"
-                            f" has {pool.size}: use fewer folds or draw more")
+            of = f" of every class; class {int(c)} has" if np.unique(chosen.cls).size > 1 else "; there are"
+            raise DataError(f"{folds} folds need at least {folds} training intervals{of} {pool.size}: use fewer folds"
+                            " or draw more")
         for idx in rng.permutation(pool):
             parts[dealt % folds].append(int(idx))
             dealt += 1
@@ -254,7 +259,11 @@ def fewshot_split(windows, task: str, spec) -> tuple[Split, int]:
         if not (values != "").any():
             raise DataError(f"transfer.shots.spread_over: none of the {unit} lies wholly in one value of the recordings'"
                             f" '{spread}' label (is it in the data? `exotask inspect` lists the label columns)")
-        chosen = candidates.take(deal_evenly(values, spec.per_class, spec.seed, unit))
+        dealt = deal_evenly(values, spec.per_class, spec.seed, unit)
+        chosen = candidates.take(dealt)
+        names, counts = np.unique(values[dealt], return_counts=True)
+        log.info(f"{spec.per_class} {unit} spread over '{spread}': " + ", ".join(
+            f"{n} {c}" for n, c in zip(names, counts)) + f" (of {int((values != '').sum())} lying wholly in one value)")
     else:
         chosen = draw(candidates, spec.per_class, windows.tasks[task].class_names(), spec.seed, unit)
     held = None

@@ -109,6 +109,8 @@ class FewShotSpec(BaseModel):
         per_class = self.per_class()
         if self.held_back and per_class is None:
             raise ValueError("held_back needs by: cycles or seconds (a balanced draw has no intervals to hold back)")
+        if self.spread_over and per_class is None:
+            raise ValueError("spread_over needs by: cycles or seconds (a balanced draw takes every labelled window)")
         if self.held_back and self.held_back >= per_class:
             raise ValueError(f"held_back {self.held_back} must be below the {per_class} training cycles (pieces) per"
                              " class, so that some train")

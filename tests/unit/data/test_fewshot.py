@@ -3,6 +3,8 @@ class; held-back cycles; their records."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from exotask_plugins.terrain import TerrainTask
@@ -207,6 +209,18 @@ def test_a_task_without_classes_spreads_its_k_cycles_over_a_label_of_the_recordi
                       FewShotSpec(cycles=2, spread_over="terrain").split(0))
     with pytest.raises(DataError, match="only 1 intervals lie wholly in one value"):
         deal_evenly(np.array(["a", "", ""]), 2, seed=0)
+    with pytest.raises(ValueError, match="spread_over needs by: cycles or seconds"):
+        FewShotSpec(by="balanced", spread_over="terrain")
+    # a cycle that leaves its terrain and comes back is not one terrain's
+    rec = recordings[0]
+    ws = WindowSet([rec], {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=2))
+    one = cycle_intervals(ws, "gait_phase", ContactSettings())
+    glitch = rec.labels["terrain"].copy()
+    middle = (one.start[0] + one.end[0]) // 2
+    glitch[middle] = "stair_ascent" if glitch[middle] != "stair_ascent" else "level_walking"
+    relabelled = WindowSet([dataclasses.replace(rec, labels={**rec.labels, "terrain": glitch})],
+                           {"gait_phase": GaitPhaseTask()}, PipelineSettings(stride=2))
+    assert interval_values(ws, one, "terrain")[0] != "" and interval_values(relabelled, one, "terrain")[0] == ""
 
 
 def test_split_specs_dump_to_the_json_of_0_1_and_read_back():

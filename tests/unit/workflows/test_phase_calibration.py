@@ -179,3 +179,18 @@ def test_folds_choose_the_epochs_on_their_window_weighted_losses_and_then_all_cy
         HeadWindows(windows, ends, a, folds=[b])
     with pytest.raises(ValueError, match="leaves some to train"):
         HeadWindows(windows, ends, folds=[ends])
+
+
+def test_an_offset_calibration_without_test_windows_still_logs_what_it_removed(gpr, recordings, tmp_path):
+    import csv
+
+    loaded = load_model(gpr)
+    windows = WindowSet(recordings, {TASK: loaded.module.tasks[TASK]}, loaded.pipeline.model_copy(update={"stride": 4}))
+    split, _ = FewShotSpec(cycles=3).split(seed=0).make(windows, TASK)
+    module = loaded.module
+    result = train_head(HeadModel.own(module, TASK, list(module.backbone.names), True), HeadWindows(windows, split.train),
+                        HeadRecipe(method="offset"), HeadRun(32, seed=0, root=tmp_path))
+    with open(tmp_path / "logs" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[0][f"offset/{TASK}/lead_pct"]) == pytest.approx(result.offset["lead_pct"])
+    assert result.test == {} and (tmp_path / "model.ckpt").is_file()
