@@ -121,7 +121,7 @@ def draw(candidates: Intervals, per_class: int, class_names: list[str] | None, s
 def interval_values(windows, intervals: Intervals, label: str) -> np.ndarray:
     """Per interval: the value of the recordings' per-sample ``label`` (e.g. terrain) when every sample of the
     interval has it, else "" (the interval spans a change, or the label is unknown there)."""
-    column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in windows.recordings])
+    column = windows.label_column(label)
     changes = np.concatenate(([0], np.cumsum(column[1:] != column[:-1])))  # a run of one value: one number
     one = changes[intervals.start] == changes[intervals.end - 1]
     return np.where(one, column[intervals.start], "")

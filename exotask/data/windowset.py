@@ -141,10 +141,14 @@ class WindowSet:
         subj = np.array([r.subject for r in self.recordings])
         return subj[self.end_recording]
 
+    def label_column(self, label: str) -> np.ndarray:
+        """The recordings' per-sample ``label`` (e.g. terrain; "" where unknown or absent), in the set's global
+        sample index."""
+        return np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in self.recordings])
+
     def label_at_ends(self, label: str, end_positions: np.ndarray) -> np.ndarray:
         """The recordings' per-sample ``label`` (e.g. terrain; "" where unknown or absent) at the given ends."""
-        column = np.concatenate([r.labels.get(label, np.full(r.n_samples, "")) for r in self.recordings])
-        return column[self.ends[np.asarray(end_positions, dtype=np.int64)]]
+        return self.label_column(label)[self.ends[np.asarray(end_positions, dtype=np.int64)]]
 
     def class_codes(self, task: str, windows: np.ndarray) -> np.ndarray:
         """Class index of classification task ``task`` at each of ``windows`` (-1 where it has no label); a name

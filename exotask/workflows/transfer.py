@@ -425,20 +425,16 @@ def _test(model: HeadModel, windows: WindowSet, test_idx: np.ndarray | None, run
     """The module's own test step on ``test_idx`` (nothing without test windows), on one device; with
     ``logged_in_run``, logged in ``run.root``'s CSV log and ``run.loggers``, ``logged`` first (also without test
     windows)."""
-    hardware = {"accelerator": run.hardware.get("accelerator", "cpu")}
-    if not logged_in_run:
-        if test_idx is None:
-            return {}, {}
-        trainer, _ = make_trainer(None, 1, TrainerOptions(hardware=hardware))
-    else:
-        trainer, _ = make_trainer(run.root, 0, TrainerOptions(hardware=hardware, loggers=run.loggers,
-                                                              run_name=run.run_name))
-        for logger in trainer.loggers if logged else ():  # before the test step, which finalizes them
-            logger.log_metrics(dict(logged), step=0)
-        if test_idx is None:  # no test step to finalize them
-            for logger in trainer.loggers:
-                logger.finalize("success")
-            return {}, {}
+    if test_idx is None and not logged_in_run:
+        return {}, {}
+    trainer, _ = make_trainer(run.root if logged_in_run else None, 1, TrainerOptions(  # no root: no loggers
+        hardware={"accelerator": run.hardware.get("accelerator", "cpu")}, loggers=run.loggers, run_name=run.run_name))
+    for logger in trainer.loggers if logged else ():  # before the test step, which finalizes them
+        logger.log_metrics(dict(logged), step=0)
+    if test_idx is None:  # no test step to finalize them
+        for logger in trainer.loggers:
+            logger.finalize("success")
+        return {}, {}
     return test_phase(trainer, model.module, IndexDataModule(windows, None, None, test_idx, run.batch_size, run.seed))
 
 
